@@ -1,0 +1,36 @@
+"""gripdesign: exact, batched, differentiable grasp analysis of underactuated two-fingered hands.
+
+float64 is the default: importing the package turns on ``jax_enable_x64``
+(pass ``dtype=jnp.float32`` to :func:`analyze` for single precision).
+"""
+
+import jax as _jax
+
+_jax.config.update("jax_enable_x64", True)
+
+from ._analyze import Analysis as Analysis  # noqa: E402
+from ._analyze import analyze as analyze  # noqa: E402
+from ._analyze import analyze_point as analyze_point  # noqa: E402
+from ._design import NO_STOP as NO_STOP  # noqa: E402
+from ._design import Design as Design  # noqa: E402
+from ._design import validate as validate  # noqa: E402
+from ._equilibrium import ACTIVE_SET_NAMES as ACTIVE_SET_NAMES  # noqa: E402
+from ._equilibrium import CANDIDATE_STATUSES as CANDIDATE_STATUSES  # noqa: E402
+from ._equilibrium import HOLDING_DIRECTIONS as HOLDING_DIRECTIONS  # noqa: E402
+from ._equilibrium import OUTCOMES as OUTCOMES  # noqa: E402
+from ._equilibrium import STATUSES as STATUSES  # noqa: E402
+from ._equilibrium import Equilibria as Equilibria  # noqa: E402
+from ._equilibrium import SolverOptions as SolverOptions  # noqa: E402
+from ._equilibrium import equilibria as equilibria  # noqa: E402
+from ._equilibrium import residual as residual  # noqa: E402
+from ._geometry import HandGeometry as HandGeometry  # noqa: E402
+from ._geometry import contacts_on_links as contacts_on_links  # noqa: E402
+from ._geometry import fingers_collide as fingers_collide  # noqa: E402
+from ._geometry import hand_geometry as hand_geometry  # noqa: E402
+from ._statics import net_force as net_force  # noqa: E402
+from ._statics import potential as potential  # noqa: E402
+from ._statics import potential_of_angles as potential_of_angles  # noqa: E402
+from ._statics import stiffness as stiffness  # noqa: E402
+from ._statics import tendon_forces as tendon_forces  # noqa: E402
+
+__version__ = "0.1.0"

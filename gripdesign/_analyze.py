@@ -1,0 +1,162 @@
+"""The grasp outcome of a design for an object radius: selection among equilibria, batching."""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._design import Design, normalize, validate
+from ._equilibrium import (
+    CANDIDATE_NOT_CONVERGED,
+    CANDIDATE_OK,
+    CANDIDATE_INFEASIBLE,
+    CONVERGED,
+    FAILED,
+    INVALID,
+    NOT_CONVERGED,
+    Equilibria,
+    SolverOptions,
+    equilibria,
+)
+
+
+class Analysis(NamedTuple):
+    """Grasp of one (design, radius), or a batch of them (leading axes = the broadcast input shape).
+
+    outcome          index into ``OUTCOMES`` (four_point, five_point, on_stop, immobilized, failed)
+    status           index into ``STATUSES`` (converged, invalid, not_converged)
+    converged        ``status == converged``
+    position         (2,) object centre of the grasp (NaN when failed)
+    theta            (4,) th1..th4, rad
+    contact_forces   (4,) real contact forces f1..f4 (stop share included), units of T
+    contact_lengths  (4,) c1..c4
+    stop_torques     (2,) stop torques lambda_L, lambda_R, units of T r1
+    palm_force       palm reaction lambda_P, units of T
+    stiffness        (2, 2) grasp stiffness K_g = Hessian of V, units of T / r1
+    Q_k              det K_g
+    holding_force    (4,) holding force for +x, -x, +y and min over directions (0 unless immobilized)
+    potential        V of the grasp, units of T r1
+    fingers_collide  the two fingers' links overlap in the grasp
+    selected         index of the chosen candidate in ``equilibria``
+    equilibria       every candidate (see :class:`Equilibria`); ``equilibria.unique`` marks
+                     the distinct stable ones
+    """
+
+    outcome: jnp.ndarray
+    status: jnp.ndarray
+    converged: jnp.ndarray
+    position: jnp.ndarray
+    theta: jnp.ndarray
+    contact_forces: jnp.ndarray
+    contact_lengths: jnp.ndarray
+    stop_torques: jnp.ndarray
+    palm_force: jnp.ndarray
+    stiffness: jnp.ndarray
+    Q_k: jnp.ndarray
+    holding_force: jnp.ndarray
+    potential: jnp.ndarray
+    fingers_collide: jnp.ndarray
+    selected: jnp.ndarray
+    equilibria: Equilibria
+
+
+def select(eq: Equilibria, radius) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Index of the grasp among the stable candidates and whether one exists.
+
+    MODEL.md section 4: the lowest potential wins (the most closed hand), ties broken by smaller y.
+    """
+    v = jax.lax.stop_gradient(eq.potential)
+    y = jax.lax.stop_gradient(eq.position[:, 1])
+    score = jnp.where(eq.stable, v, jnp.inf)
+    best = jnp.min(score)
+    tie = eq.stable & (score <= best + 1e-9 * (1 + jnp.abs(best)))
+    idx = jnp.argmin(jnp.where(tie, y, jnp.inf))
+    return idx, jnp.any(eq.stable)
+
+
+def analyze_point(design: Design, radius, options: SolverOptions = SolverOptions()) -> Analysis:
+    """Pure kernel: the grasp of one design (scalar fields) for one object radius.
+
+    jit-, vmap- and grad-able; gradients of the result with respect to every design
+    field and the radius come from implicit differentiation of the equilibrium.
+    """
+    eq = equilibria(design, radius, options)
+    idx, found = select(eq, radius)
+    pick = jax.tree_util.tree_map(lambda a: a[idx], eq)
+    nan = jnp.nan
+
+    def keep(x):
+        return jnp.where(found, x, nan)
+
+    # no stable candidate: if any slot failed to converge, the search is inconclusive;
+    # if no slot produced even an infeasible converged point, no configuration exists
+    any_unconverged = jnp.any(eq.status == CANDIDATE_NOT_CONVERGED)
+    any_converged = jnp.any((eq.status == CANDIDATE_OK) | (eq.status == CANDIDATE_INFEASIBLE))
+    status = jnp.where(
+        found,
+        CONVERGED,
+        jnp.where(any_unconverged, NOT_CONVERGED, jnp.where(any_converged, CONVERGED, INVALID)),
+    ).astype(jnp.int32)
+    outcome = jnp.where(found, pick.outcome, FAILED).astype(jnp.int32)
+    return Analysis(
+        outcome=outcome,
+        status=status,
+        converged=status == CONVERGED,
+        position=keep(pick.position),
+        theta=keep(pick.theta),
+        contact_forces=keep(pick.contact_forces),
+        contact_lengths=keep(pick.contact_lengths),
+        stop_torques=keep(pick.stop_torques),
+        palm_force=keep(pick.palm_force),
+        stiffness=keep(pick.stiffness),
+        Q_k=keep(pick.Q_k),
+        holding_force=jnp.where(found, pick.holding_force, 0.0),
+        potential=keep(pick.potential),
+        fingers_collide=found & pick.fingers_collide,
+        selected=jnp.where(found, idx, -1).astype(jnp.int32),
+        equilibria=eq,
+    )
+
+
+@functools.partial(jax.jit, static_argnames=("options",))
+def _analyze_flat(design: Design, radius, options: SolverOptions):
+    return jax.vmap(analyze_point, in_axes=(0, 0, None))(design, radius, options)
+
+
+def broadcast_inputs(design: Design, radius, dtype=None):
+    """Normalize the design, broadcast every field and the radius to one shape; returns (design, radius, shape)."""
+    d = normalize(design, dtype)
+    dtype = d.base.dtype
+    r = jnp.asarray(radius, dtype=dtype)
+    shape = jnp.broadcast_shapes(r.shape, *(f.shape for f in d))
+    d = Design(*(jnp.broadcast_to(f, shape) for f in d))
+    return d, jnp.broadcast_to(r, shape), shape
+
+
+def analyze(design: Design, radius, *, options: SolverOptions | None = None, dtype=None) -> Analysis:
+    """Grasp outcome of ``design`` for object radius ``radius`` (MODEL.md sections 4-6).
+
+    Every design field and ``radius`` may be a scalar or an array; they broadcast,
+    and every leaf of the result has the broadcast shape as its leading axes.
+    Concrete inputs are validated (``ValueError`` naming the parameter and its range).
+    ``dtype`` defaults to the inputs' (float64 with ``jax_enable_x64``, which
+    ``gripdesign`` turns on at import); pass ``jnp.float32`` for single precision.
+    Works under ``jax.grad``/``jax.jit``.
+    """
+    options = SolverOptions() if options is None else options
+    validate(design, radius)
+    if dtype is None and hasattr(radius, "dtype") and jnp.issubdtype(radius.dtype, jnp.floating):
+        dtype = radius.dtype
+    d, r, shape = broadcast_inputs(design, radius, dtype)
+    n = int(np.prod(shape))
+    # pad the batch to a power of two so that calls of similar size share one compilation
+    padded = max(1, 1 << (n - 1).bit_length()) if n > 0 else 1
+    take = jnp.minimum(jnp.arange(padded), max(n - 1, 0))
+    flat_d = Design(*(f.reshape(n)[take] if n else jnp.full(padded, 1.0, f.dtype) for f in d))
+    flat_r = r.reshape(n)[take] if n else jnp.full(padded, 1.0, r.dtype)
+    flat = _analyze_flat(flat_d, flat_r, options)
+    return jax.tree_util.tree_map(lambda a: a[:n].reshape(shape + a.shape[1:]), flat)

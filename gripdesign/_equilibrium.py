@@ -1,0 +1,482 @@
+r"""Equilibria of the object under the constraints of MODEL.md section 4.
+
+For every active set (free, palm, left stop, right stop and the four pairs) the
+KKT conditions $F(p) + \sum_j \lambda_j \nabla g_j(p) = 0$ reduce to two equations
+$r_A(p) = 0$ in the object centre $p$:
+
+============  =========================================
+active set     residual $r_A(p)$
+============  =========================================
+free           $F(p)$
+palm           $(F_x,\; y - O_r)$
+left stop      $(\theta_1 - \theta_{L},\; F\cdot u_1)$  (F normal to the stopped link)
+right stop     $(\theta_3 - \theta_{R},\; F\cdot u_3)$
+two of them    the two constraint functions (a vertex)
+============  =========================================
+
+Candidates come from sign changes of the one-dimensional reductions (the free
+set along $x = 0$, the palm along $y = O_r$, each stop along its stopped link),
+refined by bisection, plus the closed-form vertices; every candidate is then
+polished by safeguarded Newton iterations on $r_A$ (backtracking keeps it in the
+domain of the tangent construction). Everything is batched with ``vmap`` by the
+caller; nothing here branches in Python on traced values.
+
+The polished position is differentiated implicitly: with $r_A(p^*, \xi) = 0$ for
+design parameters $\xi$, $\mathrm{d}p^*/\mathrm{d}\xi = -(\partial r_A/\partial p)^{-1}
+\partial r_A/\partial\xi$ (one 2x2 solve in a ``custom_jvp``; the Newton iterations
+are never unrolled by autodiff).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._design import Design, has_stop, safe_stop
+from ._geometry import contacts_on_links, fingers_collide, hand_geometry
+from ._linalg import det2, perp, safe_norm, solve2
+from ._statics import potential_of_angles, tendon_forces
+
+# Active sets, as indices into the constraint triple (palm, left stop, right stop).
+FREE, PALM, LEFT, RIGHT, LEFT_RIGHT, PALM_LEFT, PALM_RIGHT = range(7)
+ACTIVE_SET_NAMES = ("free", "palm", "left_stop", "right_stop", "left_stop+right_stop", "palm+left_stop", "palm+right_stop")
+_ACTIVE = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 1, 1], [1, 1, 0], [1, 0, 1]], dtype=bool)
+_N_ACTIVE = _ACTIVE.sum(axis=1)
+_FIRST = np.array([0, 0, 1, 2, 1, 0, 0])  # index of the first active constraint
+_SECOND = np.array([0, 0, 0, 0, 2, 1, 2])  # index of the second (for vertices)
+
+# Outcomes (MODEL.md section 5).
+FOUR_POINT, FIVE_POINT, ON_STOP, IMMOBILIZED, FAILED = range(5)
+OUTCOMES = ("four_point", "five_point", "on_stop", "immobilized", "failed")
+_OUTCOME_OF_SET = np.array([FOUR_POINT, FIVE_POINT, ON_STOP, ON_STOP, IMMOBILIZED, IMMOBILIZED, IMMOBILIZED])
+
+# Per-candidate status.
+CANDIDATE_OK, CANDIDATE_INFEASIBLE, CANDIDATE_NOT_CONVERGED, CANDIDATE_EMPTY = range(4)
+CANDIDATE_STATUSES = ("ok", "infeasible", "not_converged", "empty")
+
+# Per-point status.
+CONVERGED, INVALID, NOT_CONVERGED = range(3)
+STATUSES = ("converged", "invalid", "not_converged")
+
+#: Directions of the reported holding forces: +x, -x, +y.
+HOLDING_DIRECTIONS = ("+x", "-x", "+y", "min")
+
+
+class SolverOptions(NamedTuple):
+    """Static settings of the equilibrium search (hashable: used as a ``jit`` static argument).
+
+    n_scan          samples of the free (x = 0, by proximal contact length) and palm (y = O_r) scans
+    n_stop_scan     samples along each stopped link
+    max_free, max_palm, max_stop   candidate slots kept per scan (first sign changes)
+    bisect_iters    bisection steps per bracket before Newton
+    newton_iters    safeguarded Newton iterations per candidate
+    reject_collisions   treat positions where the two fingers' links overlap as invalid
+    """
+
+    n_scan: int = 256
+    n_stop_scan: int = 128
+    max_free: int = 4
+    max_palm: int = 3
+    max_stop: int = 3
+    bisect_iters: int = 52
+    newton_iters: int = 8
+    reject_collisions: bool = False
+
+
+def _tolerances(dtype):
+    eps = jnp.finfo(dtype).eps
+    residual_tol = 10 * eps**0.75
+    return residual_tol, 1e3 * residual_tol
+
+
+def _left_dir(theta):
+    return jnp.stack([-jnp.cos(theta), jnp.sin(theta)]), jnp.stack([jnp.sin(theta), jnp.cos(theta)])
+
+
+def _right_dir(theta):
+    return jnp.stack([jnp.cos(theta), jnp.sin(theta)]), jnp.stack([-jnp.sin(theta), jnp.cos(theta)])
+
+
+def residual(position, design: Design, radius, active_set):
+    """r_A(p) of the table above and whether p is inside the tangent construction's domain."""
+    geom = hand_geometry(position, design, radius)
+    force = tendon_forces(geom, design) @ geom.normal
+    th1, th3 = geom.theta[0], geom.theta[2]
+    u1, _ = _left_dir(th1)
+    u3, _ = _right_dir(th3)
+    g_palm = position[1] - radius
+    g_left = th1 - safe_stop(design.stop_left)
+    g_right = th3 - safe_stop(design.stop_right)
+    rows = jnp.stack(
+        [
+            force,
+            jnp.stack([force[0], g_palm]),
+            jnp.stack([g_left, force @ u1]),
+            jnp.stack([g_right, force @ u3]),
+            jnp.stack([g_left, g_right]),
+            jnp.stack([g_palm, g_left]),
+            jnp.stack([g_palm, g_right]),
+        ]
+    )
+    return rows[active_set], geom.domain_ok
+
+
+def _newton(fun, p0, iters):
+    """Safeguarded Newton on fun(p) -> (r, domain_ok): the best of several damped steps, never leaving the domain."""
+    alphas = jnp.asarray([1.0, 0.5, 0.25, 0.1, 0.02], dtype=p0.dtype)
+
+    def merit(p):
+        r, ok = fun(p)
+        m = r @ r
+        return jnp.where(ok & jnp.isfinite(m), m, jnp.inf)
+
+    def body(_, p):
+        r, _ = fun(p)
+        jac = jax.jacfwd(lambda q: fun(q)[0])(p)
+        step, ok = solve2(jac, r)
+        trials = p[None, :] - alphas[:, None] * step[None, :]
+        m = jax.vmap(merit)(trials)
+        k = jnp.argmin(m)
+        better = ok & (m[k] < merit(p))
+        return jnp.where(better, trials[k], p)
+
+    return jax.lax.fori_loop(0, iters, body, p0)
+
+
+def _bracket_scan(point_fn, value_fn, lo, hi, n, k, iters):
+    """First ``k`` sign changes of value_fn(point_fn(s)) on s in [lo, hi], bisected.
+
+    A bracket counts only where both ends are in the tangent construction's domain
+    and no contact length changes sign between them (that is a pole of the forces,
+    not a root). Returns (s_roots (k,), found (k,)).
+    """
+    s = jnp.linspace(lo, hi, n)
+
+    def sample(si):
+        h, ok, c = value_fn(point_fn(si))
+        return h, ok & jnp.isfinite(h), c
+
+    h, ok, _ = jax.vmap(sample)(s)
+    h = jnp.where(ok, h, 1.0)
+    # Contact lengths are >= 0 by construction, so a force pole (some c -> 0) shows up
+    # as a sign change through infinity: |h| grows towards the bracket from both sides.
+    mag = jnp.abs(h)
+    rising_left = jnp.concatenate([jnp.array([False]), mag[1:-1] > mag[:-2]])
+    rising_right = jnp.concatenate([mag[1:-1] > mag[2:], jnp.array([False])])
+    no_pole = ~(rising_left & rising_right)
+    sign_change = (h[:-1] == 0) | (h[:-1] * h[1:] < 0)
+    bracket = sign_change & ok[:-1] & ok[1:] & no_pole & (hi > lo)
+    idx = jnp.nonzero(bracket, size=k, fill_value=0)[0]
+    found = bracket[idx] & (jnp.arange(k) < jnp.sum(bracket))
+
+    def bisect(a, b):
+        ha = sample(a)[0]
+
+        def body(_, st):
+            a, b, ha = st
+            m = 0.5 * (a + b)
+            hm = sample(m)[0]
+            left = ha * hm <= 0
+            return jnp.where(left, a, m), jnp.where(left, m, b), jnp.where(left, ha, hm)
+
+        a, b, _ = jax.lax.fori_loop(0, iters, body, (a, b, ha))
+        return 0.5 * (a + b)
+
+    roots = jax.vmap(bisect)(s[idx], s[idx + 1])
+    # a pole that slipped through ends with |h| larger than at either end of its bracket
+    h_root = jax.vmap(lambda si: sample(si)[0])(roots)
+    found = found & (jnp.abs(h_root) <= jnp.minimum(mag[idx], mag[idx + 1]))
+    return roots, found
+
+
+def _seeds(design: Design, radius, options: SolverOptions):
+    """Candidate positions (n, 2), their active sets (n,) and whether each slot holds one (n,)."""
+    dtype = radius.dtype
+    reach = radius + design.thickness
+    half = design.base / 2
+    L, R = safe_stop(design.stop_left), safe_stop(design.stop_right)
+    j1 = jnp.stack([-half, jnp.zeros_like(half)])
+    j3 = jnp.stack([half, jnp.zeros_like(half)])
+    u1, n1 = _left_dir(L)
+    u3, n3 = _right_dir(R)
+
+    def values(direction):
+        def value_fn(p):
+            geom = hand_geometry(p, design, radius)
+            force = tendon_forces(geom, design) @ geom.normal
+            return force @ direction, geom.domain_ok, geom.contact_length
+
+        return value_fn
+
+    e_x = jnp.array([1.0, 0.0], dtype=dtype)
+    e_y = jnp.array([0.0, 1.0], dtype=dtype)
+    c_lo = 1e-6 * design.l1
+    c_hi = design.l1 - c_lo
+
+    # Free set along x = 0, parametrized by the proximal contact length c1: a valid
+    # four-contact configuration needs 0 < c1 < l1, so this covers exactly the valid
+    # range, uniformly also next to the joint where the valid window can be a sliver.
+    def free_point(c1):
+        return jnp.stack([jnp.zeros_like(c1), jnp.sqrt(c1**2 + reach**2 - half**2)])
+
+    free_lo = jnp.maximum(jnp.sqrt(jnp.maximum(radius**2 + half**2 - reach**2, 0.0)), c_lo)
+    free_c, free_ok = _bracket_scan(free_point, values(e_y), free_lo, c_hi, options.n_scan, options.max_free, options.bisect_iters)
+    free_p = jax.vmap(free_point)(free_c)
+    # palm set along y = O_r, over the x for which both proximal contacts can lie on their links
+    x_span = jnp.sqrt(jnp.maximum(design.l1**2 + reach**2 - radius**2, 0.0)) - half
+    palm_s, palm_ok = _bracket_scan(
+        lambda s: jnp.stack([s, radius]), values(e_x), -x_span, x_span, options.n_scan, options.max_palm, options.bisect_iters
+    )
+    left_s, left_ok = _bracket_scan(
+        lambda s: j1 + s * u1 + reach * n1, values(u1), c_lo, c_hi, options.n_stop_scan, options.max_stop, options.bisect_iters
+    )
+    right_s, right_ok = _bracket_scan(
+        lambda s: j3 + s * u3 + reach * n3, values(u3), c_lo, c_hi, options.n_stop_scan, options.max_stop, options.bisect_iters
+    )
+    has_l, has_r = has_stop(design.stop_left), has_stop(design.stop_right)
+
+    # vertices: the disc tangent to two fixed lines (stopped links offset by O_r + t, the palm offset by O_r)
+    # (the contact must lie on the stopped link itself, not on its extension)
+    def vertex(row_a, rhs_a, row_b, rhs_b):
+        p, ok = solve2(jnp.stack([row_a, row_b]), jnp.stack([rhs_a, rhs_b]))
+        return p, ok
+
+    def on_link(p, joint, u):
+        c = (p - joint) @ u
+        return (c > 0) & (c < design.l1)
+
+    p_lr, ok_lr = vertex(n1, j1 @ n1 + reach, n3, j3 @ n3 + reach)
+    ok_lr = ok_lr & on_link(p_lr, j1, u1) & on_link(p_lr, j3, u3)
+    p_pl, ok_pl = vertex(e_y, radius, n1, j1 @ n1 + reach)
+    ok_pl = ok_pl & on_link(p_pl, j1, u1)
+    p_pr, ok_pr = vertex(e_y, radius, n3, j3 @ n3 + reach)
+    ok_pr = ok_pr & on_link(p_pr, j3, u3)
+
+    positions = jnp.concatenate(
+        [
+            free_p,
+            jnp.stack([palm_s, jnp.full_like(palm_s, radius)], axis=-1),
+            j1 + left_s[:, None] * u1 + reach * n1,
+            j3 + right_s[:, None] * u3 + reach * n3,
+            jnp.stack([p_lr, p_pl, p_pr]),
+        ]
+    )
+    codes = np.concatenate(
+        [
+            np.full(options.max_free, FREE),
+            np.full(options.max_palm, PALM),
+            np.full(options.max_stop, LEFT),
+            np.full(options.max_stop, RIGHT),
+            np.array([LEFT_RIGHT, PALM_LEFT, PALM_RIGHT]),
+        ]
+    )
+    present = jnp.concatenate(
+        [
+            free_ok,
+            palm_ok,
+            left_ok & has_l,
+            right_ok & has_r,
+            jnp.stack([ok_lr & has_l & has_r, ok_pl & has_l, ok_pr & has_r]),
+        ]
+    )
+    return positions, jnp.asarray(codes, dtype=jnp.int32), present
+
+
+@jax.custom_jvp
+def _implicit_position(position, design, radius, active_set, ok):
+    return position
+
+
+@_implicit_position.defjvp
+def _implicit_position_jvp(primals, tangents):
+    position, design, radius, active_set, ok = primals
+    _, d_design, d_radius, _, _ = tangents
+
+    def fun(p, d, r):
+        return residual(p, d, r, active_set)[0]
+
+    jac = jax.jacfwd(fun)(position, design, radius)
+    _, r_dot = jax.jvp(lambda d, r: fun(position, d, r), (design, radius), (d_design, d_radius))
+    dp, solvable = solve2(jac, -r_dot)
+    return position, jnp.where(ok & solvable, dp, 0.0)
+
+
+class Equilibria(NamedTuple):
+    """Every candidate equilibrium of one configuration (leading axis: candidate slot).
+
+    active_set        index into ``ACTIVE_SET_NAMES``
+    status            index into ``CANDIDATE_STATUSES``
+    stable            a stable KKT point (strict local minimum of V on the feasible set)
+    unique            False for a repeat of an earlier slot (same active set and position)
+    outcome           the outcome this equilibrium would be (index into ``OUTCOMES``)
+    position          (2,) object centre
+    theta             (4,) joint angles
+    contact_forces    (4,) real contact forces f1..f4 (stop share included), units of T
+    tendon_forces     (4,) f_a, f_b, f_c, f_d from the tendon alone
+    contact_lengths   (4,) c1..c4
+    stop_torques      (2,) lambda_L, lambda_R, units of T r1
+    palm_force        lambda_P, units of T
+    stiffness         (2, 2) K_g = Hessian of V
+    Q_k               det K_g
+    stability_margin  smallest curvature of the Lagrangian on the free directions (vertex: smallest multiplier)
+    holding_force     (4,) H for +x, -x, +y and the minimum over directions (immobilized; 0 otherwise)
+    potential         V, units of T r1
+    fingers_collide   the two fingers' links overlap at this position
+    residual          max |r_A| after Newton
+    """
+
+    active_set: jnp.ndarray
+    status: jnp.ndarray
+    stable: jnp.ndarray
+    unique: jnp.ndarray
+    outcome: jnp.ndarray
+    position: jnp.ndarray
+    theta: jnp.ndarray
+    contact_forces: jnp.ndarray
+    tendon_forces: jnp.ndarray
+    contact_lengths: jnp.ndarray
+    stop_torques: jnp.ndarray
+    palm_force: jnp.ndarray
+    stiffness: jnp.ndarray
+    Q_k: jnp.ndarray
+    stability_margin: jnp.ndarray
+    holding_force: jnp.ndarray
+    potential: jnp.ndarray
+    fingers_collide: jnp.ndarray
+    residual: jnp.ndarray
+
+
+def _safe_div(num, den):
+    ok = den != 0
+    return jnp.where(ok, num / jnp.where(ok, den, 1.0), 0.0)
+
+
+def evaluate(position, design: Design, radius, active_set, present, options: SolverOptions):
+    """All properties of one polished candidate (differentiable through ``_implicit_position``)."""
+    dtype = radius.dtype
+    residual_tol, feas_tol = _tolerances(dtype)
+    r, domain_ok = residual(position, design, radius, active_set)
+    res = jnp.max(jnp.abs(r))
+    converged = present & domain_ok & (res < residual_tol * (1 + radius))
+
+    geom_raw = hand_geometry(jax.lax.stop_gradient(position), jax.lax.stop_gradient(design), jax.lax.stop_gradient(radius))
+    # positions that are not usable are replaced by one that is far from every joint,
+    # so that nothing below produces NaN values or NaN gradients
+    far = jnp.stack([jnp.zeros_like(radius), 2 * (radius + design.thickness) + design.l1 + design.l2 + design.base])
+    p = jnp.where(converged, position, jax.lax.stop_gradient(far))
+    p = _implicit_position(p, design, radius, active_set, converged)
+
+    geom = hand_geometry(p, design, radius)
+    theta_fn = lambda q: hand_geometry(q, design, radius).theta  # noqa: E731
+    jac_th = jax.jacfwd(theta_fn)(p)  # (4, 2)
+    hess_th = jax.jacfwd(jax.jacfwd(theta_fn))(p)  # (4, 2, 2)
+    th = geom.theta
+    dv = jnp.stack([-1 + design.k_a * th[0], -design.rho + design.k_b * th[1], -1 + design.k_a * th[2], -design.rho + design.k_b * th[3]])
+    d2v = jnp.stack([design.k_a, design.k_b, design.k_a, design.k_b])
+    k_g = jnp.einsum("i,ijk->jk", dv, hess_th) + jnp.einsum("i,ij,ik->jk", d2v, jac_th, jac_th)
+    k_g = 0.5 * (k_g + k_g.T)
+    f_tendon = tendon_forces(geom, design)
+    force = f_tendon @ geom.normal
+
+    # multipliers of the active constraints: F + sum_j lambda_j grad g_j = 0
+    grads = jnp.stack([jnp.array([0.0, 1.0], dtype=dtype), jac_th[0], jac_th[2]])  # palm, left, right
+    active = jnp.asarray(_ACTIVE)[active_set]
+    n_active = jnp.asarray(_N_ACTIVE)[active_set]
+    ia, ib = jnp.asarray(_FIRST)[active_set], jnp.asarray(_SECOND)[active_set]
+    ga, gb = grads[ia], grads[ib]
+    lam_single = -_safe_div(force @ ga, ga @ ga)
+    lam_pair, pair_ok = solve2(jnp.stack([ga, gb], axis=1), -force)
+    lam_a = jnp.where(n_active == 2, lam_pair[0], lam_single)
+    lam_b = jnp.where(n_active == 2, lam_pair[1], 0.0)
+    lam = jnp.zeros(3, dtype).at[ia].add(jnp.where(n_active >= 1, lam_a, 0.0)).at[ib].add(lam_b)
+
+    c = geom.contact_length
+    real = f_tendon + jnp.stack([_safe_div(lam[1], c[0]), 0.0, _safe_div(lam[2], c[2]), 0.0])
+
+    # feasibility
+    has = jnp.stack([jnp.array(True), has_stop(design.stop_left), has_stop(design.stop_right)])
+    g = jnp.stack([p[1] - radius, th[0] - safe_stop(design.stop_left), th[2] - safe_stop(design.stop_right)])
+    inactive_ok = jnp.all(jnp.where(active | ~has, True, g >= -feas_tol))
+    active_ok = jnp.all(jnp.where(active, has & (lam > 0), True)) & jnp.where(n_active == 2, pair_ok, True)
+    collide = fingers_collide(geom, design)
+    feasible = contacts_on_links(geom, design) & inactive_ok & active_ok & jnp.all(real > 0)
+    feasible = feasible & ~(options.reject_collisions & collide)
+
+    # second-order conditions on the directions the active constraints leave free
+    h_lag = k_g - lam[1] * hess_th[0] - lam[2] * hess_th[2]
+    half_tr = 0.5 * (k_g[0, 0] + k_g[1, 1])
+    disc = half_tr**2 - det2(k_g)
+    eig_min = half_tr - jnp.where(disc > 0, jnp.sqrt(jnp.where(disc > 0, disc, 1.0)), 0.0)
+    tangent = perp(ga) * _safe_div(1.0, safe_norm(ga))
+    margin = jnp.select([n_active == 0, n_active == 1], [eig_min, tangent @ h_lag @ tangent], jnp.minimum(lam_a, lam_b))
+    stable = converged & feasible & (margin > 0)
+
+    # holding force of a vertex (MODEL.md section 6). Under an external load w the
+    # multipliers change linearly, lambda(w) = -G^{-1} (F + w) with G = [g_a, g_b], and so do
+    # the stopped fingers' real forces f1 = f_a + lambda_L / c1. Each such q(w) = q0 + a_q.w
+    # must stay >= 0: H(d) = min over a_q.d < 0 of q0 / (-a_q.d), H_min = min_q q0 / |a_q|.
+    gmat = jnp.stack([ga, gb], axis=1)
+    e0, e1 = jnp.eye(2, dtype=dtype)
+    ginv = jnp.stack([solve2(gmat, e0)[0], solve2(gmat, e1)[0]], axis=1)  # G^{-1}
+    sens = jnp.zeros((3, 2), dtype).at[ia].add(-ginv[0]).at[ib].add(-ginv[1])  # d lambda / d w
+    q0 = jnp.concatenate([lam, real[jnp.array([0, 2])]])
+    a_q = jnp.concatenate([sens, jnp.stack([_safe_div(1.0, c[0]) * sens[1], _safe_div(1.0, c[2]) * sens[2]])])
+    q_mask = jnp.concatenate([active, active[1:]]) & (n_active == 2)
+    dirs = jnp.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]], dtype=dtype)
+    rate = a_q @ dirs.T  # (5, 3): d q / d s along each direction
+    binding = q_mask[:, None] & (rate < 0)
+    h_dir = jnp.min(jnp.where(binding, _safe_div(q0[:, None], -jnp.where(binding, rate, -1.0)), jnp.inf), axis=0)
+    a_norm = jax.vmap(safe_norm)(a_q)
+    h_min = jnp.min(jnp.where(q_mask & (a_norm > 0), _safe_div(q0, a_norm), jnp.inf))
+    vertex = stable & (n_active == 2)
+    holding = jnp.where(vertex, jnp.concatenate([h_dir, h_min[None]]), 0.0)
+
+    # an unconverged iterate counts as a failure of the solver only where a grasp could be
+    status = jnp.select(
+        [~present, ~converged & contacts_on_links(geom_raw, design), ~feasible],
+        [CANDIDATE_EMPTY, CANDIDATE_NOT_CONVERGED, CANDIDATE_INFEASIBLE],
+        CANDIDATE_OK,
+    )
+    return Equilibria(
+        active_set=active_set,
+        status=status.astype(jnp.int32),
+        stable=stable,
+        unique=stable,  # refined across candidates by the caller
+        outcome=jnp.asarray(_OUTCOME_OF_SET)[active_set],
+        position=jnp.where(converged, p, jax.lax.stop_gradient(position)),
+        theta=th,
+        contact_forces=real,
+        tendon_forces=f_tendon,
+        contact_lengths=c,
+        stop_torques=lam[1:],
+        palm_force=lam[0],
+        stiffness=k_g,
+        Q_k=det2(k_g),
+        stability_margin=margin,
+        holding_force=holding,
+        potential=potential_of_angles(th, design),
+        fingers_collide=collide,
+        residual=res,
+    )
+
+
+def equilibria(design: Design, radius, options: SolverOptions = SolverOptions()) -> Equilibria:
+    """Search, polish and evaluate every candidate equilibrium of one configuration."""
+    sg = jax.lax.stop_gradient
+    d0, r0 = jax.tree_util.tree_map(sg, design), sg(radius)
+    positions, codes, present = _seeds(d0, r0, options)
+
+    def polish(p, code):
+        return _newton(lambda q: residual(q, d0, r0, code), p, options.newton_iters)
+
+    polished = jax.vmap(polish)(positions, codes)
+    eq = jax.vmap(evaluate, in_axes=(0, None, None, 0, 0, None))(sg(polished), design, radius, codes, present, options)
+    # a repeat of an earlier slot (same active set, same point) is not listed twice
+    same = (eq.active_set[:, None] == eq.active_set[None, :]) & (
+        jnp.max(jnp.abs(sg(eq.position)[:, None] - sg(eq.position)[None, :]), axis=-1) < 1e-6 * (1 + r0)
+    )
+    earlier = jnp.tril(same & eq.stable[None, :], k=-1)
+    return eq._replace(unique=eq.stable & ~jnp.any(earlier, axis=1))

@@ -1,0 +1,147 @@
+r"""Four-contact geometry (MODEL.md section 2).
+
+For an object centre $p$ every link's contact surface is made tangent to the disc:
+$(p - J_1)\cdot n_1 = O_r + t$ and $(p - J_2)\cdot n_2 = O_r + t$. With $d = p - J_1$,
+
+$$\theta_1 = \operatorname{atan2}(d_x, d_y) + \arccos\frac{O_r + t}{|d|},$$
+
+and the same construction from $J_2$ gives $\theta_1 + \theta_2$. The right finger is the
+mirror image in $x$. All functions here are pure functions of one configuration.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+
+from ._design import Design
+
+
+class HandGeometry(NamedTuple):
+    """Four-contact configuration of both fingers for one object position.
+
+    theta            (4,) th1, th2 (left), th3, th4 (right), rad
+    contact_length   (4,) c1..c4: distance along each link from its joint to the contact
+    normal           (4, 2) inner normals n1..n4 (unit; the direction each link pushes the object)
+    joint            (4, 2) J1, J2, J3, J4 (proximal and distal joints)
+    tip              (2, 2) distal link ends, left and right
+    domain_ok        bool: the tangent construction exists (|p - J| > O_r + t for every joint)
+    """
+
+    theta: jnp.ndarray
+    contact_length: jnp.ndarray
+    normal: jnp.ndarray
+    joint: jnp.ndarray
+    tip: jnp.ndarray
+    domain_ok: jnp.ndarray
+
+
+def _direction(theta):
+    """Left-finger link direction u = (-cos th, sin th) and inner normal n = (sin th, cos th)."""
+    c, s = jnp.cos(theta), jnp.sin(theta)
+    return jnp.stack([-c, s]), jnp.stack([s, c])
+
+
+def _tangent_offset(d, reach):
+    r"""$\arccos(\text{reach}/|d|)$ with a NaN-free value and gradient outside its domain.
+
+    Returns (angle, ok); where ``ok`` is False the angle is 0 (the position is invalid).
+    """
+    r2 = d @ d
+    ok = r2 > reach**2
+    dist = jnp.sqrt(jnp.where(ok, r2, 1.0))
+    arg = jnp.where(ok, reach / dist, 0.5)
+    return jnp.where(ok, jnp.arccos(arg), 0.0), ok
+
+
+def _left_finger(p, half_base, l1, l2, reach):
+    """Angles, contact lengths, normals and joints of the left finger (J1 = (-half_base, 0))."""
+    j1 = jnp.stack([-half_base, jnp.zeros_like(half_base)])
+    d1 = p - j1
+    a1, ok1 = _tangent_offset(d1, reach)
+    th1 = jnp.arctan2(d1[0], d1[1]) + a1
+    u1, n1 = _direction(th1)
+    c1 = d1 @ u1
+    j2 = j1 + l1 * u1
+    d2 = p - j2
+    a2, ok2 = _tangent_offset(d2, reach)
+    # angle of d2 measured in link 1's frame: continuous for every physical flexion
+    th2 = jnp.arctan2(-(d2 @ u1), d2 @ n1) + a2
+    u2, n2 = _direction(th1 + th2)
+    c2 = d2 @ u2
+    tip = j2 + l2 * u2
+    return th1, th2, c1, c2, n1, n2, j1, j2, tip, ok1 & ok2
+
+
+def _mirror(v):
+    return v * jnp.array([-1.0, 1.0], dtype=v.dtype)
+
+
+def hand_geometry(position, design: Design, radius) -> HandGeometry:
+    """Four-contact configuration of the hand for object centre ``position`` (x, y)."""
+    p = jnp.asarray(position)
+    reach = radius + design.thickness
+    half = design.base / 2
+    left = _left_finger(p, half, design.l1, design.l2, reach)
+    right = _left_finger(_mirror(p), half, design.l1, design.l2, reach)
+    th1, th2, c1, c2, n1, n2, j1, j2, tip_l, ok_l = left
+    th3, th4, c3, c4, n3, n4, j3, j4, tip_r, ok_r = right
+    n3, n4, j3, j4, tip_r = (_mirror(v) for v in (n3, n4, j3, j4, tip_r))
+    return HandGeometry(
+        theta=jnp.stack([th1, th2, th3, th4]),
+        contact_length=jnp.stack([c1, c2, c3, c4]),
+        normal=jnp.stack([n1, n2, n3, n4]),
+        joint=jnp.stack([j1, j2, j3, j4]),
+        tip=jnp.stack([tip_l, tip_r]),
+        domain_ok=ok_l & ok_r,
+    )
+
+
+def link_lengths(design: Design):
+    """(4,) lengths of links 1..4 (proximal, distal, proximal, distal)."""
+    return jnp.stack([design.l1, design.l2, design.l1, design.l2])
+
+
+def contacts_on_links(geom: HandGeometry, design: Design):
+    """True where every contact lies strictly inside its link: 0 < c_i < l_i."""
+    c = geom.contact_length
+    return geom.domain_ok & jnp.all((c > 0) & (c < link_lengths(design)))
+
+
+def _segment_distance(a, b, c, d):
+    """Smallest distance between segments ab and cd (planar), NaN-free."""
+
+    def point_seg(p, q0, q1):
+        e = q1 - q0
+        ee = e @ e
+        s = jnp.clip(jnp.where(ee > 0, (p - q0) @ e / jnp.where(ee > 0, ee, 1.0), 0.0), 0.0, 1.0)
+        r = p - (q0 + s * e)
+        r2 = r @ r
+        return jnp.where(r2 > 0, jnp.sqrt(jnp.where(r2 > 0, r2, 1.0)), 0.0)
+
+    def cross(u, v):
+        return u[0] * v[1] - u[1] * v[0]
+
+    # proper crossing: endpoints of each segment on opposite sides of the other
+    crosses = (cross(b - a, c - a) * cross(b - a, d - a) < 0) & (cross(d - c, a - c) * cross(d - c, b - c) < 0)
+    dmin = jnp.minimum(
+        jnp.minimum(point_seg(a, c, d), point_seg(b, c, d)),
+        jnp.minimum(point_seg(c, a, b), point_seg(d, a, b)),
+    )
+    return jnp.where(crosses, 0.0, dmin)
+
+
+def fingers_collide(geom: HandGeometry, design: Design):
+    """True where a link of the left finger overlaps a link of the right finger.
+
+    Links are bodies of half-thickness t around their axis segments, so they
+    collide when the segments come closer than 2t (MODEL.md section 4 lets the
+    study's fingers pass through each other; this flags where a planar hand could not).
+    """
+    j1, j2, j3, j4 = geom.joint
+    tl, tr = geom.tip
+    left = ((j1, j2), (j2, tl))
+    right = ((j3, j4), (j4, tr))
+    dists = jnp.stack([_segment_distance(a, b, c, d) for a, b in left for c, d in right])
+    return jnp.min(dists) < 2 * design.thickness

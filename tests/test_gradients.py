@@ -1,0 +1,85 @@
+"""Implicit differentiation of the equilibrium against finite differences."""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import gripdesign as gd
+from gripdesign._design import normalize
+
+S1 = dict(stop_left=0.40, stop_right=0.35)
+
+
+def _outputs(a):
+    return jnp.stack([a.position[1], a.theta[0], a.Q_k, a.holding_force[3], a.position[0]])
+
+
+@functools.lru_cache(maxsize=None)
+def _jacobian_fn():
+    """d(y, th1, Q_k, H_min, x)/d(base, rho, radius) for one point, jitted once for every test."""
+
+    def f(base, rho, radius, template):
+        d = template._replace(base=base, rho=rho)
+        return _outputs(gd.analyze_point(d, radius))
+
+    return jax.jit(jax.jacfwd(f, argnums=(0, 1, 2)))
+
+
+CASES = [
+    ("four_point", 10.0, gd.Design(base=6.0, rho=1.0)),
+    ("four_point", 10.0, gd.Design(base=6.0, rho=1.0, k_a=0.02, k_b=0.01)),
+    ("five_point", 7.4, gd.Design(base=6.0, rho=1.4)),
+    ("on_stop", 5.4, gd.Design(base=2.0, rho=2.0, **S1)),
+    ("immobilized", 7.0, gd.Design(base=4.0, rho=1.6, **S1)),
+    ("immobilized", 7.0, gd.Design(base=6.0, rho=1.4, stop_left=0.6, stop_right=0.55)),
+]
+
+
+@pytest.mark.parametrize("name,radius,design", CASES, ids=["four_point", "four_point_springs", "five_point", "on_stop", "immobilized", "immobilized_palm"])
+def test_implicit_gradients_match_finite_differences(name, radius, design):
+    d = normalize(design)
+    jac = np.stack([np.asarray(j) for j in _jacobian_fn()(d.base, d.rho, jnp.asarray(radius), d)], axis=1)  # (5, 3)
+    base0, rho0 = float(d.base), float(d.rho)
+
+    def value(b, p, r):
+        a = gd.analyze(design._replace(base=b, rho=p), r)
+        assert gd.OUTCOMES[int(a.outcome)] == name
+        return np.asarray(_outputs(a))
+
+    h = 1e-5
+    fd = np.empty((5, 3))
+    for k, (db, dp, dr) in enumerate([(h, 0, 0), (0, h, 0), (0, 0, h)]):
+        fd[:, k] = (value(base0 + db, rho0 + dp, radius + dr) - value(base0 - db, rho0 - dp, radius - dr)) / (2 * h)
+    rows = [0, 1, 2] + ([3] if name == "immobilized" else [])
+    for i in rows:
+        # relative 1e-4 of the row's largest entry; 1e-9 absolute for entries that vanish (FD noise)
+        atol = 1e-4 * np.abs(fd[i]).max() + 1e-9
+        np.testing.assert_allclose(jac[i], fd[i], rtol=1e-4, atol=atol, err_msg=f"output {i}")
+
+
+def test_reverse_mode_equals_forward_mode():
+    design = gd.Design(base=4.0, rho=1.6, **S1)
+
+    def q(base, radius):
+        return gd.analyze(design._replace(base=base), radius).Q_k
+
+    g = jax.grad(q, argnums=(0, 1))(4.0, 7.0)
+    d = normalize(design)
+    jac = _jacobian_fn()(d.base, d.rho, jnp.asarray(7.0), d)
+    np.testing.assert_allclose(g[0], jac[0][2], rtol=1e-9)
+    np.testing.assert_allclose(g[1], jac[2][2], rtol=1e-9)
+
+
+def test_gradients_finite_everywhere_on_a_grid():
+    """Including failed points, geometry next to a joint, and tiny or huge objects."""
+    radii = np.array([0.3, 4.0, 7.6, 10.0, 12.0, 30.0])
+    bases = np.array([0.05, 2.0, 8.0, 6.0, 14.0, 3.0])
+    rhos = np.array([0.5, 2.0, 1.3, 1.0, 0.5, 1.0])
+    d, _, _ = gd._analyze.broadcast_inputs(gd.Design(base=bases, rho=rhos, **S1), radii)
+    jac_fn = jax.jit(jax.vmap(jax.jacfwd(lambda b, p, r, t: _outputs(gd.analyze_point(t._replace(base=b, rho=p), r)), argnums=(0, 1, 2))))
+    jacs = jac_fn(d.base, d.rho, jnp.asarray(radii), d)
+    for j in jacs:
+        assert np.all(np.isfinite(np.asarray(j)))
