@@ -68,19 +68,16 @@ HOLDING_DIRECTIONS = ("+x", "-x", "+y", "min")
 class SolverOptions(NamedTuple):
     """Static settings of the equilibrium search (hashable: used as a ``jit`` static argument).
 
-    n_scan          samples of the free (x = 0, by proximal contact length) and palm (y = O_r) scans
-    n_stop_scan     samples along each stopped link
-    max_free, max_palm, max_stop   candidate slots kept per scan (first sign changes)
+    n_scan          samples along each scan curve (free x = 0 by proximal contact length,
+                    palm y = O_r, each stopped link)
+    max_roots       candidate slots kept per scan (its first sign changes)
     bisect_iters    bisection steps per bracket before Newton
     newton_iters    safeguarded Newton iterations per candidate
     reject_collisions   treat positions where the two fingers' links overlap as invalid
     """
 
     n_scan: int = 256
-    n_stop_scan: int = 128
-    max_free: int = 4
-    max_palm: int = 3
-    max_stop: int = 3
+    max_roots: int = 3
     bisect_iters: int = 52
     newton_iters: int = 8
     reject_collisions: bool = False
@@ -146,20 +143,26 @@ def _newton(fun, p0, iters):
     return jax.lax.fori_loop(0, iters, body, p0)
 
 
-def _bracket_scan(point_fn, value_fn, lo, hi, n, k, iters):
-    """First ``k`` sign changes of value_fn(point_fn(s)) on s in [lo, hi], bisected.
+def _bracket_scan(curve, design: Design, radius, n, k, iters):
+    r"""First ``k`` sign changes of $F(p(s))\cdot e$ along one scan curve, bisected.
 
-    A bracket counts only where both ends are in the tangent construction's domain
-    and no contact length changes sign between them (that is a pole of the forces,
-    not a root). Returns (s_roots (k,), found (k,)).
+    The curve is $p(s) = o + s\,u + \sqrt{\max(\alpha s^2 + \beta, 0)}\,w$ for s in
+    [lo, hi] (straight lines, and the free set's x = 0 line parametrized by c1).
+    A bracket counts only where both ends are in the tangent construction's domain and
+    it is not a force pole. Returns (positions (k, 2), found (k,)).
     """
-    s = jnp.linspace(lo, hi, n)
+    o, u, w, alpha, beta, e, lo, hi = curve
+
+    def point(si):
+        return o + si * u + jnp.sqrt(jnp.maximum(alpha * si**2 + beta, 0.0)) * w
 
     def sample(si):
-        h, ok, c = value_fn(point_fn(si))
-        return h, ok & jnp.isfinite(h), c
+        geom = hand_geometry(point(si), design, radius)
+        h = (tendon_forces(geom, design) @ geom.normal) @ e
+        return h, geom.domain_ok & jnp.isfinite(h)
 
-    h, ok, _ = jax.vmap(sample)(s)
+    s = lo + (hi - lo) * jnp.linspace(0.0, 1.0, n, dtype=radius.dtype)
+    h, ok = jax.vmap(sample)(s)
     h = jnp.where(ok, h, 1.0)
     # Contact lengths are >= 0 by construction, so a force pole (some c -> 0) shows up
     # as a sign change through infinity: |h| grows towards the bracket from both sides.
@@ -189,7 +192,7 @@ def _bracket_scan(point_fn, value_fn, lo, hi, n, k, iters):
     # a pole that slipped through ends with |h| larger than at either end of its bracket
     h_root = jax.vmap(lambda si: sample(si)[0])(roots)
     found = found & (jnp.abs(h_root) <= jnp.minimum(mag[idx], mag[idx + 1]))
-    return roots, found
+    return jax.vmap(point)(roots), found
 
 
 def _seeds(design: Design, radius, options: SolverOptions):
@@ -197,91 +200,59 @@ def _seeds(design: Design, radius, options: SolverOptions):
     dtype = radius.dtype
     reach = radius + design.thickness
     half = design.base / 2
+    zero = jnp.zeros_like(half)
     L, R = safe_stop(design.stop_left), safe_stop(design.stop_right)
-    j1 = jnp.stack([-half, jnp.zeros_like(half)])
-    j3 = jnp.stack([half, jnp.zeros_like(half)])
+    j1 = jnp.stack([-half, zero])
+    j3 = jnp.stack([half, zero])
     u1, n1 = _left_dir(L)
     u3, n3 = _right_dir(R)
-
-    def values(direction):
-        def value_fn(p):
-            geom = hand_geometry(p, design, radius)
-            force = tendon_forces(geom, design) @ geom.normal
-            return force @ direction, geom.domain_ok, geom.contact_length
-
-        return value_fn
-
     e_x = jnp.array([1.0, 0.0], dtype=dtype)
     e_y = jnp.array([0.0, 1.0], dtype=dtype)
+    null = jnp.zeros(2, dtype)
     c_lo = 1e-6 * design.l1
     c_hi = design.l1 - c_lo
-
-    # Free set along x = 0, parametrized by the proximal contact length c1: a valid
-    # four-contact configuration needs 0 < c1 < l1, so this covers exactly the valid
-    # range, uniformly also next to the joint where the valid window can be a sliver.
-    def free_point(c1):
-        return jnp.stack([jnp.zeros_like(c1), jnp.sqrt(c1**2 + reach**2 - half**2)])
-
+    # (o, u, w, alpha, beta, e, lo, hi), one row per scan:
+    # - free set along x = 0, parametrized by the proximal contact length c1: a valid
+    #   four-contact configuration needs 0 < c1 < l1, so this covers exactly the valid
+    #   range, uniformly also next to the joint where the valid window can be a sliver;
+    # - palm set along y = O_r, over the x for which both proximal contacts can lie on their links;
+    # - each stop along its stopped link (contact length c in (0, l1)), F tangential to it.
     free_lo = jnp.maximum(jnp.sqrt(jnp.maximum(radius**2 + half**2 - reach**2, 0.0)), c_lo)
-    free_c, free_ok = _bracket_scan(free_point, values(e_y), free_lo, c_hi, options.n_scan, options.max_free, options.bisect_iters)
-    free_p = jax.vmap(free_point)(free_c)
-    # palm set along y = O_r, over the x for which both proximal contacts can lie on their links
     x_span = jnp.sqrt(jnp.maximum(design.l1**2 + reach**2 - radius**2, 0.0)) - half
-    palm_s, palm_ok = _bracket_scan(
-        lambda s: jnp.stack([s, radius]), values(e_x), -x_span, x_span, options.n_scan, options.max_palm, options.bisect_iters
+    one, nil = jnp.ones_like(half), zero
+    curves = (
+        jnp.stack([null, radius * e_y, j1 + reach * n1, j3 + reach * n3]),
+        jnp.stack([null, e_x, u1, u3]),
+        jnp.stack([e_y, null, null, null]),
+        jnp.stack([one, nil, nil, nil]),
+        jnp.stack([reach**2 - half**2, nil, nil, nil]),
+        jnp.stack([e_y, e_x, u1, u3]),
+        jnp.stack([free_lo, -x_span, c_lo, c_lo]),
+        jnp.stack([c_hi, x_span, c_hi, c_hi]),
     )
-    left_s, left_ok = _bracket_scan(
-        lambda s: j1 + s * u1 + reach * n1, values(u1), c_lo, c_hi, options.n_stop_scan, options.max_stop, options.bisect_iters
-    )
-    right_s, right_ok = _bracket_scan(
-        lambda s: j3 + s * u3 + reach * n3, values(u3), c_lo, c_hi, options.n_stop_scan, options.max_stop, options.bisect_iters
+    k = options.max_roots
+    scan_p, scan_ok = jax.vmap(_bracket_scan, in_axes=(0, None, None, None, None, None))(
+        curves, design, radius, options.n_scan, k, options.bisect_iters
     )
     has_l, has_r = has_stop(design.stop_left), has_stop(design.stop_right)
+    scan_ok = scan_ok & jnp.stack([True, True, has_l, has_r])[:, None]
 
-    # vertices: the disc tangent to two fixed lines (stopped links offset by O_r + t, the palm offset by O_r)
-    # (the contact must lie on the stopped link itself, not on its extension)
-    def vertex(row_a, rhs_a, row_b, rhs_b):
-        p, ok = solve2(jnp.stack([row_a, row_b]), jnp.stack([rhs_a, rhs_b]))
-        return p, ok
-
+    # vertices: the disc tangent to two fixed lines (stopped links offset by O_r + t, the palm
+    # offset by O_r); the contact must lie on the stopped link itself, not on its extension
     def on_link(p, joint, u):
         c = (p - joint) @ u
         return (c > 0) & (c < design.l1)
 
-    p_lr, ok_lr = vertex(n1, j1 @ n1 + reach, n3, j3 @ n3 + reach)
-    ok_lr = ok_lr & on_link(p_lr, j1, u1) & on_link(p_lr, j3, u3)
-    p_pl, ok_pl = vertex(e_y, radius, n1, j1 @ n1 + reach)
-    ok_pl = ok_pl & on_link(p_pl, j1, u1)
-    p_pr, ok_pr = vertex(e_y, radius, n3, j3 @ n3 + reach)
-    ok_pr = ok_pr & on_link(p_pr, j3, u3)
+    p_lr, ok_lr = solve2(jnp.stack([n1, n3]), jnp.stack([j1 @ n1 + reach, j3 @ n3 + reach]))
+    ok_lr = ok_lr & on_link(p_lr, j1, u1) & on_link(p_lr, j3, u3) & has_l & has_r
+    p_pl, ok_pl = solve2(jnp.stack([e_y, n1]), jnp.stack([radius, j1 @ n1 + reach]))
+    ok_pl = ok_pl & on_link(p_pl, j1, u1) & has_l
+    p_pr, ok_pr = solve2(jnp.stack([e_y, n3]), jnp.stack([radius, j3 @ n3 + reach]))
+    ok_pr = ok_pr & on_link(p_pr, j3, u3) & has_r
 
-    positions = jnp.concatenate(
-        [
-            free_p,
-            jnp.stack([palm_s, jnp.full_like(palm_s, radius)], axis=-1),
-            j1 + left_s[:, None] * u1 + reach * n1,
-            j3 + right_s[:, None] * u3 + reach * n3,
-            jnp.stack([p_lr, p_pl, p_pr]),
-        ]
-    )
-    codes = np.concatenate(
-        [
-            np.full(options.max_free, FREE),
-            np.full(options.max_palm, PALM),
-            np.full(options.max_stop, LEFT),
-            np.full(options.max_stop, RIGHT),
-            np.array([LEFT_RIGHT, PALM_LEFT, PALM_RIGHT]),
-        ]
-    )
-    present = jnp.concatenate(
-        [
-            free_ok,
-            palm_ok,
-            left_ok & has_l,
-            right_ok & has_r,
-            jnp.stack([ok_lr & has_l & has_r, ok_pl & has_l, ok_pr & has_r]),
-        ]
-    )
+    positions = jnp.concatenate([scan_p.reshape(4 * k, 2), jnp.stack([p_lr, p_pl, p_pr])])
+    codes = np.concatenate([np.repeat([FREE, PALM, LEFT, RIGHT], k), [LEFT_RIGHT, PALM_LEFT, PALM_RIGHT]])
+    present = jnp.concatenate([scan_ok.reshape(4 * k), jnp.stack([ok_lr, ok_pl, ok_pr])])
     return positions, jnp.asarray(codes, dtype=jnp.int32), present
 
 

@@ -137,18 +137,28 @@ def test_batch_equals_per_point_and_shapes():
         np.testing.assert_allclose(np.asarray(one.Q_k), np.asarray(batch.Q_k[idx]), rtol=1e-10)
 
 
-def test_jit_equals_eager(point_solver):
-    opts = gd.SolverOptions(n_scan=48, n_stop_scan=24, bisect_iters=24, newton_iters=6)
+def test_jit_equals_eager():
+    """The per-candidate pipeline (Newton polish + evaluation) eagerly and jitted, and the whole search."""
+    from gripdesign._equilibrium import LEFT_RIGHT, _newton, evaluate, residual
+
+    opts = gd.SolverOptions()
     d = normalize(gd.Design(base=4.0, rho=1.6, **S1))
     r = jnp.asarray(7.0)
-    jitted = point_solver(d, r, options=opts)
+    start = jnp.asarray([0.1, 7.3])
+
+    def pipeline(p0):
+        p = _newton(lambda q: residual(q, d, r, LEFT_RIGHT), p0, 6)
+        return evaluate(p, d, r, LEFT_RIGHT, True, opts)
+
     with jax.disable_jit():
-        eager = gd.analyze_point(d, r, opts)
-    default = gd.analyze(gd.Design(base=4.0, rho=1.6, **S1), 7.0)
-    assert int(eager.outcome) == int(jitted.outcome) == int(default.outcome)
-    np.testing.assert_allclose(eager.position, jitted.position, atol=1e-12)
-    np.testing.assert_allclose(eager.holding_force, jitted.holding_force, rtol=1e-9)
-    np.testing.assert_allclose(default.position, jitted.position, atol=1e-10)
+        eager = pipeline(start)
+    jitted = jax.jit(pipeline)(start)
+    for a, b in zip(eager, jitted):
+        np.testing.assert_allclose(np.asarray(a, dtype=float), np.asarray(b, dtype=float), rtol=1e-10, atol=1e-13)
+    assert bool(eager.stable)
+    whole = gd.analyze(gd.Design(base=4.0, rho=1.6, **S1), 7.0)
+    assert gd.OUTCOMES[int(whole.outcome)] == "immobilized"
+    np.testing.assert_allclose(whole.position, eager.position, atol=1e-10)
 
 
 def test_float32_option():

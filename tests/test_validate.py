@@ -1,0 +1,127 @@
+"""Physics validation in MuJoCo (gripdesign validate): a few simulated grasps against the model."""
+
+import argparse
+import builtins
+import json
+import math
+
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+
+from gripdesign import _validate as val  # noqa: E402
+
+# one case per kind; four cases share one compilation of the batched analysis
+CASES = [
+    dict(radius=10.0, base=6.0, rho=1.0, stop_left=None, stop_right=None),  # four-point (MODEL.md section 8)
+    dict(radius=7.0, base=4.0, rho=1.6, stop_left=0.40, stop_right=0.35),  # immobilized by both stops
+    dict(radius=10.8, base=11.0, rho=1.1, stop_left=None, stop_right=None),  # failed: a finger slips off
+    dict(radius=7.6, base=8.0, rho=1.3, stop_left=None, stop_right=None),  # MODEL.md section 9: outside the model
+]
+
+
+@pytest.fixture(scope="module")
+def report():
+    return val.run_validation(cases=CASES)
+
+
+def _parser():
+    p = argparse.ArgumentParser(prog="gripdesign")
+    sub = p.add_subparsers(dest="command", required=True)
+    val.add_validate_command(sub)
+    return p
+
+
+def test_four_point_agrees(report):
+    r = report["cases"][0]
+    assert r["model_outcome"] == r["simulated_outcome"] == "four_point"
+    assert r["agree"] and r["disagreement"] is None
+    assert r["position_error"] < 1e-3 and r["angle_error"] < 1e-3
+    # the calibration point: th1 = th3 = 0.39, th2 = th4 = 1.61
+    np.testing.assert_allclose(r["simulated"]["theta"], [0.39, 1.61, 0.39, 1.61], atol=5e-3)
+    assert r["model_pose"]["holds"]
+
+
+def test_immobilized_agrees_and_pushes_confirm_holding_force(report):
+    r = report["cases"][1]
+    assert r["model_outcome"] == r["simulated_outcome"] == "immobilized"
+    assert r["agree"], r["explanation"]
+    assert "stop_left" in r["simulated"]["detail"] and "stop_right" in r["simulated"]["detail"]
+    for name, p in r["simulated"]["pushes"].items():
+        assert p["holding_force"] > 0
+        assert not p["below"]["moves"], name  # half the holding force: the disc stays put
+        assert p["above"]["moves"], name  # 1.5 times: it gives way
+
+
+def test_failed_agrees(report):
+    r = report["cases"][2]
+    assert r["model_outcome"] == r["simulated_outcome"] == "failed"
+    assert r["agree"] and r["position_error"] is None and r["model_pose"] is None
+
+
+def test_lift_off_grasp_is_outside_the_four_contact_model(report):
+    r = report["cases"][3]
+    assert r["model_outcome"] == "failed" and r["simulated_outcome"] == "other_grasp"
+    assert not r["agree"] and r["disagreement"] == "outside_model"
+    assert r["simulated"]["detail"] == "link2 + link4 + palm"  # proximal links lifted off
+    assert abs(r["simulated"]["position"][1] - 7.6) < 1e-3
+
+
+def test_report_summary(report):
+    assert report["n"] == 4 and report["agreed"] == 3 and report["agreement"] == 0.75
+    assert report["disagreements"] == {"outside_model": 1}
+    assert report["model_grasps_at_rest"] == {"confirmed": 2, "of": 2}
+    text = val.format_report(report)
+    assert "agreement 3/4 = 75.0%" in text and "outside_model" in text
+
+
+def test_model_xml_builds_the_hand():
+    m = mujoco.MjModel.from_xml_string(val.model_xml(val._design_of(CASES[1]), 7.0))
+    assert m.nq == 6 and m.opt.gravity.tolist() == [0.0, 0.0, 0.0]
+    assert set(m.geom_condim.tolist()) == {1}
+    left = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "left_proximal")
+    assert m.jnt_limited[left] and math.isclose(m.jnt_range[left][0], 0.40)
+    capsules = m.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE
+    assert capsules.sum() == 4 and np.allclose(m.geom_size[capsules, 0], 0.5)
+
+
+def test_sampling_is_seeded_on_the_study_grids():
+    a, b = val.sample_cases(20, seed=3), val.sample_cases(20, seed=3)
+    assert a == b and a != val.sample_cases(20, seed=4)
+    assert sum(c["stop_left"] is not None for c in a) == 10
+    for c in a:
+        assert 4 <= c["radius"] <= 12 and 2 <= c["base"] <= 14 and 0.5 <= c["rho"] <= 2.0
+        assert math.isclose(round(c["radius"] / 0.2) * 0.2, c["radius"], abs_tol=1e-9)
+
+
+def test_cli_json(capsys):
+    args = _parser().parse_args(["validate", "--n", "3", "--seed", "0", "--json"])  # 3 pads to the fixture's batch of 4
+    assert args.func(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["n"] == 3 and 0 <= out["agreement"] <= 1 and len(out["cases"]) == 3
+    case = out["cases"][0]
+    for key in ("inputs", "model_outcome", "simulated_outcome", "position_error", "angle_error", "agree", "disagreement"):
+        assert key in case
+
+
+@pytest.mark.parametrize("argv,name", [(["--n", "0"], "--n"), (["--n", "-3"], "--n"), (["--seed", "-1"], "--seed"), (["--tol-position", "0"], "--tol-position")])
+def test_cli_bad_input(capsys, argv, name):
+    args = _parser().parse_args(["validate", *argv])
+    assert args.func(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and name in err[0]
+
+
+def test_cli_without_mujoco(capsys, monkeypatch):
+    real_import = builtins.__import__
+
+    def no_mujoco(name, *a, **k):
+        if name == "mujoco" or name.startswith("mujoco."):
+            raise ImportError("No module named 'mujoco'")
+        return real_import(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_mujoco)
+    args = _parser().parse_args(["validate", "--n", "2"])
+    assert args.func(args) == 2
+    assert capsys.readouterr().err.strip() == val.MISSING_MUJOCO
