@@ -58,6 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reject-collisions", action="store_true", help="treat positions where the fingers overlap as invalid")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_analyze)
+    from ._validate import add_validate_command
+
+    add_validate_command(sub)
     return parser
 
 
