@@ -137,6 +137,16 @@ def broadcast_inputs(design: Design, radius, dtype=None):
     return d, jnp.broadcast_to(r, shape), shape
 
 
+#: Smallest compiled batch: scalars and small batches all share one compilation.
+MIN_BUCKET = 16
+
+
+def bucket_size(n: int, cap: int | None = None) -> int:
+    """Batch size to compile for ``n`` points: the next power of two, at least :data:`MIN_BUCKET`, at most ``cap``."""
+    size = max(MIN_BUCKET, 1 << max(n - 1, 0).bit_length())
+    return size if cap is None else max(1, min(size, cap))
+
+
 def analyze(design: Design, radius, *, options: SolverOptions | None = None, dtype=None) -> Analysis:
     """Grasp outcome of ``design`` for object radius ``radius`` (MODEL.md sections 4-6).
 
@@ -153,8 +163,7 @@ def analyze(design: Design, radius, *, options: SolverOptions | None = None, dty
         dtype = radius.dtype
     d, r, shape = broadcast_inputs(design, radius, dtype)
     n = int(np.prod(shape))
-    # pad the batch to a power of two so that calls of similar size share one compilation
-    padded = max(1, 1 << (n - 1).bit_length()) if n > 0 else 1
+    padded = bucket_size(n)
     take = jnp.minimum(jnp.arange(padded), max(n - 1, 0))
     flat_d = Design(*(f.reshape(n)[take] if n else jnp.full(padded, 1.0, f.dtype) for f in d))
     flat_r = r.reshape(n)[take] if n else jnp.full(padded, 1.0, r.dtype)

@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._analyze import analyze_point
+from ._analyze import _analyze_flat, bucket_size
 from ._design import NO_STOP, Design, normalize, validate
 from ._equilibrium import ACTIVE_SET_NAMES, OUTCOMES, STATUSES, SolverOptions
 
@@ -129,14 +129,15 @@ RESULT_COLUMNS = (
 
 
 def _row_fields(a) -> dict:
-    """The scalar columns of a batch of Analysis results (arrays of the batch length)."""
+    """The scalar columns of a batch of Analysis results (arrays of the batch length; numpy or jax)."""
+    a = jax.tree_util.tree_map(np.asarray, a)
     eq = a.equilibria
-    sel = jnp.maximum(a.selected, 0)
-    active = jnp.take_along_axis(eq.active_set, sel[:, None], axis=1)[:, 0]
+    sel = np.maximum(a.selected, 0)
+    active = np.take_along_axis(eq.active_set, sel[:, None], axis=1)[:, 0]
     out = {
         "outcome_code": a.outcome,
         "status_code": a.status,
-        "active_set_code": jnp.where(a.selected >= 0, active, -1),
+        "active_set_code": np.where(a.selected >= 0, active, -1),
         "x": a.position[:, 0],
         "y": a.position[:, 1],
         "potential": a.potential,
@@ -152,30 +153,13 @@ def _row_fields(a) -> dict:
         "H_+y": a.holding_force[:, 2],
         "H_min": a.holding_force[:, 3],
         "fingers_collide": a.fingers_collide,
-        "n_stable": jnp.sum(eq.unique, axis=1),
+        "n_stable": np.sum(eq.unique, axis=1),
     }
     for i in range(4):
         out[f"theta{i + 1}"] = a.theta[:, i]
         out[f"f{i + 1}"] = a.contact_forces[:, i]
         out[f"c{i + 1}"] = a.contact_lengths[:, i]
     return out
-
-
-def _chunk_fn(options: SolverOptions):
-    @jax.jit
-    def run(design, radius):
-        return _row_fields(jax.vmap(analyze_point, in_axes=(0, 0, None))(design, radius, options))
-
-    return run
-
-
-_CHUNK_FNS: dict = {}
-
-
-def _runner(options):
-    if options not in _CHUNK_FNS:
-        _CHUNK_FNS[options] = _chunk_fn(options)
-    return _CHUNK_FNS[options]
 
 
 def _mesh_sharding():
@@ -192,7 +176,8 @@ def _analyze_chunk(cols, start, stop, chunk_size, options, dtype):
     d = normalize(Design(**{k: fields[k] for k in INPUT_COLUMNS if k != "radius"}), dtype)
     r = jnp.asarray(fields["radius"], dtype=d.base.dtype)
     d, r = jax.device_put((d, r), sharding)
-    res = _runner(options)(d, r)
+    # the same compiled function as ``analyze`` for this batch size; rows are cut on the host
+    res = _row_fields(_analyze_flat(d, r, options))
     n = stop - start
     return {k: np.asarray(v)[:n] for k, v in res.items()}
 
@@ -267,7 +252,7 @@ def sweep(
     n = len(cols["radius"])
     n_dev = len(jax.devices())
     # small sweeps use the next power of two, so that similar sizes share one compilation
-    chunk_size = int(min(chunk_size, 1 << max(n - 1, 0).bit_length()))
+    chunk_size = bucket_size(n, cap=int(chunk_size))
     chunk_size = -(-chunk_size // n_dev) * n_dev  # a multiple of the device count
     n_chunks = -(-n // chunk_size)
 

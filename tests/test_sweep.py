@@ -36,7 +36,7 @@ def test_rows_equal_per_point_analyze(table):
 
 
 def test_chunked_equals_unchunked(table):
-    whole = sweep(**GRID, chunk_size=64)
+    whole = sweep(**GRID, chunk_size=64)  # one chunk
     pd.testing.assert_frame_equal(table, whole)
 
 
@@ -82,7 +82,7 @@ def test_resume_reuses_finished_chunks(tmp_path):
 
 def test_csv_written(tmp_path, table):
     out = tmp_path / "c.parquet"
-    sweep(**GRID, chunk_size=64, out=out, csv=True)
+    sweep(**GRID, chunk_size=16, out=out, csv=True)
     csv = pd.read_csv(tmp_path / "c.csv")
     assert len(csv) == N and list(csv["outcome"]) == list(table["outcome"].astype(str))
 

@@ -1,0 +1,704 @@
+r"""Gradient-based design optimization (``gripdesign optimize``).
+
+Objectives (all maximized, all differentiable through the implicit differentiation
+of the equilibria in :mod:`gripdesign._equilibrium`):
+
+``max-radius``
+    the largest graspable object radius $r^*(\xi)$ of a design $\xi$. A grasp margin
+    $m(r;\xi)$ (:func:`grasp_margin`) is positive exactly where a stable equilibrium
+    exists: per candidate equilibrium it is the smallest of the real contact forces,
+    the contact-length slacks $c_i/l_i$ and $1-c_i/l_i$, the multipliers of the
+    active constraints, the slacks of the inactive ones and the stability margin
+    (smallest curvature of the Lagrangian on the free directions; it vanishes at the
+    fold of the equilibrium branch), and $m$ is the largest over the candidates.
+    $r^*$ is found by a scan over radius (the graspable set need not be an interval:
+    the *largest* grasped radius is kept) followed by bisection on the sign of $m$,
+    and differentiated implicitly, $\mathrm{d}r^*/\mathrm{d}\xi = -m_\xi/m_r$, with the
+    candidate that defines $r^*$ held fixed. At a fold $m \sim \sqrt{r^* - r}$, so the
+    ratio is evaluated at $r^*-\delta$ and $r^*-4\delta$ and extrapolated in
+    $\sqrt\delta$ (exact to first order for both folds and linear crossings).
+``stiffness``
+    $Q_k = \det K_g$ of the selected grasp, averaged over one or more radii
+    (``log=True``: $\log Q_k$).
+``holding``
+    the minimum holding force $H_{min}$ of an immobilized grasp, averaged over radii.
+``immobilized-range``
+    a smooth surrogate of the length of the range of radii that are immobilized:
+    $\sum_i \Delta r\,\sigma(m_{imm}(r_i)/\tau)$ over a radius grid, $m_{imm}$ the
+    grasp margin restricted to the vertex (two-constraint) candidates.
+
+A weighted sum of objectives is accepted everywhere an objective is (``"max-radius:1,
+stiffness:10"``). Where a design does not grasp, ``stiffness`` and ``holding`` are
+replaced by ``penalty * m`` (negative, with the margin's gradient pointing back to the
+feasible set).
+
+The optimizer (:func:`optimize`) works on the box-normalized variables
+$u = (x - lo)/(hi - lo) \in [0, 1]$, runs an optax optimizer (Adam by default) on
+many starts at once (``vmap`` over the starts), projects back onto the box after every
+step, logs the objective and the projected-gradient norm per step, stops when every
+start has converged, and reports the best design seen (objectives with cliffs make the
+last iterate not always the best).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import sys
+import time
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._analyze import analyze_point, select
+from ._design import Design, normalize, validate
+from ._equilibrium import (
+    CANDIDATE_EMPTY,
+    SolverOptions,
+    _ACTIVE,
+    _N_ACTIVE,
+    _tolerances,
+    equilibria,
+)
+
+#: Design fields that may be varied.
+VARIABLES = ("base", "rho", "stop_left", "stop_right", "l1", "l2", "thickness", "k_a", "k_b")
+#: Objective names.
+OBJECTIVES = ("max-radius", "stiffness", "holding", "immobilized-range")
+
+#: Default box of each variable (the study's box for base and rho).
+DEFAULT_BOUNDS = {
+    "base": (2.0, 14.0),
+    "rho": (0.5, 2.0),
+    "stop_left": (0.0, 1.2),
+    "stop_right": (0.0, 1.2),
+    "l1": (4.0, 20.0),
+    "l2": (4.0, 20.0),
+    "thickness": (0.0, 2.0),
+    "k_a": (0.0, 0.1),
+    "k_b": (0.0, 0.1),
+}
+
+_NO_GRASP = -1.0  # margin where no candidate converged at all
+
+
+# ----------------------------------------------------------------------------- margins
+
+
+def candidate_margins(eq, design: Design, radius):
+    """Grasp margin of every candidate (n,): > 0 exactly where the candidate is a stable equilibrium.
+
+    The smallest of: real contact forces, c_i / l_i, 1 - c_i / l_i, the multipliers of the
+    active constraints, the slacks of the inactive (existing) constraints, the stability
+    margin. Candidates that did not converge get ``-1`` (no gradient).
+    """
+    residual_tol, _ = _tolerances(radius.dtype)
+    conv = (eq.status != CANDIDATE_EMPTY) & (eq.residual < residual_tol * (1 + radius)) & jnp.isfinite(eq.residual)
+    l = jnp.stack([design.l1, design.l2, design.l1, design.l2])
+    c = eq.contact_lengths / l
+    active = jnp.asarray(_ACTIVE)[eq.active_set]  # (n, 3): palm, left, right
+    lam = jnp.concatenate([eq.palm_force[:, None], eq.stop_torques], axis=1)
+    g = jnp.stack(
+        [
+            eq.position[:, 1] - radius,
+            eq.theta[:, 0] - jnp.where(jnp.isfinite(design.stop_left), design.stop_left, 0.0),
+            eq.theta[:, 2] - jnp.where(jnp.isfinite(design.stop_right), design.stop_right, 0.0),
+        ],
+        axis=1,
+    )
+    has = jnp.stack([jnp.array(True), jnp.isfinite(design.stop_left), jnp.isfinite(design.stop_right)])
+    big = jnp.asarray(1e3, radius.dtype)
+    con = jnp.where(active, lam, jnp.where(has[None, :], g, big))
+    parts = jnp.concatenate(
+        [eq.contact_forces, c, 1 - c, con, eq.stability_margin[:, None]],
+        axis=1,
+    )
+    parts = jnp.where(jnp.isfinite(parts), parts, -big)
+    m = jnp.min(parts, axis=1)
+    return jnp.where(conv, m, _NO_GRASP)
+
+
+def grasp_margin(design: Design, radius, options: SolverOptions = SolverOptions(), vertex_only=False):
+    """(m, index): the largest candidate margin and the candidate that attains it (one point)."""
+    eq = equilibria(design, radius, options)
+    m = candidate_margins(eq, design, radius)
+    if vertex_only:
+        m = jnp.where(jnp.asarray(_N_ACTIVE)[eq.active_set] == 2, m, _NO_GRASP)
+    k = jnp.argmax(jax.lax.stop_gradient(m))
+    return m[k], k
+
+
+def _margin_of(design, radius, k, options, vertex_only=False):
+    eq = equilibria(design, radius, options)
+    m = candidate_margins(eq, design, radius)
+    if vertex_only:
+        m = jnp.where(jnp.asarray(_N_ACTIVE)[eq.active_set] == 2, m, _NO_GRASP)
+    return m[k]
+
+
+# ----------------------------------------------------------------------------- max radius
+
+
+class RadiusSearch(NamedTuple):
+    """Static settings of the max-radius search (hashable).
+
+    The scan evaluates ``n_scan`` radii on [r_min, r_max]; each refinement round evaluates
+    ``n_scan`` radii inside the current bracket (one compiled batch shape for both), so
+    ``rounds`` rounds shrink it by ``(n_scan + 1) ** rounds``.
+    """
+
+    r_min: float = 2.0
+    r_max: float = 20.0
+    n_scan: int = 73  # step 0.25 on [2, 20]
+    rounds: int = 5
+    delta: float = 1e-6  # relative offset below r* at which the implicit derivative is taken
+
+
+@functools.lru_cache(maxsize=None)
+def _margin_batch_fn(options: SolverOptions):
+    """jit: margins (S, n) of designs (S,) at radii (S, n)."""
+    one = lambda d, r: grasp_margin(d, r, options)[0]  # noqa: E731
+    return jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, 0)))
+
+
+@functools.lru_cache(maxsize=None)
+def _margin_ratio_fn(options: SolverOptions):
+    """jit: for designs (S,) and radii (S, 2): margins (S, 2) and -dm/d(design) / (dm/dr) (Design of (S, 2))."""
+
+    def one(d, r):
+        m, k = grasp_margin(d, r, options)
+        k = jax.lax.stop_gradient(k)
+
+        def f(d_, r_):
+            return _margin_of(d_, r_, k, options)
+
+        # forward mode: one jvp per design field and one for the radius
+        leaves, tree = jax.tree_util.tree_flatten(d)
+        zeros = [jnp.zeros_like(x) for x in leaves]
+        basis = []
+        for i in range(len(leaves)):
+            t = list(zeros)
+            t[i] = jnp.ones_like(leaves[i])
+            basis.append((jax.tree_util.tree_unflatten(tree, t), jnp.zeros_like(r)))
+        basis.append((jax.tree_util.tree_unflatten(tree, zeros), jnp.ones_like(r)))
+        dirs_d = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[b[0] for b in basis])
+        dirs_r = jnp.stack([b[1] for b in basis])
+        tang = jax.vmap(lambda td, tr: jax.jvp(f, (d, r), (td, tr))[1])(dirs_d, dirs_r)
+        gr = tang[-1]
+        good = (m > 0) & (gr != 0) & jnp.isfinite(gr)
+        ratio = jnp.where(good, -tang[:-1] / jnp.where(good, gr, 1.0), 0.0)
+        ratio = jnp.where(jnp.isfinite(ratio), ratio, 0.0)
+        return m, jax.tree_util.tree_unflatten(tree, list(ratio)), good
+
+    return jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, 0)))
+
+
+def max_radius(designs: Design, search: RadiusSearch = RadiusSearch(), options: SolverOptions = SolverOptions()):
+    """Largest grasped radius r* of a batch of normalized designs (fields of shape (S,)) and d r*/d design.
+
+    Returns (r* (S,), gradient (a Design of (S,) arrays), found (S,)). Where no scanned radius
+    is grasped, r* = r_min and the gradient is 0; where the largest scanned radius grasps,
+    r* = r_max (gradient 0).
+    """
+    designs = jax.tree_util.tree_map(lambda x: jnp.atleast_1d(jnp.asarray(x, jnp.float64)), designs)
+    s = int(designs.base.shape[0])
+    n = search.n_scan
+    margins = _margin_batch_fn(options)
+    radii = np.linspace(search.r_min, search.r_max, n)
+    m = np.asarray(margins(designs, jnp.asarray(np.broadcast_to(radii, (s, n)))))
+    ok = m > 0
+    found = ok.any(axis=1)
+    last = np.where(found, np.max(np.where(ok, np.arange(n), -1), axis=1), 0)
+    at_top = last == n - 1
+    i = np.clip(last, 0, n - 2)
+    lo, hi = radii[i], radii[i + 1]
+    frac = np.arange(1, n + 1) / (n + 1)
+    for _ in range(search.rounds):
+        pts = lo[:, None] + (hi - lo)[:, None] * frac[None, :]
+        good = np.asarray(margins(designs, jnp.asarray(pts))) > 0
+        # the largest grasped point in the bracket; the bracket's upper end does not grasp
+        j = np.max(np.where(good, np.arange(n), -1), axis=1)
+        new_lo = np.where(j >= 0, pts[np.arange(s), np.maximum(j, 0)], lo)
+        new_hi = np.where(j < n - 1, pts[np.arange(s), np.minimum(j + 1, n - 1)], hi)
+        lo, hi = new_lo, new_hi
+    root = 0.5 * (lo + hi)
+    scale = np.maximum(root, 1.0)
+    r12 = np.stack([root - search.delta * scale, root - 4 * search.delta * scale], axis=1)
+    # reuse the (S, n) compiled shape of nothing else: a separate (S, 2) function
+    _, ratio, good = _margin_ratio_fn(options)(designs, jnp.asarray(r12))
+    good = np.asarray(good)
+    use = found & ~at_top
+
+    def combine(g):
+        g = np.asarray(g)
+        # g(delta) = g0 + c sqrt(delta)  ->  g0 = 2 g(delta) - g(4 delta)
+        out = np.where(good[:, 0] & good[:, 1], 2 * g[:, 0] - g[:, 1], np.where(good[:, 0], g[:, 0], 0.0))
+        return jnp.asarray(np.where(use, out, 0.0))
+
+    grad = jax.tree_util.tree_map(combine, ratio)
+    value = np.where(found, np.where(at_top, radii[-1], root), radii[0])
+    return jnp.asarray(value), grad, found
+
+
+# ----------------------------------------------------------------------------- point objectives
+
+
+def _point_value(design, radius, kind, options, penalty, log):
+    a = analyze_point(design, radius, options)
+    found = a.outcome != 4
+    m = jnp.max(candidate_margins(a.equilibria, design, radius))
+    if kind == "stiffness":
+        q = a.Q_k
+        q = jnp.log(jnp.where(found & (q > 0), q, 1.0)) if log else q
+        good = found & jnp.isfinite(q) & ((a.Q_k > 0) | ~log)
+    else:  # holding
+        q = a.holding_force[3]
+        good = found & (a.outcome == 3) & jnp.isfinite(q)
+        m = jnp.where(found & (a.outcome != 3), jnp.minimum(m, 0.0) - 1e-3, m)
+    return jnp.where(good, jnp.where(good, q, 0.0), penalty * jnp.minimum(m, 0.0))
+
+
+def _range_value(design, radii, options, tau):
+    def one(r):
+        m, _ = grasp_margin(design, r, options, vertex_only=True)
+        return jax.nn.sigmoid(m / tau)
+
+    s = jax.vmap(one)(radii)
+    dr = (radii[-1] - radii[0]) / max(radii.shape[0] - 1, 1)
+    return jnp.sum(s) * dr
+
+
+class Objective(NamedTuple):
+    """A weighted sum of objective terms (hashable: a static argument of the jitted step).
+
+    terms     tuple of (name, weight)
+    radii     radii for stiffness / holding (the mean over them is taken)
+    log       stiffness as log Q_k
+    penalty   weight of the margin penalty where a design does not grasp
+    range_radii   (start, stop, n) radius grid of ``immobilized-range``
+    tau       temperature of its sigmoid
+    search    :class:`RadiusSearch` of ``max-radius``
+    options   :class:`SolverOptions` of the equilibrium search
+    """
+
+    terms: tuple = (("max-radius", 1.0),)
+    radii: tuple = (8.0,)
+    log: bool = False
+    penalty: float = 1.0
+    range_radii: tuple = (4.0, 12.0, 41)
+    tau: float = 0.01
+    search: RadiusSearch = RadiusSearch()
+    options: SolverOptions = SolverOptions()
+
+
+def parse_objective(spec: str) -> tuple:
+    """``"max-radius"`` or ``"max-radius:1,stiffness:10"`` -> ((name, weight), ...); ValueError naming ``objective``."""
+    if not isinstance(spec, str) or not spec.strip():
+        raise ValueError(f"invalid objective: must be one of {', '.join(OBJECTIVES)} (got {spec!r})")
+    terms = []
+    for part in spec.split(","):
+        name, _, w = part.strip().partition(":")
+        name = name.strip()
+        if name not in OBJECTIVES:
+            raise ValueError(f"invalid objective: {name!r} is not one of {', '.join(OBJECTIVES)}")
+        try:
+            weight = float(w) if w.strip() else 1.0
+        except ValueError:
+            raise ValueError(f"invalid objective: weight of {name!r} must be a number (got {w!r})") from None
+        if not math.isfinite(weight):
+            raise ValueError(f"invalid objective: weight of {name!r} must be finite (got {w!r})")
+        terms.append((name, weight))
+    return tuple(terms)
+
+
+@functools.lru_cache(maxsize=None)
+def _point_objective_fn(name: str, options: SolverOptions, penalty: float, log: bool, tau: float):
+    """jit: value (S,) and gradient (Design of (S,)) of one non-max-radius term for designs (S,) and radii (n,).
+
+    The radii are a traced argument: every radius list of one length shares one compilation.
+    """
+    if name in ("stiffness", "holding"):
+
+        def f(d, rr):
+            return jnp.mean(jax.vmap(lambda r: _point_value(d, r, name, options, penalty, log))(rr))
+
+    else:
+
+        def f(d, rr):
+            return _range_value(d, rr, options, tau)
+
+    return jax.jit(jax.vmap(jax.value_and_grad(f), in_axes=(0, None)))
+
+
+def evaluate(designs: Design, objective: Objective):
+    """Objective (S,) and its gradient (a Design of (S,) arrays) at a batch of normalized designs (fields (S,))."""
+    designs = jax.tree_util.tree_map(lambda x: jnp.atleast_1d(jnp.asarray(x, jnp.float64)), designs)
+    total = jnp.zeros_like(designs.base)
+    grad = jax.tree_util.tree_map(jnp.zeros_like, designs)
+    for name, w in objective.terms:
+        if name == "max-radius":
+            v, g, _ = max_radius(designs, objective.search, objective.options)
+        else:
+            fn = _point_objective_fn(name, objective.options, objective.penalty, objective.log, objective.tau)
+            if name == "immobilized-range":
+                a, b, n = objective.range_radii
+                rr = jnp.linspace(a, b, int(n))
+            else:
+                rr = jnp.asarray(objective.radii, jnp.float64)
+            v, g = fn(designs, rr)
+        total = total + w * v
+        grad = jax.tree_util.tree_map(lambda a, b: a + w * b, grad, g)
+    return total, grad
+
+
+# ----------------------------------------------------------------------------- optimizer
+
+
+class OptimizeResult(NamedTuple):
+    """Outcome of :func:`optimize`.
+
+    design      the best design found (all parameters; plain floats, None for absent stops)
+    value       its objective
+    gradient    d objective / d variable at it (dict over the varied variables)
+    history     best objective over the starts, per step
+    grad_norm   projected-gradient norm (box-normalized units) of the best start, per step
+    values      (steps, starts) objective of every start at every step
+    starts      (starts, n_vars) initial points; ``final`` the last iterates
+    converged   every start met the convergence test before the step limit
+    steps       number of steps taken
+    """
+
+    objective: str
+    design: dict
+    value: float
+    gradient: dict
+    history: list
+    grad_norm: list
+    values: np.ndarray
+    starts: np.ndarray
+    final: np.ndarray
+    converged: bool
+    steps: int
+
+
+def parse_bounds(items, vary) -> dict:
+    """``["base=2:14", "rho=0.5:2"]`` -> {name: (lo, hi)}; defaults for unlisted varied variables."""
+    bounds = {}
+    for item in items or []:
+        if not isinstance(item, str) or "=" not in item:
+            raise ValueError(f"invalid bounds: {item!r} must be NAME=LO:HI")
+        name, _, rng = item.partition("=")
+        name = name.strip()
+        if name not in VARIABLES:
+            raise ValueError(f"invalid bounds: unknown variable {name!r} (allowed: {', '.join(VARIABLES)})")
+        if name not in vary:
+            raise ValueError(f"invalid bounds: {name!r} is not a varied variable (--vary {','.join(vary)})")
+        parts = rng.split(":")
+        if len(parts) != 2:
+            raise ValueError(f"invalid bounds of {name}: {rng!r} must be LO:HI")
+        try:
+            lo, hi = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise ValueError(f"invalid bounds of {name}: {rng!r} must be two numbers LO:HI") from None
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise ValueError(f"invalid bounds of {name}: {rng!r} must be finite")
+        if not lo < hi:
+            raise ValueError(f"invalid bounds of {name}: empty or inverted interval {lo}:{hi} (need LO < HI)")
+        bounds[name] = (lo, hi)
+    for name in vary:
+        bounds.setdefault(name, DEFAULT_BOUNDS[name])
+    for name, (lo, hi) in bounds.items():
+        if name in ("base", "rho", "l1", "l2") and lo <= 0:
+            raise ValueError(f"invalid bounds of {name}: must be > 0 (got {lo}:{hi})")
+        if name in ("thickness", "k_a", "k_b") and lo < 0:
+            raise ValueError(f"invalid bounds of {name}: must be >= 0 (got {lo}:{hi})")
+        if name in ("stop_left", "stop_right") and (lo < 0 or hi >= math.pi / 2):
+            raise ValueError(f"invalid bounds of {name}: must lie in [0, pi/2) (got {lo}:{hi})")
+    return bounds
+
+
+def parse_vary(vary) -> tuple:
+    names = tuple(v.strip() for v in (vary.split(",") if isinstance(vary, str) else vary))
+    if not names or any(not n for n in names):
+        raise ValueError(f"invalid vary: must be a comma-separated list of {', '.join(VARIABLES)} (got {vary!r})")
+    for n in names:
+        if n not in VARIABLES:
+            raise ValueError(f"invalid vary: unknown variable {n!r} (allowed: {', '.join(VARIABLES)})")
+    if len(set(names)) != len(names):
+        raise ValueError(f"invalid vary: repeated variable in {vary!r}")
+    return names
+
+
+@functools.lru_cache(maxsize=None)
+def _update_fn(optimizer_name: str, learning_rate: float, steps: int, decay: float):
+    import optax
+
+    lr = learning_rate if decay >= 1 else optax.cosine_decay_schedule(learning_rate, max(steps, 1), alpha=decay)
+    opt = _make_optimizer(optimizer_name, lr)
+
+    def update(u, state, gu):
+        updates, state = opt.update(-gu, state, u)  # maximize
+        return jnp.clip(optax.apply_updates(u, updates), 0.0, 1.0), state
+
+    return opt, jax.jit(jax.vmap(update))
+
+
+def _evaluate_u(u, lo, hi, template, vary, objective):
+    """Objective (S,) and gradient in box-normalized units (S, n_vars) at u (S, n_vars)."""
+    x = lo[None, :] + np.asarray(u) * (hi - lo)[None, :]
+    s = x.shape[0]
+    fields = {k: jnp.broadcast_to(v, (s,)) for k, v in template._asdict().items()}
+    fields.update({n: jnp.asarray(x[:, i]) for i, n in enumerate(vary)})
+    v, g = evaluate(Design(**fields), objective)
+    gu = np.stack([np.asarray(getattr(g, n)) for n in vary], axis=1) * (hi - lo)[None, :]
+    return np.asarray(v), np.where(np.isfinite(gu), gu, 0.0)
+
+
+def _make_optimizer(name: str, learning_rate: float):
+    import optax
+
+    makers = {"adam": optax.adam, "sgd": optax.sgd, "adamw": optax.adamw, "rmsprop": optax.rmsprop, "adabelief": optax.adabelief}
+    if name not in makers:
+        raise ValueError(f"invalid optimizer: {name!r} is not one of {', '.join(makers)}")
+    return makers[name](learning_rate)
+
+
+def _check_positive_int(name, v, minimum=1):
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < minimum:
+        raise ValueError(f"invalid {name}: must be an integer >= {minimum} (got {v!r})")
+
+
+def optimize(
+    objective="max-radius",
+    vary=("base", "rho"),
+    bounds=None,
+    *,
+    design: Design | None = None,
+    starts: int = 16,
+    steps: int = 40,
+    learning_rate: float = 0.03,
+    decay: float = 0.1,
+    optimizer: str = "adam",
+    radii=(8.0,),
+    log: bool = False,
+    penalty: float = 1.0,
+    search: RadiusSearch = RadiusSearch(),
+    options: SolverOptions = SolverOptions(),
+    range_radii=(4.0, 12.0, 41),
+    seed: int = 0,
+    init=None,
+    gtol: float = 1e-4,
+    ftol: float = 1e-6,
+    patience: int = 5,
+    progress=None,
+) -> OptimizeResult:
+    """Maximize ``objective`` over the variables ``vary`` in the box ``bounds``.
+
+    objective   name or weighted sum (``"max-radius"``, ``"stiffness:1,holding:2"``)
+    vary        variables (subset of :data:`VARIABLES`), tuple or comma-separated string
+    bounds      {name: (lo, hi)} or a list of ``"name=lo:hi"`` strings; missing -> :data:`DEFAULT_BOUNDS`
+    design      the fixed parameters (default :class:`Design`\\ ()); varying a stop needs no stop set here
+    starts      number of starts (uniform random in the box, ``seed``), or pass ``init`` (starts, n_vars)
+    steps       step limit; convergence: every start's projected gradient norm < ``gtol`` or its
+                objective changed by < ``ftol`` (relative) for ``patience`` steps
+    learning_rate   optax step size in box-normalized units; ``decay`` < 1: cosine decay to
+                ``decay * learning_rate`` over ``steps`` (settles at kinks and cliff edges)
+    progress    callable(step, best, grad_norm) called after every step (the CLI prints to stderr)
+    """
+    terms = parse_objective(objective) if isinstance(objective, str) else tuple(objective)
+    vary = parse_vary(vary)
+    if isinstance(bounds, dict):
+        items = [f"{k}={lo}:{hi}" for k, (lo, hi) in bounds.items()]
+    else:
+        items = bounds
+    box = parse_bounds(items, vary)
+    if init is None:
+        _check_positive_int("starts", starts)
+    _check_positive_int("steps", steps, 0)
+    if not (isinstance(learning_rate, (int, float)) and math.isfinite(learning_rate) and learning_rate > 0):
+        raise ValueError(f"invalid learning_rate: must be a finite number > 0 (got {learning_rate!r})")
+    radii = tuple(float(r) for r in np.atleast_1d(np.asarray(radii, dtype=float)))
+    needs_radius = any(n in ("stiffness", "holding") for n, _ in terms)
+    if needs_radius:
+        if not radii or not all(math.isfinite(r) and r > 0 for r in radii):
+            raise ValueError(f"invalid radius: must be finite numbers > 0 (got {radii!r})")
+    design = Design() if design is None else design
+    validate(design)
+    # a varied stop must exist in the template
+    fill = {n: 0.5 * (box[n][0] + box[n][1]) for n in vary}
+    template = normalize(design._replace(**fill))
+    lo = np.asarray([box[n][0] for n in vary], dtype=float)
+    hi = np.asarray([box[n][1] for n in vary], dtype=float)
+    if init is not None:
+        x0 = np.atleast_2d(np.asarray(init, dtype=float))
+        if x0.shape[1] != len(vary):
+            raise ValueError(f"invalid init: must have {len(vary)} columns (got shape {x0.shape})")
+        if np.any(x0 < np.asarray(lo)) or np.any(x0 > np.asarray(hi)):
+            raise ValueError("invalid init: start points must lie inside the bounds")
+        u0 = (x0 - np.asarray(lo)) / np.asarray(hi - lo)
+    else:
+        rng = np.random.default_rng(seed)
+        # stratified (Latin hypercube) starts
+        u0 = np.stack([(rng.permutation(starts) + rng.uniform(size=starts)) / starts for _ in vary], axis=1)
+    obj = Objective(
+        terms=terms, radii=radii, log=bool(log), penalty=float(penalty), range_radii=tuple(range_radii), search=search, options=options
+    )
+    opt, update = _update_fn(optimizer, float(learning_rate), int(steps), float(decay))
+    lo, hi = np.asarray(lo), np.asarray(hi)
+    u = jnp.asarray(u0, dtype=jnp.float64)
+    state = jax.vmap(opt.init)(u)
+    n = u.shape[0]
+    best_v, best_u, best_g = -np.inf, np.asarray(u[0]), np.zeros(len(vary))
+    history, grad_norm, values = [], [], []
+    calm = np.zeros(n, dtype=int)
+    prev = None
+    converged = False
+    done = 0
+    for k in range(steps + 1):
+        u_now = np.asarray(u)
+        v, gu = _evaluate_u(u_now, lo, hi, template, vary, obj)
+        # projected gradient: components pushing out of the box at an active bound vanish
+        pg = np.where(((u_now <= 0) & (gu < 0)) | ((u_now >= 1) & (gu > 0)), 0.0, gu)
+        pgn = np.linalg.norm(pg, axis=1)
+        score = np.where(np.isfinite(v), v, -np.inf)
+        i = int(np.argmax(score))
+        if score[i] > best_v:
+            best_v, best_u, best_g = float(v[i]), u_now[i], gu[i]
+        if k == steps:  # the last iterate is scored, not updated
+            break
+        values.append(v)
+        history.append(float(np.max(score)))
+        grad_norm.append(float(pgn[i]))
+        done = k + 1
+        if progress is not None:
+            progress(k + 1, float(best_v), float(pgn[i]))
+        if prev is not None:
+            small = np.abs(v - prev) <= ftol * (1 + np.abs(v))
+            calm = np.where(small, calm + 1, 0)
+        prev = v
+        if np.all((pgn < gtol) | (calm >= patience)):
+            converged = True
+            break
+        u, state = update(u, state, jnp.asarray(gu))
+    v_best, g_best = best_v, best_g[None]
+    x_best = np.asarray(lo) + best_u * np.asarray(hi - lo)
+    g_x = np.asarray(g_best)[0] / np.asarray(hi - lo)
+    final_design = design._replace(**{nm: float(x_best[j]) for j, nm in enumerate(vary)})
+    out = {}
+    for name, val in final_design._asdict().items():
+        out[name] = None if val is None else float(val)
+    name = ",".join(f"{a}:{b:g}" if len(terms) > 1 or b != 1 else a for a, b in terms)
+    return OptimizeResult(
+        objective=name,
+        design=out,
+        value=float(v_best),
+        gradient={nm: float(g_x[j]) for j, nm in enumerate(vary)},
+        history=history,
+        grad_norm=grad_norm,
+        values=np.asarray(values).reshape(len(values), n),
+        starts=np.asarray(lo) + u0 * np.asarray(hi - lo),
+        final=np.asarray(lo) + np.asarray(u) * np.asarray(hi - lo),
+        converged=converged,
+        steps=done,
+    )
+
+
+# ----------------------------------------------------------------------------- CLI
+
+
+def add_optimize_command(subparsers) -> None:
+    """Register ``gripdesign optimize`` on an argparse subparsers object."""
+    p = subparsers.add_parser("optimize", help="gradient-based design optimization")
+    p.add_argument("--objective", required=True, help=f"one of {', '.join(OBJECTIVES)}, or a weighted sum NAME:W,NAME:W")
+    p.add_argument("--vary", required=True, help=f"comma-separated variables from {', '.join(VARIABLES)}")
+    p.add_argument("--bounds", nargs="*", default=[], metavar="NAME=LO:HI", help="box bounds (defaults: the study's box)")
+    p.add_argument("--starts", type=int, default=16, help="number of starts (default 16)")
+    p.add_argument("--steps", type=int, default=40, help="step limit (default 40)")
+    p.add_argument("--lr", type=float, default=0.03, help="learning rate in box-normalized units (default 0.03)")
+    p.add_argument("--optimizer", default="adam", help="optax optimizer: adam (default), sgd, adamw, rmsprop, adabelief")
+    p.add_argument("--radius", type=float, nargs="+", default=[8.0], help="object radius/radii for stiffness and holding (default 8)")
+    p.add_argument("--log", action="store_true", help="stiffness as log Q_k")
+    p.add_argument("--base", type=float, default=6.0, help="fixed base where not varied (default 6)")
+    p.add_argument("--rho", type=float, default=1.0, help="fixed rho where not varied (default 1)")
+    p.add_argument("--stops", type=float, nargs=2, metavar=("LEFT", "RIGHT"), help="fixed proximal joint stops [rad]")
+    p.add_argument("--l1", type=float, default=12.0)
+    p.add_argument("--l2", type=float, default=12.0)
+    p.add_argument("--thickness", type=float, default=0.5)
+    p.add_argument("--ka", type=float, default=0.0)
+    p.add_argument("--kb", type=float, default=0.0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=handler)
+
+
+def handler(args) -> int:
+    """Run ``gripdesign optimize``; 0 on success, 2 (one line on stderr) on bad input."""
+    try:
+        left, right = args.stops if args.stops else (None, None)
+        design = Design(
+            base=args.base, rho=args.rho, l1=args.l1, l2=args.l2, thickness=args.thickness, k_a=args.ka, k_b=args.kb, stop_left=left, stop_right=right
+        )
+        terms = parse_objective(args.objective)
+        vary = parse_vary(args.vary)
+        parse_bounds(args.bounds, vary)
+        _check_positive_int("starts", args.starts)
+        _check_positive_int("steps", args.steps, 0)
+        validate(design)
+        t0 = time.time()
+
+        def progress(k, best, g):
+            print(f"step {k:4d}/{args.steps}  best {best:.6g}  |grad| {g:.3g}  ({time.time() - t0:.0f} s)", file=sys.stderr, flush=True)
+
+        print(f"optimizing {args.objective} over {','.join(vary)} with {args.starts} starts (first step compiles)...", file=sys.stderr, flush=True)
+        res = optimize(
+            terms,
+            vary,
+            args.bounds,
+            design=design,
+            starts=args.starts,
+            steps=args.steps,
+            learning_rate=args.lr,
+            optimizer=args.optimizer,
+            radii=tuple(args.radius),
+            log=args.log,
+            seed=args.seed,
+            progress=progress,
+        )
+    except ValueError as exc:
+        print(f"gripdesign: error: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(result_to_dict(res), allow_nan=False))
+    else:
+        print(format_result(res))
+    return 0
+
+
+def _finite(x):
+    return x if x is None or math.isfinite(x) else None
+
+
+def result_to_dict(res: OptimizeResult) -> dict:
+    return {
+        "objective": res.objective,
+        "design": {k: _finite(v) for k, v in res.design.items()},
+        "value": _finite(res.value),
+        "gradient": {k: _finite(v) for k, v in res.gradient.items()},
+        "history": [_finite(v) for v in res.history],
+        "grad_norm": [_finite(v) for v in res.grad_norm],
+        "converged": bool(res.converged),
+        "steps": res.steps,
+    }
+
+
+def format_result(res: OptimizeResult) -> str:
+    lines = [f"objective    {res.objective}", f"value        {res.value:.6g}"]
+    lines.append("design       " + ", ".join(f"{k} = {'none' if v is None else f'{v:.4f}'}" for k, v in res.design.items()))
+    lines.append("gradient     " + ", ".join(f"d/d{k} = {v:.4g}" for k, v in res.gradient.items()))
+    lines.append(f"steps        {res.steps} ({'converged' if res.converged else 'step limit reached'})")
+    if res.history:
+        lines.append(f"history      first {res.history[0]:.6g} -> last {res.history[-1]:.6g}")
+    return "\n".join(lines)

@@ -1,0 +1,112 @@
+"""Figures: drawings of the hand at equilibrium and the study's maps (matplotlib, imported here only)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._design import Design, normalize
+from ._equilibrium import ACTIVE_SET_NAMES, OUTCOMES
+from ._geometry import hand_geometry
+
+# Okabe-Ito: distinguishable with the common colour-vision deficiencies
+OKABE_ITO = ("#000000", "#E69F00", "#56B4E9", "#009E73", "#F0E442", "#0072B2", "#D55E00", "#CC79A7")
+
+
+def _capsule(ax, a, b, radius, **kw):
+    import matplotlib.patches as mpatches
+
+    a, b = np.asarray(a), np.asarray(b)
+    d = b - a
+    length = np.hypot(*d)
+    u = d / length if length > 0 else np.array([1.0, 0.0])
+    n = np.array([-u[1], u[0]])
+    angles = np.linspace(0, np.pi, 16)
+    cap_b = [b + radius * (np.cos(t) * (-n) + np.sin(t) * u) for t in angles]
+    cap_a = [a + radius * (np.cos(t) * n + np.sin(t) * (-u)) for t in angles]
+    ax.add_patch(mpatches.Polygon(np.asarray(cap_b + cap_a), closed=True, **kw))
+
+
+def draw_grasp(ax, design: Design, radius, result=None, *, title=None, force_scale=None):
+    """Draw the hand, the disc and the contact forces of ``result`` (an unbatched Analysis) to scale.
+
+    Links are drawn as capsules of half-width t around their axes; arrows are the real
+    contact forces on the disc (and the palm reaction), scaled to a common length.
+    """
+    import matplotlib.patches as mpatches
+
+    from ._analyze import analyze
+
+    if result is None:
+        result = analyze(design, radius)
+    d = normalize(design)
+    t = float(d.thickness)
+    outcome = OUTCOMES[int(result.outcome)]
+    half = float(d.base) / 2
+    span = half + float(d.l1) + float(d.l2)
+    ax.add_patch(mpatches.Rectangle((-span, -1.2), 2 * span, 1.2, facecolor="#dddddd", edgecolor="#555555", hatch="//", lw=0.8))
+    if outcome == "failed":
+        ax.text(0, radius + 2, "no stable grasp\n(four-contact model)", ha="center", va="center", fontsize=10)
+        ax.add_patch(mpatches.Circle((0, radius + 10), radius, fill=False, ls="--", ec=OKABE_ITO[5]))
+        for j in (-half, half):
+            ax.plot([j], [0], "o", color="k", ms=5)
+    else:
+        p = np.asarray(result.position, dtype=float)
+        geom = hand_geometry(result.position, d, radius)
+        joints = np.asarray(geom.joint)
+        tips = np.asarray(geom.tip)
+        segments = [(joints[0], joints[1]), (joints[1], tips[0]), (joints[2], joints[3]), (joints[3], tips[1])]
+        for k, (a, b) in enumerate(segments):
+            _capsule(ax, a, b, max(t, 0.05), facecolor=OKABE_ITO[2] if k < 2 else OKABE_ITO[1], edgecolor="k", lw=0.8, alpha=0.9)
+        ax.plot(joints[:, 0], joints[:, 1], "o", color="k", ms=4, zorder=5)
+        ax.add_patch(mpatches.Circle(p, radius, facecolor="#f4f4f4", edgecolor="k", lw=1.2, zorder=3))
+        ax.plot(*p, "+", color="k", ms=8, zorder=4)
+        # stops: a short line at theta_lim from each proximal joint
+        for stop, j, sgn in ((d.stop_left, joints[0], -1.0), (d.stop_right, joints[2], 1.0)):
+            if np.isfinite(float(stop)):
+                th = float(stop)
+                e = j + 3.0 * np.array([sgn * np.cos(th), np.sin(th)])
+                ax.plot([j[0], e[0]], [j[1], e[1]], color=OKABE_ITO[6], lw=2.5, zorder=2)
+        normals = np.asarray(geom.normal)
+        forces = np.asarray(result.contact_forces, dtype=float)
+        palm = float(result.palm_force)
+        fmax = max(np.max(np.abs(forces)), abs(palm), 1e-12)
+        scale = force_scale if force_scale is not None else 0.35 * radius / fmax
+        for k in range(4):
+            contact = p - radius * normals[k]
+            vec = forces[k] * normals[k] * scale
+            ax.annotate("", xy=contact + vec, xytext=contact, arrowprops=dict(arrowstyle="-|>", color=OKABE_ITO[6], lw=1.6), zorder=6)
+            ax.text(*(contact + vec * 1.1), f"{forces[k]:.3f}", fontsize=7, color=OKABE_ITO[6], ha="center", va="center", zorder=7)
+        if palm > 0:
+            base_pt = np.array([p[0], 0.0])
+            ax.annotate("", xy=base_pt + np.array([0, palm * scale]), xytext=base_pt, arrowprops=dict(arrowstyle="-|>", color=OKABE_ITO[3], lw=1.6), zorder=6)
+            ax.text(p[0] + 0.6, palm * scale * 0.5, f"palm {palm:.3f}", fontsize=7, color=OKABE_ITO[3])
+    stops = "" if not np.isfinite(float(d.stop_left)) else f", stops {float(d.stop_left):.2f}/{float(d.stop_right):.2f}"
+    active = ""
+    if int(result.selected) >= 0:
+        active = f" ({ACTIVE_SET_NAMES[int(result.equilibria.active_set[int(result.selected)])]})"
+    ax.set_title(title or f"{outcome}{active}\n$O_r$={radius:g}, $b_r$={float(d.base):g}, $\\rho$={float(d.rho):g}{stops}", fontsize=9)
+    ax.set_aspect("equal")
+    ax.set_xlim(-span - 1, span + 1)
+    top = 2 * radius + 14
+    if outcome != "failed":
+        top = max(float(np.max(tips[:, 1])), float(np.max(joints[:, 1])), p[1] + radius) + 2
+    ax.set_ylim(-1.5, top)
+    ax.set_xlabel("x [$r_1$]")
+    ax.set_ylabel("y [$r_1$]")
+    return ax
+
+
+def draw_figure(design: Design, radius, path, result=None):
+    """One drawing to ``path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 6), dpi=150)
+    draw_grasp(ax, design, radius, result)
+    ax.text(0.01, 0.01, "arrows: real contact forces on the disc (units of T)", transform=ax.transAxes, fontsize=7, color="#444444")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
