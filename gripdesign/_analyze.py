@@ -137,6 +137,19 @@ def broadcast_inputs(design: Design, radius, dtype=None):
     return d, jnp.broadcast_to(r, shape), shape
 
 
+def shard_batch(*trees):
+    """Place arrays whose leading axis is the batch across every visible device (when it divides evenly).
+
+    ``analyze`` and ``sweep`` both go through here, so equal batch sizes share one compilation.
+    """
+    devices = jax.devices()
+    n = jax.tree_util.tree_leaves(trees)[0].shape[0]
+    if n % len(devices):
+        return trees
+    mesh = jax.sharding.Mesh(np.asarray(devices), ("batch",))
+    return jax.device_put(trees, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch")))
+
+
 #: Smallest compiled batch: scalars and small batches all share one compilation.
 MIN_BUCKET = 16
 
@@ -167,5 +180,5 @@ def analyze(design: Design, radius, *, options: SolverOptions | None = None, dty
     take = jnp.minimum(jnp.arange(padded), max(n - 1, 0))
     flat_d = Design(*(f.reshape(n)[take] if n else jnp.full(padded, 1.0, f.dtype) for f in d))
     flat_r = r.reshape(n)[take] if n else jnp.full(padded, 1.0, r.dtype)
-    flat = _analyze_flat(flat_d, flat_r, options)
+    flat = _analyze_flat(*shard_batch(flat_d, flat_r), options)
     return jax.tree_util.tree_map(lambda a: a[:n].reshape(shape + a.shape[1:]), flat)

@@ -84,6 +84,24 @@ DEFAULT_BOUNDS = {
 
 _NO_GRASP = -1.0  # margin where no candidate converged at all
 
+#: Every batched evaluation runs in chunks of this many designs (padded), so that any
+#: number of starts shares one compilation per function (XLA compiles are slow here).
+CHUNK = 4
+
+
+def _chunked(fn, designs: Design, *args):
+    """Apply a jitted ``fn(designs (CHUNK,), *args)`` to designs of any batch size; ``args`` are per-design arrays."""
+    s = int(designs.base.shape[0])
+    outs = []
+    for start in range(0, s, CHUNK):
+        take = np.minimum(np.arange(start, start + CHUNK), s - 1)
+        sub = jax.tree_util.tree_map(lambda x: x[take], designs)
+        sub_args = [np.asarray(a)[take] for a in args]
+        out = fn(sub, *sub_args)
+        keep = min(CHUNK, s - start)
+        outs.append(jax.tree_util.tree_map(lambda x: np.asarray(x)[:keep], out))
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=0), *outs)
+
 
 # ----------------------------------------------------------------------------- margins
 
@@ -208,7 +226,7 @@ def max_radius(designs: Design, search: RadiusSearch = RadiusSearch(), options: 
     n = search.n_scan
     margins = _margin_batch_fn(options)
     radii = np.linspace(search.r_min, search.r_max, n)
-    m = np.asarray(margins(designs, jnp.asarray(np.broadcast_to(radii, (s, n)))))
+    m = _chunked(margins, designs, np.ascontiguousarray(np.broadcast_to(radii, (s, n))))
     ok = m > 0
     found = ok.any(axis=1)
     last = np.where(found, np.max(np.where(ok, np.arange(n), -1), axis=1), 0)
@@ -218,7 +236,7 @@ def max_radius(designs: Design, search: RadiusSearch = RadiusSearch(), options: 
     frac = np.arange(1, n + 1) / (n + 1)
     for _ in range(search.rounds):
         pts = lo[:, None] + (hi - lo)[:, None] * frac[None, :]
-        good = np.asarray(margins(designs, jnp.asarray(pts))) > 0
+        good = _chunked(margins, designs, pts) > 0
         # the largest grasped point in the bracket; the bracket's upper end does not grasp
         j = np.max(np.where(good, np.arange(n), -1), axis=1)
         new_lo = np.where(j >= 0, pts[np.arange(s), np.maximum(j, 0)], lo)
@@ -228,7 +246,7 @@ def max_radius(designs: Design, search: RadiusSearch = RadiusSearch(), options: 
     scale = np.maximum(root, 1.0)
     r12 = np.stack([root - search.delta * scale, root - 4 * search.delta * scale], axis=1)
     # reuse the (S, n) compiled shape of nothing else: a separate (S, 2) function
-    _, ratio, good = _margin_ratio_fn(options)(designs, jnp.asarray(r12))
+    _, ratio, good = _chunked(_margin_ratio_fn(options), designs, r12)
     good = np.asarray(good)
     use = found & ~at_top
 
@@ -348,7 +366,7 @@ def evaluate(designs: Design, objective: Objective):
                 rr = jnp.linspace(a, b, int(n))
             else:
                 rr = jnp.asarray(objective.radii, jnp.float64)
-            v, g = fn(designs, rr)
+            v, g = _chunked(lambda d, fn=fn, rr=rr: fn(d, rr), designs)
         total = total + w * v
         grad = jax.tree_util.tree_map(lambda a, b: a + w * b, grad, g)
     return total, grad

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import jax
 import numpy as np
 
 from ._design import Design
@@ -25,7 +26,8 @@ class Grids(NamedTuple):
     immobilized_bases: tuple = (9.0, 6.0, 4.0)
 
 
-CHUNK = 4096
+#: Every study runs in chunks of exactly this size: one compilation serves them all.
+CHUNK = 1024
 
 #: The configurations drawn for study 5.
 DRAWINGS = (
@@ -49,7 +51,7 @@ def _plt():
 
 def study1(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None):
     plt = _plt()
-    df = sweep(grids.radii, grids.bases, grids.rhos, chunk_size=chunk_size, progress=progress)
+    df = sweep(grids.radii, grids.bases, grids.rhos, chunk_size=chunk_size, progress=progress, exact_chunks=True)
     gr = grasp_range(df)[["base", "rho", "max_radius", "n_graspable", "graspable_radii"]]
     gr = gr.assign(graspable_radii=[" ".join(f"{r:g}" for r in v) for v in gr.graspable_radii])
     gr.to_csv(out / "study1_max_radius.csv", index=False)
@@ -75,7 +77,7 @@ def study1(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None):
 
 def study2(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None):
     plt = _plt()
-    df = sweep(list(grids.qk_radii), 9.0, grids.qk_rhos, chunk_size=chunk_size, progress=progress)
+    df = sweep(list(grids.qk_radii), 9.0, grids.qk_rhos, chunk_size=chunk_size, progress=progress, exact_chunks=True)
     table = df[["radius", "rho", "outcome", "Q_k"]]
     table.to_csv(out / "study2_qk.csv", index=False)
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=150)
@@ -102,7 +104,7 @@ def _immobilized_figure(out: Path, grids, name, bases, stops, title, chunk_size,
     plt = _plt()
     frames = []
     for b in bases:
-        frames.append(sweep(grids.radii, b, grids.rhos, stops=stops, chunk_size=chunk_size, progress=progress))
+        frames.append(sweep(grids.radii, b, grids.rhos, stops=stops, chunk_size=chunk_size, progress=progress, exact_chunks=True))
     import pandas as pd
 
     df = pd.concat(frames, ignore_index=True)
@@ -137,7 +139,7 @@ def study4(out, grids=Grids(), chunk_size=CHUNK, progress=None):
     return _immobilized_figure(out, grids, "study4_immobilized", (6.0,), (0.60, 0.55), title, chunk_size, progress)
 
 
-def study5(out: Path):
+def study5(out: Path, chunk_size=CHUNK):
     import pandas as pd
 
     from ._analyze import analyze
@@ -146,8 +148,16 @@ def study5(out: Path):
     plt = _plt()
     fig, axes = plt.subplots(2, 3, figsize=(13, 9), dpi=130)
     rows = []
-    for ax, (label, r, d) in zip(axes.ravel(), DRAWINGS):
-        a = analyze(d, r)
+    # all drawings in one batch of the studies' chunk size (no extra compilation)
+    def value(d, k):
+        v = getattr(d, k)
+        return -np.inf if v is None else float(v)
+
+    fields = {k: np.resize(np.asarray([value(d, k) for _, _, d in DRAWINGS]), chunk_size) for k in Design._fields}
+    radii = np.resize(np.asarray([r for _, r, _ in DRAWINGS]), chunk_size)
+    batch = analyze(Design(**fields), radii)
+    for k, (ax, (label, r, d)) in enumerate(zip(axes.ravel(), DRAWINGS)):
+        a = jax.tree_util.tree_map(lambda x: x[k], batch)
         draw_grasp(ax, d, r, a)
         rec = to_dict(a)
         rows.append(
@@ -176,7 +186,7 @@ def reproduce(out_dir, grids: Grids = Grids(), chunk_size=CHUNK, progress=None, 
         paths += files
         log(f"study {k}: {time.perf_counter() - t:6.1f} s -> " + ", ".join(str(f) for f in files))
     t = time.perf_counter()
-    files, _ = study5(out)
+    files, _ = study5(out, chunk_size)
     paths += files
     log(f"study 5: {time.perf_counter() - t:6.1f} s -> " + ", ".join(str(f) for f in files))
     return paths

@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._analyze import _analyze_flat, bucket_size
+from ._analyze import _analyze_flat, bucket_size, shard_batch
 from ._design import NO_STOP, Design, normalize, validate
 from ._equilibrium import ACTIVE_SET_NAMES, OUTCOMES, STATUSES, SolverOptions
 
@@ -162,22 +162,14 @@ def _row_fields(a) -> dict:
     return out
 
 
-def _mesh_sharding():
-    devices = jax.devices()
-    mesh = jax.sharding.Mesh(np.asarray(devices), ("batch",))
-    return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch")), len(devices)
-
-
 def _analyze_chunk(cols, start, stop, chunk_size, options, dtype):
-    sharding, n_dev = _mesh_sharding()
     size = chunk_size
     idx = np.minimum(np.arange(start, start + size), stop - 1)  # pad with the last row
     fields = {k: cols[k][idx] for k in INPUT_COLUMNS}
     d = normalize(Design(**{k: fields[k] for k in INPUT_COLUMNS if k != "radius"}), dtype)
     r = jnp.asarray(fields["radius"], dtype=d.base.dtype)
-    d, r = jax.device_put((d, r), sharding)
     # the same compiled function as ``analyze`` for this batch size; rows are cut on the host
-    res = _row_fields(_analyze_flat(d, r, options))
+    res = _row_fields(_analyze_flat(*shard_batch(d, r), options))
     n = stop - start
     return {k: np.asarray(v)[:n] for k, v in res.items()}
 
@@ -220,6 +212,7 @@ def sweep(
     progress=None,
     options: SolverOptions | None = None,
     dtype=None,
+    exact_chunks: bool = False,
     **fixed,
 ):
     """Analyse a design-space grid (or a table) and return one row per (design, radius).
@@ -237,6 +230,9 @@ def sweep(
     ``.csv`` beside it); finished chunks are kept in ``<out>.parts/`` until the end, so
     an interrupted sweep called again with the same arguments resumes and writes the
     same file. ``progress`` shows a tqdm bar (default: when there is more than one chunk).
+    A sweep smaller than ``chunk_size`` is compiled for the next power of two of its size,
+    unless ``exact_chunks`` (then every chunk, padded, has exactly ``chunk_size`` points,
+    so that sweeps of different sizes share one compilation).
 
     Columns: the inputs, outcome, status, converged, active_set, x, y, theta1..4,
     f1..f4 (real contact forces), c1..c4, stop_torque_left/right, palm_force, K_xx,
@@ -252,7 +248,7 @@ def sweep(
     n = len(cols["radius"])
     n_dev = len(jax.devices())
     # small sweeps use the next power of two, so that similar sizes share one compilation
-    chunk_size = bucket_size(n, cap=int(chunk_size))
+    chunk_size = int(chunk_size) if exact_chunks else bucket_size(n, cap=int(chunk_size))
     chunk_size = -(-chunk_size // n_dev) * n_dev  # a multiple of the device count
     n_chunks = -(-n // chunk_size)
 
