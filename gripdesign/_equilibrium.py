@@ -78,8 +78,8 @@ class SolverOptions(NamedTuple):
 
     n_scan: int = 256
     max_roots: int = 3
-    bisect_iters: int = 52
-    newton_iters: int = 8
+    bisect_iters: int = 24
+    newton_iters: int = 6
     reject_collisions: bool = False
 
 
