@@ -84,9 +84,10 @@ class SolverOptions(NamedTuple):
 
 
 def _tolerances(dtype):
+    """(residual tolerance, constraint tolerance): 1.8e-11 and 1.8e-10 in float64, 6e-5 and 6e-4 in float32."""
     eps = jnp.finfo(dtype).eps
     residual_tol = 10 * eps**0.75
-    return residual_tol, 1e3 * residual_tol
+    return residual_tol, 10 * residual_tol
 
 
 def _left_dir(theta):
@@ -161,7 +162,12 @@ def _bracket_scan(curve, design: Design, radius, n, k, iters):
         h = (tendon_forces(geom, design) @ geom.normal) @ e
         return h, geom.domain_ok & jnp.isfinite(h)
 
-    s = lo + (hi - lo) * jnp.linspace(0.0, 1.0, n, dtype=radius.dtype)
+    # a quarter of the samples geometrically spaced from the low end (1e-6 .. 1/16 of the
+    # range): next to a joint the valid window of a grasp can be far thinner than a
+    # uniform step (forces grow like 1/c there); the rest uniform
+    n_geo = n // 4
+    frac = jnp.concatenate([jnp.geomspace(1e-6, 1.0 / 16, n_geo, endpoint=False), jnp.linspace(1.0 / 16, 1.0, n - n_geo)]).astype(radius.dtype)
+    s = lo + (hi - lo) * jnp.concatenate([jnp.zeros(1, radius.dtype), frac[1:]])
     h, ok = jax.vmap(sample)(s)
     h = jnp.where(ok, h, 1.0)
     # Contact lengths are >= 0 by construction, so a force pole (some c -> 0) shows up
@@ -209,8 +215,10 @@ def _seeds(design: Design, radius, options: SolverOptions):
     e_x = jnp.array([1.0, 0.0], dtype=dtype)
     e_y = jnp.array([0.0, 1.0], dtype=dtype)
     null = jnp.zeros(2, dtype)
-    c_lo = 1e-6 * design.l1
-    c_hi = design.l1 - c_lo
+    # smallest contact length sampled: below ~sqrt(eps) * (O_r + t) a position so close to the
+    # joint is not representable (float32: ~0.01)
+    c_lo = jnp.maximum(1e-6 * design.l1, 4 * jnp.sqrt(jnp.finfo(dtype).eps) * reach)
+    c_hi = design.l1 - 1e-6 * design.l1
     # (o, u, w, alpha, beta, e, lo, hi), one row per scan:
     # - free set along x = 0, parametrized by the proximal contact length c1: a valid
     #   four-contact configuration needs 0 < c1 < l1, so this covers exactly the valid
@@ -250,9 +258,13 @@ def _seeds(design: Design, radius, options: SolverOptions):
     p_pr, ok_pr = solve2(jnp.stack([e_y, n3]), jnp.stack([radius, j3 @ n3 + reach]))
     ok_pr = ok_pr & on_link(p_pr, j3, u3) & has_r
 
-    positions = jnp.concatenate([scan_p.reshape(4 * k, 2), jnp.stack([p_lr, p_pl, p_pr])])
-    codes = np.concatenate([np.repeat([FREE, PALM, LEFT, RIGHT], k), [LEFT_RIGHT, PALM_LEFT, PALM_RIGHT]])
-    present = jnp.concatenate([scan_ok.reshape(4 * k), jnp.stack([ok_lr, ok_pl, ok_pr])])
+    # The palm centre: with mirror-image fingers F_x(0, O_r) = 0 exactly, and its valid
+    # window in x can be narrower than the scan's spacing; Newton polishes it otherwise.
+    p_mid = jnp.stack([zero, radius])
+
+    positions = jnp.concatenate([scan_p.reshape(4 * k, 2), jnp.stack([p_lr, p_pl, p_pr, p_mid])])
+    codes = np.concatenate([np.repeat([FREE, PALM, LEFT, RIGHT], k), [LEFT_RIGHT, PALM_LEFT, PALM_RIGHT, PALM]])
+    present = jnp.concatenate([scan_ok.reshape(4 * k), jnp.stack([ok_lr, ok_pl, ok_pr, jnp.array(True)])])
     return positions, jnp.asarray(codes, dtype=jnp.int32), present
 
 
@@ -331,7 +343,11 @@ def evaluate(position, design: Design, radius, active_set, present, options: Sol
     residual_tol, feas_tol = _tolerances(dtype)
     r, domain_ok = residual(position, design, radius, active_set)
     res = jnp.max(jnp.abs(r))
-    converged = present & domain_ok & (res < residual_tol * (1 + radius))
+    # next to a joint the residual cannot drop below its rounding floor |dr/dp| ulp(p)
+    jac_r = jax.jacfwd(lambda q: residual(q, design, radius, active_set)[0])(jax.lax.stop_gradient(position))
+    floor = 8 * jnp.finfo(dtype).eps * (jnp.abs(jax.lax.stop_gradient(jac_r)) @ (jnp.abs(jax.lax.stop_gradient(position)) + 1))
+    floor = jnp.where(jnp.isfinite(floor), floor, 0.0)
+    converged = present & domain_ok & jnp.all(jnp.abs(r) < residual_tol * (1 + radius) + floor)
 
     geom_raw = hand_geometry(jax.lax.stop_gradient(position), jax.lax.stop_gradient(design), jax.lax.stop_gradient(radius))
     # positions that are not usable are replaced by one that is far from every joint,

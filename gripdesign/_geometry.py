@@ -46,13 +46,14 @@ def _direction(theta):
 def _tangent_offset(d, reach):
     r"""$\arccos(\text{reach}/|d|)$ with a NaN-free value and gradient outside its domain.
 
+    Computed as $\operatorname{atan2}(\sqrt{|d|^2 - \text{reach}^2}, \text{reach})$, which stays
+    accurate next to the joint (where the arccos argument is within rounding of 1,
+    and float32 would lose the thin valid window of MODEL.md section 10).
     Returns (angle, ok); where ``ok`` is False the angle is 0 (the position is invalid).
     """
-    r2 = d @ d
-    ok = r2 > reach**2
-    dist = jnp.sqrt(jnp.where(ok, r2, 1.0))
-    arg = jnp.where(ok, reach / dist, 0.5)
-    return jnp.where(ok, jnp.arccos(arg), 0.0), ok
+    s = d @ d - reach**2
+    ok = s > 0
+    return jnp.where(ok, jnp.arctan2(jnp.sqrt(jnp.where(ok, s, 1.0)), reach), 0.0), ok
 
 
 def _left_finger(p, half_base, l1, l2, reach):
