@@ -53,7 +53,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._analyze import analyze_point, select
+from ._analyze import analyze_point
 from ._design import Design, normalize, validate
 from ._equilibrium import (
     CANDIDATE_EMPTY,
@@ -169,9 +169,9 @@ class RadiusSearch(NamedTuple):
     """
 
     r_min: float = 2.0
-    r_max: float = 20.0
-    n_scan: int = 73  # step 0.25 on [2, 20]
-    rounds: int = 5
+    r_max: float = 17.0
+    n_scan: int = 61  # step 0.25 on [2, 17]
+    rounds: int = 4  # 0.25 / 62**4: r* to ~2e-8
     delta: float = 1e-6  # relative offset below r* at which the implicit derivative is taken
 
 
@@ -253,7 +253,8 @@ def max_radius(designs: Design, search: RadiusSearch = RadiusSearch(), options: 
     def combine(g):
         g = np.asarray(g)
         # g(delta) = g0 + c sqrt(delta)  ->  g0 = 2 g(delta) - g(4 delta)
-        out = np.where(good[:, 0] & good[:, 1], 2 * g[:, 0] - g[:, 1], np.where(good[:, 0], g[:, 0], 0.0))
+        # (one of the two points may be missed by the equilibrium search next to a joint, c1 -> 0)
+        out = np.where(good[:, 0] & good[:, 1], 2 * g[:, 0] - g[:, 1], np.where(good[:, 0], g[:, 0], np.where(good[:, 1], g[:, 1], 0.0)))
         return jnp.asarray(np.where(use, out, 0.0))
 
     grad = jax.tree_util.tree_map(combine, ratio)
@@ -333,22 +334,29 @@ def parse_objective(spec: str) -> tuple:
 
 
 @functools.lru_cache(maxsize=None)
-def _point_objective_fn(name: str, options: SolverOptions, penalty: float, log: bool, tau: float):
-    """jit: value (S,) and gradient (Design of (S,)) of one non-max-radius term for designs (S,) and radii (n,).
+def _point_objective_fn(options: SolverOptions, penalty: float, log: bool):
+    """jit: (stiffness, holding) values (S, 2) and gradients (Design of (S, 2)) for designs (S,) and radii (n,).
 
-    The radii are a traced argument: every radius list of one length shares one compilation.
+    Both point objectives come out of one compiled function (XLA compiles of the equilibrium
+    are slow); the radii are a traced argument, so every radius list of one length shares it.
     """
-    if name in ("stiffness", "holding"):
 
-        def f(d, rr):
-            return jnp.mean(jax.vmap(lambda r: _point_value(d, r, name, options, penalty, log))(rr))
+    def f(d, rr):
+        def one(r):
+            return jnp.stack([_point_value(d, r, k, options, penalty, log) for k in ("stiffness", "holding")])
 
-    else:
+        return jnp.mean(jax.vmap(one)(rr), axis=0)
 
-        def f(d, rr):
-            return _range_value(d, rr, options, tau)
+    def value_and_jac(d, rr):
+        return f(d, rr), jax.jacrev(f)(d, rr)
 
-    return jax.jit(jax.vmap(jax.value_and_grad(f), in_axes=(0, None)))
+    return jax.jit(jax.vmap(value_and_jac, in_axes=(0, None)))
+
+
+@functools.lru_cache(maxsize=None)
+def _range_objective_fn(options: SolverOptions, tau: float):
+    """jit: ``immobilized-range`` value (S,) and gradient for designs (S,) and a radius grid (n,)."""
+    return jax.jit(jax.vmap(jax.value_and_grad(lambda d, rr: _range_value(d, rr, options, tau)), in_axes=(0, None)))
 
 
 def evaluate(designs: Design, objective: Objective):
@@ -360,13 +368,18 @@ def evaluate(designs: Design, objective: Objective):
         if name == "max-radius":
             v, g, _ = max_radius(designs, objective.search, objective.options)
         else:
-            fn = _point_objective_fn(name, objective.options, objective.penalty, objective.log, objective.tau)
             if name == "immobilized-range":
                 a, b, n = objective.range_radii
                 rr = jnp.linspace(a, b, int(n))
+                fn = _range_objective_fn(objective.options, objective.tau)
+                v, g = _chunked(lambda d, fn=fn, rr=rr: fn(d, rr), designs)
             else:
                 rr = jnp.asarray(objective.radii, jnp.float64)
-            v, g = _chunked(lambda d, fn=fn, rr=rr: fn(d, rr), designs)
+                fn = _point_objective_fn(objective.options, objective.penalty, objective.log)
+                col = 0 if name == "stiffness" else 1
+                v, g = _chunked(lambda d, fn=fn, rr=rr: fn(d, rr), designs)
+                v = v[:, col]
+                g = jax.tree_util.tree_map(lambda x, col=col: x[:, col], g)
         total = total + w * v
         grad = jax.tree_util.tree_map(lambda a, b: a + w * b, grad, g)
     return total, grad
@@ -457,9 +470,9 @@ def _update_fn(optimizer_name: str, learning_rate: float, steps: int, decay: flo
     lr = learning_rate if decay >= 1 else optax.cosine_decay_schedule(learning_rate, max(steps, 1), alpha=decay)
     opt = _make_optimizer(optimizer_name, lr)
 
-    def update(u, state, gu):
+    def update(u, state, gu, scale):
         updates, state = opt.update(-gu, state, u)  # maximize
-        return jnp.clip(optax.apply_updates(u, updates), 0.0, 1.0), state
+        return jnp.clip(u + scale * updates, 0.0, 1.0), state
 
     return opt, jax.jit(jax.vmap(update))
 
@@ -511,6 +524,8 @@ def optimize(
     gtol: float = 1e-4,
     ftol: float = 1e-6,
     patience: int = 5,
+    backtrack: bool = True,
+    drop: float = 0.01,
     progress=None,
 ) -> OptimizeResult:
     """Maximize ``objective`` over the variables ``vary`` in the box ``bounds``.
@@ -524,6 +539,8 @@ def optimize(
                 objective changed by < ``ftol`` (relative) for ``patience`` steps
     learning_rate   optax step size in box-normalized units; ``decay`` < 1: cosine decay to
                 ``decay * learning_rate`` over ``steps`` (settles at kinks and cliff edges)
+    backtrack   undo a step whose objective drops by more than ``drop`` (relative) and halve
+                that start's step (cliffs of max-radius); the step recovers by 1.25x per good step
     progress    callable(step, best, grad_norm) called after every step (the CLI prints to stderr)
     """
     terms = parse_objective(objective) if isinstance(objective, str) else tuple(objective)
@@ -572,23 +589,35 @@ def optimize(
     best_v, best_u, best_g = -np.inf, np.asarray(u[0]), np.zeros(len(vary))
     history, grad_norm, values = [], [], []
     calm = np.zeros(n, dtype=int)
+    scale = np.ones(n)
     prev = None
     converged = False
     done = 0
+    keep_u, keep_state, keep_v, keep_g = None, None, None, None
     for k in range(steps + 1):
         u_now = np.asarray(u)
         v, gu = _evaluate_u(u_now, lo, hi, template, vary, obj)
+        v = np.where(np.isfinite(v), v, -np.inf)
+        if keep_u is not None and backtrack:
+            # a step that falls off a cliff (the objective drops by more than ``drop``) is
+            # undone and that start's step size halved: iterates settle on the cliff edge
+            fell = v < keep_v - drop * (1 + np.abs(keep_v))
+            scale = np.where(fell, 0.5 * scale, np.minimum(1.0, 1.25 * scale))
+            u_now = np.where(fell[:, None], keep_u, u_now)
+            v = np.where(fell, keep_v, v)
+            gu = np.where(fell[:, None], keep_g, gu)
+            state = jax.tree_util.tree_map(lambda a, b: jnp.where(fell.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), keep_state, state)
+            u = jnp.asarray(u_now)
         # projected gradient: components pushing out of the box at an active bound vanish
         pg = np.where(((u_now <= 0) & (gu < 0)) | ((u_now >= 1) & (gu > 0)), 0.0, gu)
         pgn = np.linalg.norm(pg, axis=1)
-        score = np.where(np.isfinite(v), v, -np.inf)
-        i = int(np.argmax(score))
-        if score[i] > best_v:
+        i = int(np.argmax(v))
+        if v[i] > best_v:
             best_v, best_u, best_g = float(v[i]), u_now[i], gu[i]
         if k == steps:  # the last iterate is scored, not updated
             break
         values.append(v)
-        history.append(float(np.max(score)))
+        history.append(float(np.max(v)))
         grad_norm.append(float(pgn[i]))
         done = k + 1
         if progress is not None:
@@ -597,10 +626,11 @@ def optimize(
             small = np.abs(v - prev) <= ftol * (1 + np.abs(v))
             calm = np.where(small, calm + 1, 0)
         prev = v
-        if np.all((pgn < gtol) | (calm >= patience)):
+        if np.all((pgn < gtol) | (calm >= patience) | (scale < 1e-3)):
             converged = True
             break
-        u, state = update(u, state, jnp.asarray(gu))
+        keep_u, keep_state, keep_v, keep_g = u_now, state, v, gu
+        u, state = update(u, state, jnp.asarray(gu), jnp.asarray(scale)[:, None])
     v_best, g_best = best_v, best_g[None]
     x_best = np.asarray(lo) + best_u * np.asarray(hi - lo)
     g_x = np.asarray(g_best)[0] / np.asarray(hi - lo)
@@ -648,6 +678,8 @@ def add_optimize_command(subparsers) -> None:
     p.add_argument("--ka", type=float, default=0.0)
     p.add_argument("--kb", type=float, default=0.0)
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    p.add_argument("--r-range", type=float, nargs=2, default=[2.0, 17.0], metavar=("MIN", "MAX"), help="radius range scanned by max-radius (default 2 17)")
+    p.add_argument("--r-step", type=float, default=0.25, help="radius scan step of max-radius (default 0.25)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=handler)
 
@@ -665,6 +697,19 @@ def handler(args) -> int:
         _check_positive_int("starts", args.starts)
         _check_positive_int("steps", args.steps, 0)
         validate(design)
+        if any(n in ("stiffness", "holding") for n, _ in terms):
+            for r in args.radius:
+                if not (math.isfinite(r) and r > 0):
+                    raise ValueError(f"invalid radius: must be finite numbers > 0 (got {r!r})")
+        _make_optimizer(args.optimizer, 1.0)
+        if not (math.isfinite(args.lr) and args.lr > 0):
+            raise ValueError(f"invalid lr: must be a finite number > 0 (got {args.lr})")
+        r_lo, r_hi = args.r_range
+        if not (math.isfinite(r_lo) and math.isfinite(r_hi) and 0 < r_lo < r_hi):
+            raise ValueError(f"invalid r-range: need 0 < MIN < MAX (got {r_lo} {r_hi})")
+        if not (math.isfinite(args.r_step) and 0 < args.r_step <= r_hi - r_lo):
+            raise ValueError(f"invalid r-step: must be > 0 and at most MAX - MIN (got {args.r_step})")
+        search = RadiusSearch(r_min=r_lo, r_max=r_hi, n_scan=int(math.ceil((r_hi - r_lo) / args.r_step - 1e-9)) + 1)
         t0 = time.time()
 
         def progress(k, best, g):
@@ -683,6 +728,7 @@ def handler(args) -> int:
             radii=tuple(args.radius),
             log=args.log,
             seed=args.seed,
+            search=search,
             progress=progress,
         )
     except ValueError as exc:

@@ -129,8 +129,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_design_args(d)
     d.add_argument("--out", required=True, help="output .png file")
     d.set_defaults(func=_cmd_draw)
+    from ._optimize import add_optimize_command
     from ._validate import add_validate_command
 
+    add_optimize_command(sub)
     add_validate_command(sub)
     return parser
 

@@ -2,8 +2,8 @@
 differences, the optimizers against brute force, bad input, the notebook.
 
 Kept fast: every batched evaluation runs in chunks of ``CHUNK`` designs so each objective
-compiles once, and the compilations are shared with the notebook's kernel through JAX's
-persistent compilation cache.
+compiles once, and the notebook repeats the test's problem (same shapes), so its kernel reuses
+these compilations through the persistent cache that conftest.py sets up.
 """
 
 import argparse
@@ -11,10 +11,8 @@ import io
 import json
 import os
 import pathlib
-import tempfile
 from contextlib import redirect_stderr, redirect_stdout
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -22,10 +20,6 @@ import pytest
 import gripdesign as gd
 from gripdesign import _optimize as opt
 from gripdesign._design import normalize
-
-_CACHE = os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(tempfile.gettempdir(), "gripdesign-jax-cache"))
-jax.config.update("jax_compilation_cache_dir", _CACHE)
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 # radius scan step 0.5 on [2, 17], then 5 refinement rounds: r* to ~1.5e-8
@@ -97,10 +91,13 @@ def test_max_radius_optimizer_matches_brute_force_on_a_reduced_grid():
     i, j = np.unravel_index(np.argmax(brute), brute.shape)
     best_bf = brute[i, j]
     init = [[6.8, 0.72], [7.3, 0.85], [8.2, 0.75], [8.8, 0.71]]
-    res = opt.optimize("max-radius", ("base", "rho"), box, init=init, steps=10, learning_rate=0.05, search=SEARCH)
-    # the optimizer's r* is continuous; the grid's is rounded down to the radius step, and the
-    # optimum sits on a ridge crest between grid points: agree within one grid cell
-    assert best_bf - 0.05 <= res.value <= best_bf + 0.3, (res.value, best_bf, bases[i], rhos[j])
+    res = opt.optimize("max-radius", ("base", "rho"), box, init=init, steps=20, learning_rate=0.05, search=SEARCH)
+    # "within the grid's resolution": the optimum sits on a cliff edge (MODEL.md section 10), where
+    # one grid step changes r* by up to `cell`; the optimizer's r* is continuous, the grid's is
+    # rounded down to the radius step
+    nb = [brute[a, b] for a, b in ((i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1)) if 0 <= a < len(bases) and 0 <= b < len(rhos)]
+    cell = best_bf - max(x for x in nb if np.isfinite(x))
+    assert best_bf - cell <= res.value <= best_bf + cell + 0.05, (res.value, best_bf, cell, bases[i], rhos[j])
     # its design grasps at (the grid value below) its r*
     a = gd.analyze(gd.Design(base=res.design["base"], rho=res.design["rho"]), res.value - 1e-3)
     assert gd.OUTCOMES[int(a.outcome)] != "failed"
