@@ -175,12 +175,12 @@ def _brackets(vals):
     return np.nonzero(m)[0]
 
 
-def _refine(s, xy, R, h, n_geo=14):
+def _refine(s, xy, R, h, n_geo=28):
     """Add samples that approach every boundary of the valid region along a 1-D scan.
 
     ``xy(s)`` maps the scan parameter to positions. Where the tangent construction stops
     being defined or a contact length changes sign between two samples, the boundary is
-    located by bisection and samples are added at geometric distances 10^-1 .. 10^-n_geo of
+    located by bisection and samples are added at geometric distances 10^-0.5 .. 10^-n_geo/2 of
     the spacing on both sides: near such a boundary the forces have a pole (c -> 0) and a
     root can sit arbitrarily close to it (MODEL.md section 10).
     """
@@ -188,9 +188,10 @@ def _refine(s, xy, R, h, n_geo=14):
     def mask(ss):
         x, y = xy(ss)
         st = state(x, y, R, h)
-        m = st["ok"].astype(int)
-        for k, c in enumerate(st["c"]):
-            m = m + (2 << k) * (c > 0)
+        ok = st["ok"]
+        m = ok.astype(int)
+        for k, c in enumerate(st["c"]):  # contact-length signs, only where defined (c ~ 0 +- noise elsewhere)
+            m = m + (2 << k) * (ok & (c > 1e-12))
         return m
 
     m = mask(s)
@@ -205,7 +206,7 @@ def _refine(s, xy, R, h, n_geo=14):
         lo = np.where(same, mid, lo)
         hi = np.where(same, hi, mid)
     ds = (s[-1] - s[0]) / (len(s) - 1)
-    offs = ds * 10.0 ** -np.arange(1, n_geo + 1)
+    offs = ds * 10.0 ** (-0.5 * np.arange(1, n_geo + 1))
     extra = np.concatenate([lo[:, None] - offs, hi[:, None] + offs], axis=1).ravel()
     extra = extra[(extra > s[0]) & (extra < s[-1])]
     return np.unique(np.concatenate([s, lo, hi, extra]))
