@@ -152,7 +152,7 @@ def _bracket_scan(curve, design: Design, radius, n, k, iters):
     A bracket counts only where both ends are in the tangent construction's domain and
     it is not a force pole. Returns (positions (k, 2), found (k,)).
     """
-    o, u, w, alpha, beta, e, lo, hi = curve
+    o, u, w, alpha, beta, e, lo, hi, geometric = curve
 
     def point(si):
         return o + si * u + jnp.sqrt(jnp.maximum(alpha * si**2 + beta, 0.0)) * w
@@ -162,12 +162,13 @@ def _bracket_scan(curve, design: Design, radius, n, k, iters):
         h = (tendon_forces(geom, design) @ geom.normal) @ e
         return h, geom.domain_ok & jnp.isfinite(h)
 
-    # a quarter of the samples geometrically spaced from the low end (1e-6 .. 1/16 of the
-    # range): next to a joint the valid window of a grasp can be far thinner than a
-    # uniform step (forces grow like 1/c there); the rest uniform
+    # free scan: a quarter of the samples geometrically spaced from the joint end (1e-6 ..
+    # 1/16 of the range), where a grasp's valid window can be far thinner than a uniform
+    # step (forces grow like 1/c1 there); the other scans uniformly
     n_geo = n // 4
-    frac = jnp.concatenate([jnp.geomspace(1e-6, 1.0 / 16, n_geo, endpoint=False), jnp.linspace(1.0 / 16, 1.0, n - n_geo)]).astype(radius.dtype)
-    s = lo + (hi - lo) * jnp.concatenate([jnp.zeros(1, radius.dtype), frac[1:]])
+    frac = jnp.concatenate([jnp.geomspace(1e-6, 1.0 / 16, n_geo, endpoint=False), jnp.linspace(1.0 / 16, 1.0, n - n_geo)])
+    frac = jnp.where(geometric, jnp.concatenate([jnp.zeros(1), frac[1:]]), jnp.linspace(0.0, 1.0, n)).astype(radius.dtype)
+    s = lo + (hi - lo) * frac
     h, ok = jax.vmap(sample)(s)
     h = jnp.where(ok, h, 1.0)
     # Contact lengths are >= 0 by construction, so a force pole (some c -> 0) shows up
@@ -219,7 +220,7 @@ def _seeds(design: Design, radius, options: SolverOptions):
     # joint is not representable (float32: ~0.01)
     c_lo = jnp.maximum(1e-6 * design.l1, 4 * jnp.sqrt(jnp.finfo(dtype).eps) * reach)
     c_hi = design.l1 - 1e-6 * design.l1
-    # (o, u, w, alpha, beta, e, lo, hi), one row per scan:
+    # (o, u, w, alpha, beta, e, lo, hi, geometric spacing), one row per scan:
     # - free set along x = 0, parametrized by the proximal contact length c1: a valid
     #   four-contact configuration needs 0 < c1 < l1, so this covers exactly the valid
     #   range, uniformly also next to the joint where the valid window can be a sliver;
@@ -237,6 +238,7 @@ def _seeds(design: Design, radius, options: SolverOptions):
         jnp.stack([e_y, e_x, u1, u3]),
         jnp.stack([free_lo, -x_span, c_lo, c_lo]),
         jnp.stack([c_hi, x_span, c_hi, c_hi]),
+        jnp.array([True, False, False, False]),
     )
     k = options.max_roots
     scan_p, scan_ok = jax.vmap(_bracket_scan, in_axes=(0, None, None, None, None, None))(
