@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 import gripdesign as gd
-from gripdesign._sweep import INPUT_COLUMNS, grasp_range, immobilized_range, parse_range, qk_curves, sweep
+from gripdesign._sweep import grasp_range, immobilized_range, parse_range, qk_curves, sweep
 
 GRID = dict(radius="6:9:0.5", base=[4.0, 9.0], rho="0.8:1.6:0.4", stops=(0.40, 0.35))
 N = 7 * 2 * 3
