@@ -152,6 +152,8 @@ def shard_batch(*trees):
 
 #: Smallest compiled batch: scalars and small batches all share one compilation.
 MIN_BUCKET = 16
+#: Largest compiled batch of :func:`analyze`; larger inputs run in chunks of this size.
+MAX_BATCH = 4096
 
 
 def bucket_size(n: int, cap: int | None = None) -> int:
@@ -176,9 +178,16 @@ def analyze(design: Design, radius, *, options: SolverOptions | None = None, dty
         dtype = radius.dtype
     d, r, shape = broadcast_inputs(design, radius, dtype)
     n = int(np.prod(shape))
-    padded = bucket_size(n)
-    take = jnp.minimum(jnp.arange(padded), max(n - 1, 0))
-    flat_d = Design(*(f.reshape(n)[take] if n else jnp.full(padded, 1.0, f.dtype) for f in d))
-    flat_r = r.reshape(n)[take] if n else jnp.full(padded, 1.0, r.dtype)
-    flat = _analyze_flat(*shard_batch(flat_d, flat_r), options)
+    # batches beyond MAX_BATCH run in chunks of MAX_BATCH: bounded memory, one compilation,
+    # and at most one partly padded chunk
+    chunk = bucket_size(n, cap=MAX_BATCH)
+    flat_d0 = Design(*(f.reshape(n) for f in d))
+    flat_r0 = r.reshape(n)
+    pieces = []
+    for start in range(0, max(n, 1), chunk):
+        take = jnp.minimum(jnp.arange(start, start + chunk), max(n - 1, 0))
+        flat_d = Design(*(f[take] if n else jnp.full(chunk, 1.0, f.dtype) for f in flat_d0))
+        flat_r = flat_r0[take] if n else jnp.full(chunk, 1.0, r.dtype)
+        pieces.append(_analyze_flat(*shard_batch(flat_d, flat_r), options))
+    flat = pieces[0] if len(pieces) == 1 else jax.tree_util.tree_map(lambda *a: jnp.concatenate(a), *pieces)
     return jax.tree_util.tree_map(lambda a: a[:n].reshape(shape + a.shape[1:]), flat)
