@@ -6,7 +6,6 @@ compiles once, and the notebook repeats the test's problem (same shapes), so its
 these compilations through the persistent cache that conftest.py sets up.
 """
 
-import argparse
 import io
 import json
 import os
@@ -20,6 +19,7 @@ import pytest
 import gripdesign as gd
 from gripdesign import _optimize as opt
 from gripdesign._design import normalize
+from gripdesign.cli import build_parser
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 # radius scan step 0.5 on [2, 17], then 5 refinement rounds: r* to ~1.5e-8
@@ -125,15 +125,8 @@ def test_stiffness_optimum_rho_matches_brute_force(stiffness_brute, k):
     assert res.value >= q[k].max() * (1 - 2e-3)
 
 
-def _parser():
-    p = argparse.ArgumentParser(prog="gripdesign")
-    sub = p.add_subparsers(dest="command", required=True)
-    opt.add_optimize_command(sub)
-    return p
-
-
 def _run(argv):
-    args = _parser().parse_args(argv)
+    args = build_parser().parse_args(argv)
     out, err = io.StringIO(), io.StringIO()
     with redirect_stdout(out), redirect_stderr(err):
         rc = args.func(args)

@@ -40,22 +40,27 @@ def test_chunked_equals_unchunked(table):
     pd.testing.assert_frame_equal(table, whole)
 
 
+def _leave_finished_chunk(out, frame):
+    """Lay out ``<out>.parts/`` as a sweep killed after its first 16-point chunk leaves it."""
+    import jax.numpy as jnp
+
+    from gripdesign._sweep import SolverOptions, _columns, _spec_hash
+
+    parts = out.with_name(out.name + ".parts")
+    parts.mkdir()
+    cols = _columns(GRID["radius"], GRID["base"], GRID["rho"], GRID["stops"], None, {})
+    (parts / "spec.txt").write_text(_spec_hash(cols, 16, SolverOptions(), jnp.float64))
+    frame.to_parquet(parts / "chunk_000000.parquet", index=False)
+    return parts
+
+
 def test_resume_equals_uninterrupted(tmp_path, table):
     out = tmp_path / "r.parquet"
-    # interrupt: run only the first chunks by hand, as a killed sweep leaves them
     first = sweep(**GRID, chunk_size=16, out=out)
     ref = pd.read_parquet(out)
     pd.testing.assert_frame_equal(ref, first)
     os.remove(out)
-    parts = out.with_name(out.name + ".parts")
-    parts.mkdir()
-    from gripdesign._sweep import _columns, _spec_hash, SolverOptions
-    import jax.numpy as jnp
-
-    cols = _columns(GRID["radius"], GRID["base"], GRID["rho"], GRID["stops"], None, {})
-    (parts / "spec.txt").write_text(_spec_hash(cols, 16, SolverOptions(), jnp.float64))
-    ref.iloc[:16].to_parquet(parts / "chunk_000000.parquet", index=False)
-    # a stale marker row proves the finished chunk is reused, not recomputed
+    parts = _leave_finished_chunk(out, ref.iloc[:16])
     resumed = sweep(**GRID, chunk_size=16, out=out)
     pd.testing.assert_frame_equal(resumed, ref)
     assert not parts.exists()
@@ -65,16 +70,10 @@ def test_resume_equals_uninterrupted(tmp_path, table):
 def test_resume_reuses_finished_chunks(tmp_path):
     out = tmp_path / "m.parquet"
     full = sweep(**GRID, chunk_size=16)
-    parts = out.with_name(out.name + ".parts")
-    parts.mkdir()
-    from gripdesign._sweep import _columns, _spec_hash, SolverOptions
-    import jax.numpy as jnp
-
-    cols = _columns(GRID["radius"], GRID["base"], GRID["rho"], GRID["stops"], None, {})
-    (parts / "spec.txt").write_text(_spec_hash(cols, 16, SolverOptions(), jnp.float64))
+    # a marked value in the finished chunk proves it is reused, not recomputed
     marked = full.iloc[:16].copy()
     marked["Q_k"] = -123.0
-    marked.to_parquet(parts / "chunk_000000.parquet", index=False)
+    _leave_finished_chunk(out, marked)
     resumed = sweep(**GRID, chunk_size=16, out=out)
     assert np.all(resumed["Q_k"].iloc[:16] == -123.0)
     np.testing.assert_array_equal(resumed["outcome"].iloc[16:], full["outcome"].iloc[16:])

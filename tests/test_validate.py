@@ -1,6 +1,5 @@
 """Physics validation in MuJoCo (gripdesign validate): a few simulated grasps against the model."""
 
-import argparse
 import builtins
 import json
 import math
@@ -11,6 +10,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 from gripdesign import _validate as val  # noqa: E402
+from gripdesign.cli import build_parser  # noqa: E402
 
 # one case per kind; four cases share one compilation of the batched analysis
 CASES = [
@@ -24,13 +24,6 @@ CASES = [
 @pytest.fixture(scope="module")
 def report():
     return val.run_validation(cases=CASES)
-
-
-def _parser():
-    p = argparse.ArgumentParser(prog="gripdesign")
-    sub = p.add_subparsers(dest="command", required=True)
-    val.add_validate_command(sub)
-    return p
 
 
 def test_four_point_agrees(report):
@@ -96,7 +89,7 @@ def test_sampling_is_seeded_on_the_study_grids():
 
 
 def test_cli_json(capsys):
-    args = _parser().parse_args(["validate", "--n", "3", "--seed", "0", "--json"])  # 3 pads to the fixture's batch of 4
+    args = build_parser().parse_args(["validate", "--n", "3", "--seed", "0", "--json"])  # 3 pads to the fixture's batch of 4
     assert args.func(args) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["n"] == 3 and 0 <= out["agreement"] <= 1 and len(out["cases"]) == 3
@@ -107,7 +100,7 @@ def test_cli_json(capsys):
 
 @pytest.mark.parametrize("argv,name", [(["--n", "0"], "--n"), (["--n", "-3"], "--n"), (["--seed", "-1"], "--seed"), (["--tol-position", "0"], "--tol-position")])
 def test_cli_bad_input(capsys, argv, name):
-    args = _parser().parse_args(["validate", *argv])
+    args = build_parser().parse_args(["validate", *argv])
     assert args.func(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and name in err[0]
@@ -122,6 +115,6 @@ def test_cli_without_mujoco(capsys, monkeypatch):
         return real_import(name, *a, **k)
 
     monkeypatch.setattr(builtins, "__import__", no_mujoco)
-    args = _parser().parse_args(["validate", "--n", "2"])
+    args = build_parser().parse_args(["validate", "--n", "2"])
     assert args.func(args) == 2
     assert capsys.readouterr().err.strip() == val.MISSING_MUJOCO
