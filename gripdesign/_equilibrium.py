@@ -363,9 +363,10 @@ def evaluate(position, design: Design, radius, active_set, present, options: Sol
     jac_th = jax.jacfwd(theta_fn)(p)  # (4, 2)
     hess_th = jax.jacfwd(jax.jacfwd(theta_fn))(p)  # (4, 2, 2)
     th = geom.theta
-    dv = jnp.stack([-1 + design.k_a * th[0], -design.rho + design.k_b * th[1], -1 + design.k_a * th[2], -design.rho + design.k_b * th[3]])
-    d2v = jnp.stack([design.k_a, design.k_b, design.k_a, design.k_b])
-    k_g = jnp.einsum("i,ijk->jk", dv, hess_th) + jnp.einsum("i,ij,ik->jk", d2v, jac_th, jac_th)
+    # chain rule through the angles: K_g = sum_i dV/dth_i H(th_i) + J^T (d2V/dth2) J
+    dv = jax.grad(potential_of_angles)(th, design)
+    d2v = jax.hessian(potential_of_angles)(th, design)
+    k_g = jnp.einsum("i,ijk->jk", dv, hess_th) + jnp.einsum("il,ij,lk->jk", d2v, jac_th, jac_th)
     k_g = 0.5 * (k_g + k_g.T)
     f_tendon = tendon_forces(geom, design)
     force = f_tendon @ geom.normal
