@@ -11,7 +11,7 @@ Measures, in one run on this machine:
   linearly to the whole grid; the outcome agreement on that subsample;
 * float32 against float64 on the same grids (time, and outcome agreement between them);
 * scaling over 10^3 .. 10^6 random designs (radius, base, rho uniform over the study's ranges,
-  stops 0.40/0.35) in fixed-shape chunks of ``gd.analyze`` calls (one compilation per chunk
+  with stops 0.40/0.35 and without stops) in fixed-shape chunks of ``gd.analyze`` calls (one compilation per chunk
   shape; the number of compilations inside the chunk loop is counted and must be 0): time and
   peak resident memory. A size whose run would exceed the time budget is measured on its first
   chunks and extrapolated linearly (``extrapolated: true``, ``measured_points``);
@@ -165,8 +165,8 @@ def random_designs(n, seed):
     return rng.uniform(4.0, 12.0, n), rng.uniform(2.0, 14.0, n), rng.uniform(0.5, 2.0, n)
 
 
-def scaling_run(n, chunk_max, budget_s, comp: Compiles, rss: RSS, seed=1, fixed_chunk=False):
-    """Sweep n random designs (stops 0.40/0.35) in chunks of one fixed shape.
+def scaling_run(n, chunk_max, budget_s, comp: Compiles, rss: RSS, seed=1, fixed_chunk=False, stops=STOPS):
+    """Sweep n random designs (``stops``: 0.40/0.35 or none) in chunks of one fixed shape.
 
     The chunk is ``min(chunk_max, next power of two >= n)`` (or always ``chunk_max`` with
     ``fixed_chunk``, so that no new shape is compiled); the last chunk is padded to it.
@@ -178,7 +178,7 @@ def scaling_run(n, chunk_max, budget_s, comp: Compiles, rss: RSS, seed=1, fixed_
     def call(i):
         lo, hi = i * chunk, min(n, (i + 1) * chunk)
         take = np.minimum(np.arange(lo, lo + chunk), hi - 1)  # pad the last chunk: same shape, no recompile
-        a = run_gd(R[take], B[take], P[take], STOPS)
+        a = run_gd(R[take], B[take], P[take], stops)
         return np.asarray(a.outcome)[: hi - lo]
 
     # warm-up (compilation for this chunk shape, if new) on the first chunk
@@ -204,6 +204,7 @@ def scaling_run(n, chunk_max, budget_s, comp: Compiles, rss: RSS, seed=1, fixed_
     seconds = elapsed * n / done if extrapolated else elapsed
     return {
         "n": n,
+        "stops": "0.40/0.35" if stops[0] is not None else "none",
         "chunk": chunk,
         "chunks": n_chunks,
         "seconds": round(seconds, 3),
@@ -329,10 +330,10 @@ def main(argv=None):
 
     # scaling
     scaling = []
-    for n in sizes:
-        row = scaling_run(n, chunk_max, budget_s, comp, rss, fixed_chunk=quick)
+    for n, stops in [(n, st) for st in (STOPS, (None, None)) for n in sizes]:
+        row = scaling_run(n, chunk_max, budget_s, comp, rss, fixed_chunk=quick, stops=stops)
         scaling.append(row)
-        log(f"scaling n={n:>8d}: {row['seconds']:.2f} s{' (extrapolated from ' + str(row['measured_points']) + ' points)' if row['extrapolated'] else ''}, "
+        log(f"scaling stops {row['stops']:>9s} n={n:>8d}: {row['seconds']:.2f} s{' (extrapolated from ' + str(row['measured_points']) + ' points)' if row['extrapolated'] else ''}, "
             f"{row['analyses_per_s']:.0f}/s, chunk {row['chunk']}, compile {row['compile_s']:.1f} s, "
             f"recompiles between chunks {row['recompiles_between_chunks']}, peak RSS {row['peak_rss_mb']:.0f} MB")
 

@@ -11,8 +11,23 @@ _jax.config.update("jax_enable_x64", True)
 from ._analyze import Analysis as Analysis  # noqa: E402
 from ._analyze import analyze as analyze  # noqa: E402
 from ._analyze import analyze_point as analyze_point  # noqa: E402
+from ._complete import COMPLETE_OUTCOMES as COMPLETE_OUTCOMES  # noqa: E402
+from ._complete import CONSTRAINT_NAMES as CONSTRAINT_NAMES  # noqa: E402
+from ._complete import CompleteAnalysis as CompleteAnalysis  # noqa: E402
+from ._complete import CompleteEquilibria as CompleteEquilibria  # noqa: E402
+from ._complete import CompleteOptions as CompleteOptions  # noqa: E402
+from ._complete import acquisition_region as acquisition_region  # noqa: E402
+from ._complete import analyze_complete as analyze_complete  # noqa: E402
+from ._complete import analyze_complete_point as analyze_complete_point  # noqa: E402
+from ._complete import closing as closing  # noqa: E402
+from ._complete import contact_mode as contact_mode  # noqa: E402
+from ._complete import kkt_residual as kkt_residual  # noqa: E402
+from ._complete import plot_acquisition as plot_acquisition  # noqa: E402
 from ._design import NO_STOP as NO_STOP  # noqa: E402
 from ._design import Design as Design  # noqa: E402
+from ._design import Finger as Finger  # noqa: E402
+from ._design import finger as finger  # noqa: E402
+from ._design import is_symmetric as is_symmetric  # noqa: E402
 from ._design import validate as validate  # noqa: E402
 from ._equilibrium import ACTIVE_SET_NAMES as ACTIVE_SET_NAMES  # noqa: E402
 from ._equilibrium import CANDIDATE_STATUSES as CANDIDATE_STATUSES  # noqa: E402
@@ -27,10 +42,16 @@ from ._geometry import HandGeometry as HandGeometry  # noqa: E402
 from ._geometry import contacts_on_links as contacts_on_links  # noqa: E402
 from ._geometry import fingers_collide as fingers_collide  # noqa: E402
 from ._geometry import hand_geometry as hand_geometry  # noqa: E402
+from ._geometry import link_lengths as link_lengths  # noqa: E402
+from ._robust import Robustness as Robustness  # noqa: E402
+from ._robust import Tolerance as Tolerance  # noqa: E402
+from ._robust import robustness as robustness  # noqa: E402
 from ._statics import net_force as net_force  # noqa: E402
 from ._statics import potential as potential  # noqa: E402
 from ._statics import potential_of_angles as potential_of_angles  # noqa: E402
 from ._statics import stiffness as stiffness  # noqa: E402
+from ._statics import distal_potential as distal_potential  # noqa: E402
 from ._statics import tendon_forces as tendon_forces  # noqa: E402
+from ._statics import torque_ratio as torque_ratio  # noqa: E402
 
 __version__ = "0.1.0"

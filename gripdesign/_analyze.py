@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._design import Design, normalize, validate
+from ._design import Design, is_symmetric, normalize, validate
 from ._equilibrium import (
     CANDIDATE_NOT_CONVERGED,
     CANDIDATE_OK,
@@ -83,6 +83,8 @@ def analyze_point(design: Design, radius, options: SolverOptions = SolverOptions
 
     jit-, vmap- and grad-able; gradients of the result with respect to every design
     field and the radius come from implicit differentiation of the equilibrium.
+    For fingers that are not mirror images pass ``options`` with ``asymmetric=True``
+    (``analyze`` does this itself for concrete designs).
     """
     eq = equilibria(design, radius, options)
     idx, found = select(eq, radius)
@@ -162,6 +164,22 @@ def bucket_size(n: int, cap: int | None = None) -> int:
     return size if cap is None else max(1, min(size, cap))
 
 
+def specialize(options: SolverOptions, stop_left, stop_right) -> SolverOptions:
+    """``options`` with the stop search turned off where no point has a stop (concrete inputs only).
+
+    Designs without stops then compile to fewer candidate slots and skip the stopped-link
+    scans; traced stops (inside ``jit``/``grad``) keep the full search.
+    """
+    if not options.stop_search:
+        return options
+    for s in (stop_left, stop_right):
+        if s is None:
+            continue
+        if isinstance(s, jax.core.Tracer) or np.any(np.isfinite(np.asarray(s, dtype=float))):
+            return options
+    return options._replace(stop_search=False)
+
+
 def analyze(design: Design, radius, *, options: SolverOptions | None = None, dtype=None) -> Analysis:
     """Grasp outcome of ``design`` for object radius ``radius`` (MODEL.md sections 4-6).
 
@@ -171,12 +189,18 @@ def analyze(design: Design, radius, *, options: SolverOptions | None = None, dty
     ``dtype`` defaults to the inputs' (float64 with ``jax_enable_x64``, which
     ``gripdesign`` turns on at import); pass ``jnp.float32`` for single precision.
     Works under ``jax.grad``/``jax.jit``.
+    A design whose right-finger fields differ from the left (or are traced) is solved with
+    ``SolverOptions(asymmetric=True)`` (off-axis free equilibria) automatically.
     """
     options = SolverOptions() if options is None else options
     validate(design, radius)
+    if not options.asymmetric and not is_symmetric(design):
+        # fingers that are not mirror images move free grasps off the axis x = 0
+        options = options._replace(asymmetric=True)
     if dtype is None and hasattr(radius, "dtype") and jnp.issubdtype(radius.dtype, jnp.floating):
         dtype = radius.dtype
     d, r, shape = broadcast_inputs(design, radius, dtype)
+    options = specialize(options, d.stop_left, d.stop_right)
     n = int(np.prod(shape))
     # batches beyond MAX_BATCH run in chunks of MAX_BATCH: bounded memory, one compilation,
     # and at most one partly padded chunk

@@ -16,7 +16,7 @@ two of them    the two constraint functions (a vertex)
 
 Candidates come from sign changes of the one-dimensional reductions (the free
 set along $x = 0$, the palm along $y = O_r$, each stop along its stopped link),
-refined by bisection, plus the closed-form vertices; every candidate is then
+refined by Illinois regula falsi (the bracket is kept), plus the closed-form vertices; every candidate is then
 polished by safeguarded Newton iterations on $r_A$ (backtracking keeps it in the
 domain of the tangent construction). Everything is batched with ``vmap`` by the
 caller; nothing here branches in Python on traced values.
@@ -35,8 +35,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._design import Design, has_stop, safe_stop
-from ._geometry import contacts_on_links, fingers_collide, hand_geometry
+from ._design import Design, finger, has_stop, safe_stop
+from ._geometry import HandGeometry, _left_finger, contacts_on_links, fingers_collide, hand_geometry
 from ._linalg import det2, perp, safe_norm, solve2
 from ._statics import potential_of_angles, tendon_forces
 
@@ -69,18 +69,28 @@ class SolverOptions(NamedTuple):
     """Static settings of the equilibrium search (hashable: used as a ``jit`` static argument).
 
     n_scan          samples along each scan curve (free x = 0 by proximal contact length,
-                    palm y = O_r, each stopped link)
+                    palm y = O_r, each stopped link; the stopped links also refine their
+                    domain edges). The default 64 gives the same outcomes as 1024 on both
+                    study grids and on 24,576 random designs (benchmarks/README.md)
     max_roots       candidate slots kept per scan (its first sign changes)
-    bisect_iters    bisection steps per bracket before Newton
+    bisect_iters    bracket refinement steps (Illinois regula falsi) per root before Newton
     newton_iters    safeguarded Newton iterations per candidate
     reject_collisions   treat positions where the two fingers' links overlap as invalid
+    stop_search     search the stop active sets (stopped links, vertices); ``False`` is only
+                    right for designs without stops (``analyze`` and ``sweep`` turn it off
+                    when no point of the batch has a stop; fewer candidate slots)
+    asymmetric      the fingers may differ (right-finger fields): also seed free equilibria
+                    off the axis x = 0 by following the curve F_x = 0 (``_asymmetric``);
+                    ``analyze`` turns it on for a concrete design that is not symmetric
     """
 
-    n_scan: int = 256
+    n_scan: int = 64
     max_roots: int = 3
-    bisect_iters: int = 24
-    newton_iters: int = 6
+    bisect_iters: int = 8
+    newton_iters: int = 4
     reject_collisions: bool = False
+    stop_search: bool = True
+    asymmetric: bool = False
 
 
 def _tolerances(dtype):
@@ -123,83 +133,192 @@ def residual(position, design: Design, radius, active_set):
 
 
 def _newton(fun, p0, iters):
-    """Safeguarded Newton on fun(p) -> (r, domain_ok): the best of several damped steps, never leaving the domain."""
-    alphas = jnp.asarray([1.0, 0.5, 0.25, 0.1, 0.02], dtype=p0.dtype)
+    """Safeguarded Newton on fun(p) -> (r, domain_ok): the best of a few damped steps, never leaving the domain.
+
+    A step is taken only if it lowers |r|^2 (so an iterate never gets worse); the residual
+    comes with its Jacobian from one forward-mode pass.
+    """
+    alphas = jnp.asarray([1.0, 0.5, 0.1], dtype=p0.dtype)
 
     def merit(p):
         r, ok = fun(p)
         m = r @ r
         return jnp.where(ok & jnp.isfinite(m), m, jnp.inf)
 
-    def body(_, p):
-        r, _ = fun(p)
-        jac = jax.jacfwd(lambda q: fun(q)[0])(p)
+    def with_residual(q):
+        r = fun(q)[0]
+        return r, r
+
+    def body(_, st):
+        p, m_p = st
+        jac, r = jax.jacfwd(with_residual, has_aux=True)(p)
         step, ok = solve2(jac, r)
         trials = p[None, :] - alphas[:, None] * step[None, :]
         m = jax.vmap(merit)(trials)
         k = jnp.argmin(m)
-        better = ok & (m[k] < merit(p))
-        return jnp.where(better, trials[k], p)
+        better = ok & (m[k] < m_p)
+        return jnp.where(better, trials[k], p), jnp.where(better, m[k], m_p)
 
-    return jax.lax.fori_loop(0, iters, body, p0)
+    return jax.lax.fori_loop(0, iters, body, (p0, merit(p0)))[0]
 
 
-def _bracket_scan(curve, design: Design, radius, n, k, iters):
-    r"""First ``k`` sign changes of $F(p(s))\cdot e$ along one scan curve, bisected.
+def _sample_fractions(n, geometric, dtype):
+    """Sample positions in [0, 1]: uniform, or a quarter geometric towards 0 (1e-6 .. 1/16).
 
-    The curve is $p(s) = o + s\,u + \sqrt{\max(\alpha s^2 + \beta, 0)}\,w$ for s in
-    [lo, hi] (straight lines, and the free set's x = 0 line parametrized by c1).
-    A bracket counts only where both ends are in the tangent construction's domain and
-    it is not a force pole. Returns (positions (k, 2), found (k,)).
+    Next to the joint a grasp's valid window can be far thinner than a uniform step
+    (forces grow like 1/c1 there), so the free scan crowds samples towards that end.
     """
-    o, u, w, alpha, beta, e, lo, hi, geometric = curve
-
-    def point(si):
-        return o + si * u + jnp.sqrt(jnp.maximum(alpha * si**2 + beta, 0.0)) * w
-
-    def sample(si):
-        geom = hand_geometry(point(si), design, radius)
-        h = (tendon_forces(geom, design) @ geom.normal) @ e
-        return h, geom.domain_ok & jnp.isfinite(h)
-
-    # free scan: a quarter of the samples geometrically spaced from the joint end (1e-6 ..
-    # 1/16 of the range), where a grasp's valid window can be far thinner than a uniform
-    # step (forces grow like 1/c1 there); the other scans uniformly
+    if not geometric:
+        return jnp.linspace(0.0, 1.0, n, dtype=dtype)
     n_geo = n // 4
     frac = jnp.concatenate([jnp.geomspace(1e-6, 1.0 / 16, n_geo, endpoint=False), jnp.linspace(1.0 / 16, 1.0, n - n_geo)])
-    frac = jnp.where(geometric, jnp.concatenate([jnp.zeros(1), frac[1:]]), jnp.linspace(0.0, 1.0, n)).astype(radius.dtype)
-    s = lo + (hi - lo) * frac
-    h, ok = jax.vmap(sample)(s)
+    return jnp.concatenate([jnp.zeros(1), frac[1:]]).astype(dtype)
+
+
+def _brackets(s, h, ok):
+    """Sign-change brackets of samples (h, ok) at ``s`` (m,): mask (m-1,) of the intervals [s_i, s_i+1].
+
+    A bracket counts only where both ends are in the tangent construction's domain and it
+    is not a force pole. Contact lengths are >= 0 by construction, so a pole (some c -> 0)
+    shows up as a sign change through infinity: |h| grows towards the bracket from both sides.
+    """
     h = jnp.where(ok, h, 1.0)
-    # Contact lengths are >= 0 by construction, so a force pole (some c -> 0) shows up
-    # as a sign change through infinity: |h| grows towards the bracket from both sides.
     mag = jnp.abs(h)
     rising_left = jnp.concatenate([jnp.array([False]), mag[1:-1] > mag[:-2]])
     rising_right = jnp.concatenate([mag[1:-1] > mag[2:], jnp.array([False])])
     no_pole = ~(rising_left & rising_right)
     sign_change = (h[:-1] == 0) | (h[:-1] * h[1:] < 0)
-    bracket = sign_change & ok[:-1] & ok[1:] & no_pole & (hi > lo)
+    return sign_change & ok[:-1] & ok[1:] & no_pole & (s[1:] > s[:-1])
+
+
+def _bracket_scan(sample, s, k, iters, edges=0, edge_iters=20, n_edge=12):
+    r"""First ``k`` sign changes of a scalar $h(s)$ over the samples ``s`` (n,), refined.
+
+    ``sample(s) -> (h, ok)``. Brackets as in :func:`_brackets`. With ``edges`` > 0 the
+    first ``edges`` boundaries of the domain (an ``ok`` change between two samples) are
+    bisected, and ``n_edge`` samples spaced geometrically from the boundary to the first
+    sample inside are scanned too: a root between the boundary and that sample (where the
+    other finger's construction just becomes defined, within 1e-3 of it) has no bracket
+    among the regular samples. Each bracket is refined by ``iters`` Illinois (modified
+    regula falsi) steps, which keep the bracket and converge superlinearly; Newton
+    polishes afterwards. Returns (roots (k,), found (k,)).
+    """
+    h, ok = jax.vmap(sample)(s)
+    lo, hi, h_lo, h_hi = s[:-1], s[1:], h[:-1], h[1:]
+    bracket = _brackets(s, h, ok) & (s[-1] > s[0])
+    if edges:
+        change = ok[:-1] != ok[1:]
+        tidx = jnp.nonzero(change, size=edges, fill_value=0)[0]
+        tfound = change[tidx] & (jnp.arange(edges) < jnp.sum(change))
+        frac = jnp.concatenate([jnp.zeros(1), jnp.geomspace(1e-6, 1.0, n_edge - 1)]).astype(s.dtype)
+
+        def edge_samples(i):
+            inside, outside = jnp.where(ok[i + 1], s[i + 1], s[i]), jnp.where(ok[i + 1], s[i], s[i + 1])
+
+            def body(_, st):
+                good, bad = st
+                m = 0.5 * (good + bad)
+                ok_m = sample(m)[1]
+                return jnp.where(ok_m, m, good), jnp.where(ok_m, bad, m)
+
+            edge = jax.lax.fori_loop(0, edge_iters, body, (inside, outside))[0]
+            # ascending in s either way
+            pts = edge + (inside - edge) * frac
+            return jnp.where(ok[i + 1], pts, pts[::-1])
+
+        es = jax.vmap(edge_samples)(tidx)  # (edges, n_edge)
+        eh, eok = jax.vmap(jax.vmap(sample))(es)
+        eb = jax.vmap(_brackets)(es, eh, eok) & tfound[:, None]
+        lo = jnp.concatenate([lo, es[:, :-1].ravel()])
+        hi = jnp.concatenate([hi, es[:, 1:].ravel()])
+        h_lo = jnp.concatenate([h_lo, eh[:, :-1].ravel()])
+        h_hi = jnp.concatenate([h_hi, eh[:, 1:].ravel()])
+        bracket = jnp.concatenate([bracket, eb.ravel()])
     idx = jnp.nonzero(bracket, size=k, fill_value=0)[0]
     found = bracket[idx] & (jnp.arange(k) < jnp.sum(bracket))
 
-    def bisect(a, b):
-        ha = sample(a)[0]
-
+    def refine(a, b, ha, hb):
+        # invariant: ha * hb <= 0; ``side`` remembers which end was kept last (Illinois halving)
         def body(_, st):
-            a, b, ha = st
-            m = 0.5 * (a + b)
+            a, b, ha, hb, side = st
+            den = hb - ha
+            m = jnp.where(den != 0, (a * hb - b * ha) / jnp.where(den != 0, den, 1.0), 0.5 * (a + b))
+            m = jnp.clip(m, jnp.minimum(a, b), jnp.maximum(a, b))
             hm = sample(m)[0]
-            left = ha * hm <= 0
-            return jnp.where(left, a, m), jnp.where(left, m, b), jnp.where(left, ha, hm)
+            keep_a = hm * hb > 0  # root between a and m: m replaces b
+            a_new = jnp.where(keep_a, a, m)
+            b_new = jnp.where(keep_a, m, b)
+            ha_new = jnp.where(keep_a, jnp.where(side == 1, 0.5 * ha, ha), hm)
+            hb_new = jnp.where(keep_a, hm, jnp.where(side == -1, 0.5 * hb, hb))
+            return a_new, b_new, ha_new, hb_new, jnp.where(keep_a, 1, -1).astype(jnp.int32)
 
-        a, b, _ = jax.lax.fori_loop(0, iters, body, (a, b, ha))
-        return 0.5 * (a + b)
+        a, b, ha, hb, _ = jax.lax.fori_loop(0, iters, body, (a, b, ha, hb, jnp.int32(0)))
+        return jnp.where(jnp.abs(ha) < jnp.abs(hb), a, b)
 
-    roots = jax.vmap(bisect)(s[idx], s[idx + 1])
+    h_lo, h_hi = h_lo[idx], h_hi[idx]
+    roots = jax.vmap(refine)(lo[idx], hi[idx], h_lo, h_hi)
     # a pole that slipped through ends with |h| larger than at either end of its bracket
     h_root = jax.vmap(lambda si: sample(si)[0])(roots)
-    found = found & (jnp.abs(h_root) <= jnp.minimum(mag[idx], mag[idx + 1]))
-    return jax.vmap(point)(roots), found
+    found = found & (jnp.abs(h_root) <= jnp.minimum(jnp.abs(h_lo), jnp.abs(h_hi)))
+    return roots, found
+
+
+def _line_scan(o, u, e, lo, hi, design, radius, n, k, iters, edges=0):
+    """Roots of F(o + s u).e for s in [lo, hi] (palm and stopped links): positions (k, 2), found (k,)."""
+
+    def sample(si):
+        geom = hand_geometry(o + si * u, design, radius)
+        h = (tendon_forces(geom, design) @ geom.normal) @ e
+        return h, geom.domain_ok & jnp.isfinite(h)
+
+    s = lo + (hi - lo) * _sample_fractions(n, False, radius.dtype)
+    roots, found = _bracket_scan(sample, s, k, iters, edges)
+    return o[None, :] + roots[:, None] * u[None, :], found
+
+
+def _free_axis_scan(design: Design, radius, options: SolverOptions):
+    r"""Free equilibria on the symmetry axis x = 0, parametrized by the proximal contact length c1.
+
+    On x = 0, $|p - J_1|^2 = (b_r/2)^2 + y^2 = c_1^2 + (O_r + t)^2$, so
+    $y(c_1) = \sqrt{c_1^2 + (O_r+t)^2 - (b_r/2)^2}$ covers exactly the valid range 0 < c1 < l1,
+    uniformly also next to the joint where the valid window can be a sliver. For mirror-image
+    fingers $F_x(0, y) = 0$ identically and $F_y = 2 F_{y,\mathrm{left}}$, so only the left
+    finger is computed; otherwise (``options.asymmetric``) the whole hand.
+    """
+    dtype = radius.dtype
+    reach = radius + design.thickness
+    half = design.base / 2
+    fl = finger(design, 0)
+    c_lo = jnp.maximum(1e-6 * fl.l1, 4 * jnp.sqrt(jnp.finfo(dtype).eps) * reach)
+    c_hi = fl.l1 - 1e-6 * fl.l1
+    lo = jnp.maximum(jnp.sqrt(jnp.maximum(radius**2 + half**2 - reach**2, 0.0)), c_lo)
+
+    def point(c1):
+        return jnp.stack([jnp.zeros_like(c1), jnp.sqrt(jnp.maximum(c1**2 + reach**2 - half**2, 0.0))])
+
+    def sample(c1):
+        p = point(c1)
+        if options.asymmetric:
+            geom = hand_geometry(p, design, radius)
+            h = (tendon_forces(geom, design) @ geom.normal)[1]
+            return h, geom.domain_ok & jnp.isfinite(h)
+        th1, th2, c1_, c2, n1, n2, j1, j2, tip, ok = _left_finger(p, half, fl.l1, fl.l2, reach)
+        # the right finger is the mirror image: same angles and contact lengths
+        geom = HandGeometry(
+            theta=jnp.stack([th1, th2, th1, th2]),
+            contact_length=jnp.stack([c1_, c2, c1_, c2]),
+            normal=jnp.stack([n1, n2, n1, n2]),
+            joint=jnp.stack([j1, j2, j1, j2]),
+            tip=jnp.stack([tip, tip]),
+            domain_ok=ok,
+        )
+        f = tendon_forces(geom, design)
+        h = 2.0 * (f[0] * n1[1] + f[1] * n2[1])
+        return h, ok & jnp.isfinite(h)
+
+    s = lo + (c_hi - lo) * _sample_fractions(options.n_scan, True, dtype)
+    roots, found = _bracket_scan(sample, s, options.max_roots, options.bisect_iters)
+    return jax.vmap(point)(roots), found & (c_hi > lo)
 
 
 def _seeds(design: Design, radius, options: SolverOptions):
@@ -208,66 +327,75 @@ def _seeds(design: Design, radius, options: SolverOptions):
     reach = radius + design.thickness
     half = design.base / 2
     zero = jnp.zeros_like(half)
-    L, R = safe_stop(design.stop_left), safe_stop(design.stop_right)
-    j1 = jnp.stack([-half, zero])
-    j3 = jnp.stack([half, zero])
-    u1, n1 = _left_dir(L)
-    u3, n3 = _right_dir(R)
+    fl, fr = finger(design, 0), finger(design, 1)
+    n, k, iters = options.n_scan, options.max_roots, options.bisect_iters
     e_x = jnp.array([1.0, 0.0], dtype=dtype)
     e_y = jnp.array([0.0, 1.0], dtype=dtype)
-    null = jnp.zeros(2, dtype)
-    # smallest contact length sampled: below ~sqrt(eps) * (O_r + t) a position so close to the
-    # joint is not representable (float32: ~0.01)
-    c_lo = jnp.maximum(1e-6 * design.l1, 4 * jnp.sqrt(jnp.finfo(dtype).eps) * reach)
-    c_hi = design.l1 - 1e-6 * design.l1
-    # (o, u, w, alpha, beta, e, lo, hi, geometric spacing), one row per scan:
-    # - free set along x = 0, parametrized by the proximal contact length c1: a valid
-    #   four-contact configuration needs 0 < c1 < l1, so this covers exactly the valid
-    #   range, uniformly also next to the joint where the valid window can be a sliver;
-    # - palm set along y = O_r, over the x for which both proximal contacts can lie on their links;
-    # - each stop along its stopped link (contact length c in (0, l1)), F tangential to it.
-    free_lo = jnp.maximum(jnp.sqrt(jnp.maximum(radius**2 + half**2 - reach**2, 0.0)), c_lo)
-    x_span = jnp.sqrt(jnp.maximum(design.l1**2 + reach**2 - radius**2, 0.0)) - half
-    one, nil = jnp.ones_like(half), zero
-    curves = (
-        jnp.stack([null, radius * e_y, j1 + reach * n1, j3 + reach * n3]),
-        jnp.stack([null, e_x, u1, u3]),
-        jnp.stack([e_y, null, null, null]),
-        jnp.stack([one, nil, nil, nil]),
-        jnp.stack([reach**2 - half**2, nil, nil, nil]),
-        jnp.stack([e_y, e_x, u1, u3]),
-        jnp.stack([free_lo, -x_span, c_lo, c_lo]),
-        jnp.stack([c_hi, x_span, c_hi, c_hi]),
-        jnp.array([True, False, False, False]),
-    )
-    k = options.max_roots
-    scan_p, scan_ok = jax.vmap(_bracket_scan, in_axes=(0, None, None, None, None, None))(
-        curves, design, radius, options.n_scan, k, options.bisect_iters
-    )
-    has_l, has_r = has_stop(design.stop_left), has_stop(design.stop_right)
-    scan_ok = scan_ok & jnp.stack([True, True, has_l, has_r])[:, None]
 
-    # vertices: the disc tangent to two fixed lines (stopped links offset by O_r + t, the palm
-    # offset by O_r); the contact must lie on the stopped link itself, not on its extension
-    def on_link(p, joint, u):
-        c = (p - joint) @ u
-        return (c > 0) & (c < design.l1)
-
-    p_lr, ok_lr = solve2(jnp.stack([n1, n3]), jnp.stack([j1 @ n1 + reach, j3 @ n3 + reach]))
-    ok_lr = ok_lr & on_link(p_lr, j1, u1) & on_link(p_lr, j3, u3) & has_l & has_r
-    p_pl, ok_pl = solve2(jnp.stack([e_y, n1]), jnp.stack([radius, j1 @ n1 + reach]))
-    ok_pl = ok_pl & on_link(p_pl, j1, u1) & has_l
-    p_pr, ok_pr = solve2(jnp.stack([e_y, n3]), jnp.stack([radius, j3 @ n3 + reach]))
-    ok_pr = ok_pr & on_link(p_pr, j3, u3) & has_r
-
+    # free set on x = 0 (see _free_axis_scan)
+    free_p, free_ok = _free_axis_scan(design, radius, options)
+    # palm set along y = O_r, over the x for which both proximal contacts can lie on their links
+    x_lo = half - jnp.sqrt(jnp.maximum(fr.l1**2 + reach**2 - radius**2, 0.0))
+    x_hi = jnp.sqrt(jnp.maximum(fl.l1**2 + reach**2 - radius**2, 0.0)) - half
+    palm_p, palm_ok = _line_scan(radius * e_y, e_x, e_x, x_lo, x_hi, design, radius, n, k, iters)
     # The palm centre: with mirror-image fingers F_x(0, O_r) = 0 exactly, and its valid
     # window in x can be narrower than the scan's spacing; Newton polishes it otherwise.
     p_mid = jnp.stack([zero, radius])
 
-    positions = jnp.concatenate([scan_p.reshape(4 * k, 2), jnp.stack([p_lr, p_pl, p_pr, p_mid])])
-    codes = np.concatenate([np.repeat([FREE, PALM, LEFT, RIGHT], k), [LEFT_RIGHT, PALM_LEFT, PALM_RIGHT, PALM]])
-    present = jnp.concatenate([scan_ok.reshape(4 * k), jnp.stack([ok_lr, ok_pl, ok_pr, jnp.array(True)])])
-    return positions, jnp.asarray(codes, dtype=jnp.int32), present
+    positions = [free_p, palm_p, p_mid[None]]
+    codes = [np.full(k, FREE), np.full(k, PALM), [PALM]]
+    present = [free_ok, palm_ok, jnp.ones(1, bool)]
+
+    if options.stop_search:
+        L, R = safe_stop(design.stop_left), safe_stop(design.stop_right)
+        has_l, has_r = has_stop(design.stop_left), has_stop(design.stop_right)
+        j1 = jnp.stack([-half, zero])
+        j3 = jnp.stack([half, zero])
+        u1, n1 = _left_dir(L)
+        u3, n3 = _right_dir(R)
+        # each stop along its stopped link (contact length c in (0, l1)), F tangential to it
+        o = jnp.stack([j1 + reach * n1, j3 + reach * n3])
+        u = jnp.stack([u1, u3])
+        c_lo = jnp.maximum(1e-6 * jnp.stack([fl.l1, fr.l1]), 4 * jnp.sqrt(jnp.finfo(dtype).eps) * reach)
+        c_hi = jnp.stack([fl.l1, fr.l1]) * (1 - 1e-6)
+        # (edges: a stopped-link root can sit within 1e-3 of where the other finger's
+        # construction becomes defined, closer than any regular sample)
+        stop_p, stop_ok = jax.vmap(_line_scan, in_axes=(0, 0, 0, 0, 0, None, None, None, None, None, None))(
+            o, u, u, c_lo, c_hi, design, radius, n, k, iters, 2
+        )
+        stop_ok = stop_ok & jnp.stack([has_l, has_r])[:, None]
+
+        # vertices: the disc tangent to two fixed lines (stopped links offset by O_r + t, the palm
+        # offset by O_r); the contact must lie on the stopped link itself, not on its extension
+        def on_link(p, joint, u, l1):
+            c = (p - joint) @ u
+            return (c > 0) & (c < l1)
+
+        p_lr, ok_lr = solve2(jnp.stack([n1, n3]), jnp.stack([j1 @ n1 + reach, j3 @ n3 + reach]))
+        ok_lr = ok_lr & on_link(p_lr, j1, u1, fl.l1) & on_link(p_lr, j3, u3, fr.l1) & has_l & has_r
+        p_pl, ok_pl = solve2(jnp.stack([e_y, n1]), jnp.stack([radius, j1 @ n1 + reach]))
+        ok_pl = ok_pl & on_link(p_pl, j1, u1, fl.l1) & has_l
+        p_pr, ok_pr = solve2(jnp.stack([e_y, n3]), jnp.stack([radius, j3 @ n3 + reach]))
+        ok_pr = ok_pr & on_link(p_pr, j3, u3, fr.l1) & has_r
+        positions += [stop_p.reshape(2 * k, 2), jnp.stack([p_lr, p_pl, p_pr])]
+        codes += [np.repeat([LEFT, RIGHT], k), [LEFT_RIGHT, PALM_LEFT, PALM_RIGHT]]
+        present += [stop_ok.reshape(2 * k), jnp.stack([ok_lr, ok_pl, ok_pr])]
+
+    # --- issue #8, asymmetric fingers: free equilibria off the axis (see _asymmetric) ---
+    if options.asymmetric:
+        from ._asymmetric import off_axis_free_seeds
+
+        off_p, off_ok = off_axis_free_seeds(design, radius, n, k, iters)
+        positions.append(off_p)
+        codes.append(np.full(k, FREE))
+        present.append(off_ok)
+    # --- end issue #8 block ---
+
+    return (
+        jnp.concatenate(positions),
+        jnp.asarray(np.concatenate(codes), dtype=jnp.int32),
+        jnp.concatenate(present),
+    )
 
 
 @jax.custom_jvp

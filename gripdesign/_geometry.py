@@ -5,8 +5,9 @@ $(p - J_1)\cdot n_1 = O_r + t$ and $(p - J_2)\cdot n_2 = O_r + t$. With $d = p -
 
 $$\theta_1 = \operatorname{atan2}(d_x, d_y) + \arccos\frac{O_r + t}{|d|},$$
 
-and the same construction from $J_2$ gives $\theta_1 + \theta_2$. The right finger is the
-mirror image in $x$. All functions here are pure functions of one configuration.
+and the same construction from $J_2$ gives $\theta_1 + \theta_2$. The right finger is built
+by the same construction in the mirrored frame ($x \to -x$) with its own link lengths
+(:func:`gripdesign._design.finger`). All functions here are pure functions of one configuration.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from ._design import Design
+from ._design import Design, finger
 
 
 class HandGeometry(NamedTuple):
@@ -37,40 +38,59 @@ class HandGeometry(NamedTuple):
     domain_ok: jnp.ndarray
 
 
-def _direction(theta):
-    """Left-finger link direction u = (-cos th, sin th) and inner normal n = (sin th, cos th)."""
-    c, s = jnp.cos(theta), jnp.sin(theta)
-    return jnp.stack([-c, s]), jnp.stack([s, c])
+def _dot(a, b):
+    # written out: under vmap a 2-vector ``@`` becomes a batched dot_general, several times slower on CPU
+    return a[0] * b[0] + a[1] * b[1]
 
 
-def _tangent_offset(d, reach):
-    r"""$\arccos(\text{reach}/|d|)$ with a NaN-free value and gradient outside its domain.
+def _tangent(d, reach):
+    r"""Sine and cosine (unnormalized, common factor $1/|d|^2$) of the tangent angle, and ``ok``.
 
-    Computed as $\operatorname{atan2}(\sqrt{|d|^2 - \text{reach}^2}, \text{reach})$, which stays
-    accurate next to the joint (where the arccos argument is within rounding of 1,
-    and float32 would lose the thin valid window of MODEL.md section 10).
-    Returns (angle, ok); where ``ok`` is False the angle is 0 (the position is invalid).
+    The link through the joint whose contact surface touches the disc has inner normal
+    $n = (\sin\theta, \cos\theta)$ with $\theta = \phi + \psi$, $\phi$ the direction of
+    $d = p - J$ and $\cos\psi = (O_r + t)/|d|$. Written out,
+    $|d|^2 (\sin\theta, \cos\theta) = (d_x a + d_y w,\; d_y a - d_x w)$ with $a = O_r + t$
+    and $w = \sqrt{|d|^2 - a^2}$: no trigonometric function, and accurate next to the joint
+    (where $a/|d|$ is within rounding of 1 and float32 would lose the thin valid window of
+    MODEL.md section 10). Outside the domain ($|d| \le a$, ``ok`` False) $w = 0$ and $a$ is
+    replaced by $|d|$, so $\theta = \phi$; values and gradients stay finite (the position
+    is invalid). Returns (a_eff, w, |d|^2, ok).
     """
-    s = d @ d - reach**2
+    dd = _dot(d, d)
+    s = dd - reach**2
     ok = s > 0
-    return jnp.where(ok, jnp.arctan2(jnp.sqrt(jnp.where(ok, s, 1.0)), reach), 0.0), ok
+    w = jnp.where(ok, jnp.sqrt(jnp.where(ok, s, 1.0)), 0.0)
+    pos = dd > 0
+    norm = jnp.where(pos, jnp.sqrt(jnp.where(pos, dd, 1.0)), 0.0)
+    a = jnp.where(ok, reach, norm)
+    return a, w, jnp.where(pos, dd, 1.0), ok
 
 
 def _left_finger(p, half_base, l1, l2, reach):
-    """Angles, contact lengths, normals and joints of the left finger (J1 = (-half_base, 0))."""
+    r"""Angles, contact lengths, normals and joints of the left finger (J1 = (-half_base, 0)).
+
+    th1 = atan2(n1_x, n1_y) and th2 = the flexion of link 2 relative to link 1, both in
+    (-pi, pi]: every physical configuration lies well inside that range (a larger angle
+    would put the contact off its link).
+    """
     j1 = jnp.stack([-half_base, jnp.zeros_like(half_base)])
     d1 = p - j1
-    a1, ok1 = _tangent_offset(d1, reach)
-    th1 = jnp.arctan2(d1[0], d1[1]) + a1
-    u1, n1 = _direction(th1)
-    c1 = d1 @ u1
+    a1, w1, dd1, ok1 = _tangent(d1, reach)
+    n1 = jnp.stack([d1[0] * a1 + d1[1] * w1, d1[1] * a1 - d1[0] * w1]) / dd1
+    u1 = jnp.stack([-n1[1], n1[0]])
+    th1 = jnp.arctan2(n1[0], n1[1])
+    c1 = _dot(d1, u1)
     j2 = j1 + l1 * u1
     d2 = p - j2
-    a2, ok2 = _tangent_offset(d2, reach)
-    # angle of d2 measured in link 1's frame: continuous for every physical flexion
-    th2 = jnp.arctan2(-(d2 @ u1), d2 @ n1) + a2
-    u2, n2 = _direction(th1 + th2)
-    c2 = d2 @ u2
+    a2, w2, dd2, ok2 = _tangent(d2, reach)
+    # d2 in link 1's frame: phi2 = atan2(-d2.u1, d2.n1), th2 = phi2 + psi2
+    d2n, d2u = _dot(d2, n1), _dot(d2, u1)
+    sin2 = (d2n * w2 - d2u * a2) / dd2
+    cos2 = (d2n * a2 + d2u * w2) / dd2
+    th2 = jnp.arctan2(sin2, cos2)
+    n2 = n1 * cos2 - u1 * sin2
+    u2 = jnp.stack([-n2[1], n2[0]])
+    c2 = _dot(d2, u2)
     tip = j2 + l2 * u2
     return th1, th2, c1, c2, n1, n2, j1, j2, tip, ok1 & ok2
 
@@ -84,8 +104,9 @@ def hand_geometry(position, design: Design, radius) -> HandGeometry:
     p = jnp.asarray(position)
     reach = radius + design.thickness
     half = design.base / 2
-    left = _left_finger(p, half, design.l1, design.l2, reach)
-    right = _left_finger(_mirror(p), half, design.l1, design.l2, reach)
+    fl, fr = finger(design, 0), finger(design, 1)
+    left = _left_finger(p, half, fl.l1, fl.l2, reach)
+    right = _left_finger(_mirror(p), half, fr.l1, fr.l2, reach)
     th1, th2, c1, c2, n1, n2, j1, j2, tip_l, ok_l = left
     th3, th4, c3, c4, n3, n4, j3, j4, tip_r, ok_r = right
     n3, n4, j3, j4, tip_r = (_mirror(v) for v in (n3, n4, j3, j4, tip_r))
@@ -100,8 +121,9 @@ def hand_geometry(position, design: Design, radius) -> HandGeometry:
 
 
 def link_lengths(design: Design):
-    """(4,) lengths of links 1..4 (proximal, distal, proximal, distal)."""
-    return jnp.stack([design.l1, design.l2, design.l1, design.l2])
+    """(4,) lengths of links 1..4: l1L, l2L, l1R, l2R (proximal, distal of each finger)."""
+    fl, fr = finger(design, 0), finger(design, 1)
+    return jnp.stack([fl.l1, fl.l2, fr.l1, fr.l2])
 
 
 def contacts_on_links(geom: HandGeometry, design: Design):

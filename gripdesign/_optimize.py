@@ -26,6 +26,26 @@ of the equilibria in :mod:`gripdesign._equilibrium`):
     a smooth surrogate of the length of the range of radii that are immobilized:
     $\sum_i \Delta r\,\sigma(m_{imm}(r_i)/\tau)$ over a radius grid, $m_{imm}$ the
     grasp margin restricted to the vertex (two-constraint) candidates.
+``grasp-range``
+    the length $r_{hi} - r_{lo}$ of the longest interval of object radii *all* of which are
+    grasped, inside the search window $[r_{min}, r_{max}]$ of ``search`` (an end that reaches
+    the window's edge stays there, so with a design that grasps at $r_{min}$ this is
+    "maximize $r_{hi}$ with $r_{lo} = r_{min}$ fixed"). Both ends are roots of the grasp
+    margin, located like $r^*$ (scan, then bracket refinement next to the interval) and
+    differentiated the same way: $\mathrm{d}r_{hi}/\mathrm{d}\xi - \mathrm{d}r_{lo}/\mathrm{d}\xi$,
+    each $-m_\xi/m_r$ at its root (:func:`grasp_interval`).
+``mean-log-qk``
+    the mean of $\log Q_k$ over a radius distribution, uniform on $[a, b]$ (``dist = (a, b, n)``,
+    midpoint rule with n nodes). A failed radius scores ``log_floor + penalty * m`` (m < 0)
+    and a grasped one $\max(\log Q_k, \text{log\_floor})$ (det K_g -> 0 at a fold, so the
+    floor keeps the value finite and continuous there); the gradient is the mean of the
+    pointwise gradients (no boundary term where a node changes outcome: the value jumps there).
+``robust-success``, ``robust-immobilized``
+    the probability that a grasp succeeds (is immobilized) under the Gaussian tolerances
+    ``tol`` (:mod:`gripdesign._robust`), at the radii ``radii`` (mean over them): the
+    Monte-Carlo mean of $\sigma(m(\tilde\xi_j, \tilde r_j)/\tau)$ over ``samples`` fixed draws
+    (common random numbers, ``seed``), a smooth estimate of the fraction of samples
+    grasped that :func:`gripdesign._robust.robustness` counts exactly.
 
 A weighted sum of objectives is accepted everywhere an objective is (``"max-radius:1,
 stiffness:10"``). Where a design does not grasp, ``stiffness`` and ``holding`` are
@@ -54,20 +74,23 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._analyze import analyze_point
-from ._design import Design, normalize, validate
+from ._design import PROFILE_RANGE, RIGHT_FIELDS, Design, normalize, validate
 from ._equilibrium import (
-    CANDIDATE_EMPTY,
-    SolverOptions,
     _ACTIVE,
     _N_ACTIVE,
+    CANDIDATE_EMPTY,
+    CANDIDATE_OK,
+    SolverOptions,
     _tolerances,
     equilibria,
 )
+from ._geometry import link_lengths
+from ._robust import Tolerance, draws, parse_tolerance, perturb
 
 #: Design fields that may be varied.
-VARIABLES = ("base", "rho", "stop_left", "stop_right", "l1", "l2", "thickness", "k_a", "k_b")
+VARIABLES = ("base", "rho", "stop_left", "stop_right", "l1", "l2", "thickness", "k_a", "k_b", "rho_slope") + RIGHT_FIELDS
 #: Objective names.
-OBJECTIVES = ("max-radius", "stiffness", "holding", "immobilized-range")
+OBJECTIVES = ("max-radius", "stiffness", "holding", "immobilized-range", "grasp-range", "mean-log-qk", "robust-success", "robust-immobilized")
 
 #: Default box of each variable (the study's box for base and rho).
 DEFAULT_BOUNDS = {
@@ -80,7 +103,10 @@ DEFAULT_BOUNDS = {
     "thickness": (0.0, 2.0),
     "k_a": (0.0, 0.1),
     "k_b": (0.0, 0.1),
+    # rho + rho_slope * pi > 0 for every rho of the default box (rho >= 0.5)
+    "rho_slope": (-0.15, 1.0),
 }
+DEFAULT_BOUNDS.update({f"{k}_right": DEFAULT_BOUNDS[k] for k in ("l1", "l2", "rho", "rho_slope", "k_a", "k_b")})
 
 _NO_GRASP = -1.0  # margin where no candidate converged at all
 
@@ -114,9 +140,12 @@ def candidate_margins(eq, design: Design, radius):
     margin. Candidates that did not converge get ``-1`` (no gradient).
     """
     residual_tol, _ = _tolerances(radius.dtype)
-    conv = (eq.status != CANDIDATE_EMPTY) & (eq.residual < residual_tol * (1 + radius)) & jnp.isfinite(eq.residual)
-    l = jnp.stack([design.l1, design.l2, design.l1, design.l2])
-    c = eq.contact_lengths / l
+    # a converged, feasible candidate of the search (status ok) counts as converged even where its residual sits
+    # on the rounding floor next to a joint (c1 -> 0), so that m > 0 exactly where analyze grasps
+    conv = (eq.status == CANDIDATE_OK) | (
+        (eq.status != CANDIDATE_EMPTY) & (eq.residual < residual_tol * (1 + radius)) & jnp.isfinite(eq.residual)
+    )
+    c = eq.contact_lengths / link_lengths(design)
     active = jnp.asarray(_ACTIVE)[eq.active_set]  # (n, 3): palm, left, right
     lam = jnp.concatenate([eq.palm_force[:, None], eq.stop_torques], axis=1)
     g = jnp.stack(
@@ -262,22 +291,130 @@ def max_radius(designs: Design, search: RadiusSearch = RadiusSearch(), options: 
     return jnp.asarray(value), grad, found
 
 
+def _extrapolated(ratio, good):
+    """d root / d design from the ratios at delta and 4 delta: g0 = 2 g(delta) - g(4 delta) (see :func:`max_radius`)."""
+    good = np.asarray(good)
+
+    def combine(g):
+        g = np.asarray(g)
+        return np.where(good[:, 0] & good[:, 1], 2 * g[:, 0] - g[:, 1], np.where(good[:, 0], g[:, 0], np.where(good[:, 1], g[:, 1], 0.0)))
+
+    return jax.tree_util.tree_map(combine, ratio)
+
+
+def _longest_run(ok):
+    """Per row of ``ok`` (S, n): first and last index of the longest run of True (the first such run); -1 where none."""
+    s, n = ok.shape
+    first, last = np.full(s, -1), np.full(s, -1)
+    for k in range(s):
+        best, start = 0, None
+        for i in range(n + 1):
+            if i < n and ok[k, i]:
+                start = i if start is None else start
+            elif start is not None:
+                if i - start > best:
+                    best, first[k], last[k] = i - start, start, i - 1
+                start = None
+    return first, last
+
+
+class GraspInterval(NamedTuple):
+    """Result of :func:`grasp_interval` for a batch of designs (arrays of shape (S,)).
+
+    length      r_hi - r_lo (0 where nothing in the window is grasped)
+    r_lo, r_hi  ends of the longest interval of grasped radii (NaN where none)
+    gradient    d length / d design (a Design of (S,) arrays); an end at the window's edge contributes 0
+    found       some scanned radius is grasped
+    """
+
+    length: np.ndarray
+    r_lo: np.ndarray
+    r_hi: np.ndarray
+    gradient: Design
+    found: np.ndarray
+
+
+def grasp_interval(designs: Design, search: RadiusSearch = RadiusSearch(), options: SolverOptions = SolverOptions()) -> GraspInterval:
+    r"""Longest interval $[r_{lo}, r_{hi}]$ of grasped radii in $[r_{min}, r_{max}]$ and d(r_hi - r_lo)/d design.
+
+    The radius scan of :func:`max_radius` marks the grasped scan points; the longest run of
+    consecutive grasped points is the interval (the first one on a tie). Each end that lies
+    inside the window is refined in the bracket between the run's end point and its failed
+    neighbour, keeping the transition adjacent to the run, in ``search.rounds`` rounds (one
+    batch for both ends of every design, in the compiled shape of the scan). Its derivative
+    is $-m_\xi/m_r$ on the grasped side of the root, extrapolated in $\sqrt\delta$ like $r^*$.
+    Radii in units of r1. ``designs`` may be one design (scalar fields, None allowed) or a batch.
+    """
+    designs = jax.tree_util.tree_map(lambda x: jnp.atleast_1d(jnp.asarray(x, jnp.float64)), normalize(designs, jnp.float64))
+    s = int(designs.base.shape[0])
+    n = search.n_scan
+    margins = _margin_batch_fn(options)
+    radii = np.linspace(search.r_min, search.r_max, n)
+    ok = _chunked(margins, designs, np.ascontiguousarray(np.broadcast_to(radii, (s, n)))) > 0
+    first, last = _longest_run(ok)
+    found = first >= 0
+    lower_in = found & (first > 0)  # the run starts inside the window: r_lo is a root
+    upper_in = found & (last < n - 1)
+    # rows 0..S-1: lower ends (a fails, b grasps); rows S..2S-1: upper ends (a grasps, b fails)
+    i_lo, i_hi = np.clip(first - 1, 0, n - 2), np.clip(last, 0, n - 2)
+    a = np.concatenate([radii[i_lo], radii[i_hi]])
+    b = np.concatenate([radii[i_lo + 1], radii[i_hi + 1]])
+    upper = np.arange(2 * s) >= s
+    both = jax.tree_util.tree_map(lambda x: jnp.concatenate([x, x]), designs)
+    frac = np.arange(1, n + 1) / (n + 1)
+    idx = np.arange(n)
+    rows = np.arange(2 * s)
+    for _ in range(search.rounds):
+        pts = a[:, None] + (b - a)[:, None] * frac[None, :]
+        bad = ~(_chunked(margins, both, pts) > 0)
+        any_bad = bad.any(axis=1)
+        # upper end: the first failure going up from the grasped end a
+        j_up = np.where(any_bad, np.argmax(bad, axis=1), n)
+        up_a = np.where(j_up > 0, pts[rows, np.clip(j_up - 1, 0, n - 1)], a)
+        up_b = np.where(j_up < n, pts[rows, np.minimum(j_up, n - 1)], b)
+        # lower end: the last failure going down from the grasped end b
+        j_lo = np.where(any_bad, np.max(np.where(bad, idx, -1), axis=1), -1)
+        lo_a = np.where(j_lo >= 0, pts[rows, np.maximum(j_lo, 0)], a)
+        lo_b = np.where(j_lo < n - 1, pts[rows, np.minimum(j_lo + 1, n - 1)], b)
+        a, b = np.where(upper, up_a, lo_a), np.where(upper, up_b, lo_b)
+    root = 0.5 * (a + b)
+    step = search.delta * np.maximum(root, 1.0)
+    sign = np.where(upper, -1.0, 1.0)  # the derivative is taken on the grasped side of each root
+    r12 = np.stack([root + sign * step, root + 4 * sign * step], axis=1)
+    _, ratio, good = _chunked(_margin_ratio_fn(options), both, r12)
+    use = np.concatenate([lower_in, upper_in])
+    g = jax.tree_util.tree_map(lambda x: np.where(use, x, 0.0), _extrapolated(ratio, good))
+    grad = jax.tree_util.tree_map(lambda x: jnp.asarray(x[s:] - x[:s]), g)
+    r_lo = np.where(found, np.where(lower_in, root[:s], radii[0]), np.nan)
+    r_hi = np.where(found, np.where(upper_in, root[s:], radii[-1]), np.nan)
+    length = np.where(found, r_hi - r_lo, 0.0)
+    return GraspInterval(length=length, r_lo=r_lo, r_hi=r_hi, gradient=grad, found=found)
+
+
 # ----------------------------------------------------------------------------- point objectives
 
 
-def _point_value(design, radius, kind, options, penalty, log):
+def _point_values(design, radius, options, penalty, log, log_floor):
+    """(stiffness, holding, log-Q_k) scores of one design at one radius, from one analysis."""
     a = analyze_point(design, radius, options)
     found = a.outcome != 4
-    m = jnp.max(candidate_margins(a.equilibria, design, radius))
-    if kind == "stiffness":
-        q = a.Q_k
-        q = jnp.log(jnp.where(found & (q > 0), q, 1.0)) if log else q
-        good = found & jnp.isfinite(q) & ((a.Q_k > 0) | ~log)
-    else:  # holding
-        q = a.holding_force[3]
-        good = found & (a.outcome == 3) & jnp.isfinite(q)
-        m = jnp.where(found & (a.outcome != 3), jnp.minimum(m, 0.0) - 1e-3, m)
-    return jnp.where(good, jnp.where(good, q, 0.0), penalty * jnp.minimum(m, 0.0))
+    m0 = jnp.max(candidate_margins(a.equilibria, design, radius))
+    q = a.Q_k
+    pos = found & (q > 0)
+    log_q = jnp.log(jnp.where(pos, q, 1.0))
+    # stiffness
+    qs = log_q if log else q
+    good = found & jnp.isfinite(qs) & (pos | (not log))
+    stiff = jnp.where(good, jnp.where(good, qs, 0.0), penalty * jnp.minimum(m0, 0.0))
+    # holding
+    h = a.holding_force[3]
+    good_h = found & (a.outcome == 3) & jnp.isfinite(h)
+    m_h = jnp.where(found & (a.outcome != 3), jnp.minimum(m0, 0.0) - 1e-3, m0)
+    hold = jnp.where(good_h, jnp.where(good_h, h, 0.0), penalty * jnp.minimum(m_h, 0.0))
+    # log Q_k, floored; a failure scores the floor plus the margin penalty
+    good_l = pos & jnp.isfinite(log_q)
+    logq = jnp.where(good_l, jnp.maximum(log_q, log_floor), jnp.where(found, log_floor, log_floor + penalty * jnp.minimum(m0, 0.0)))
+    return jnp.stack([stiff, hold, logq])
 
 
 def _range_value(design, radii, options, tau):
@@ -290,6 +427,30 @@ def _range_value(design, radii, options, tau):
     return jnp.sum(s) * dr
 
 
+def _robust_value(design, radii, z, tol, per_finger, options, tau, vertex_only):
+    r"""Mean over radii and fixed draws z (M, k) of sigma(m(perturbed design, perturbed radius) / tau)."""
+
+    def one(r, zi):
+        d, rr = perturb(design, r, tol, zi, per_finger)
+        m, _ = grasp_margin(d, rr, options, vertex_only=vertex_only)
+        return jax.nn.sigmoid(m / tau)
+
+    return jnp.mean(jax.vmap(lambda r: jax.vmap(lambda zi: one(r, zi))(z))(radii))
+
+
+@functools.lru_cache(maxsize=None)
+def _robust_objective_fn(options: SolverOptions, tol: Tolerance, per_finger: bool, tau: float, vertex_only: bool):
+    """jit: robust-success (robust-immobilized) value (S,) and gradient for designs (S,), radii (n,), draws (M, k)."""
+    f = lambda d, rr, z: _robust_value(d, rr, z, tol, per_finger, options, tau, vertex_only)  # noqa: E731
+    return jax.jit(jax.vmap(jax.value_and_grad(f), in_axes=(0, None, None)))
+
+
+def dist_nodes(dist) -> np.ndarray:
+    """Midpoint nodes of the uniform radius distribution ``dist = (a, b, n)`` of ``mean-log-qk``."""
+    a, b, n = dist
+    return a + (b - a) * (np.arange(int(n)) + 0.5) / int(n)
+
+
 class Objective(NamedTuple):
     """A weighted sum of objective terms (hashable: a static argument of the jitted step).
 
@@ -298,9 +459,15 @@ class Objective(NamedTuple):
     log       stiffness as log Q_k
     penalty   weight of the margin penalty where a design does not grasp
     range_radii   (start, stop, n) radius grid of ``immobilized-range``
-    tau       temperature of its sigmoid
-    search    :class:`RadiusSearch` of ``max-radius``
+    tau       temperature of its sigmoid (and of the robust objectives')
+    search    :class:`RadiusSearch` of ``max-radius`` and ``grasp-range``
     options   :class:`SolverOptions` of the equilibrium search
+    dist      (a, b, n): uniform radius distribution on [a, b] of ``mean-log-qk``, n midpoint nodes
+    log_floor floor of log Q_k in ``mean-log-qk`` (a failed radius scores it, minus the margin penalty)
+    tol       :class:`~gripdesign._robust.Tolerance` of the robust objectives
+    samples   Monte-Carlo samples of the robust objectives (fixed draws from ``seed``)
+    seed      their seed
+    per_finger  independent errors per finger (see :func:`gripdesign._robust.perturb`)
     """
 
     terms: tuple = (("max-radius", 1.0),)
@@ -311,6 +478,12 @@ class Objective(NamedTuple):
     tau: float = 0.01
     search: RadiusSearch = RadiusSearch()
     options: SolverOptions = SolverOptions()
+    dist: tuple = (6.0, 10.0, 8)
+    log_floor: float = math.log(1e-4)
+    tol: Tolerance = Tolerance(radius=0.2)
+    samples: int = 16
+    seed: int = 0
+    per_finger: bool = True
 
 
 def parse_objective(spec: str) -> tuple:
@@ -334,18 +507,15 @@ def parse_objective(spec: str) -> tuple:
 
 
 @functools.lru_cache(maxsize=None)
-def _point_objective_fn(options: SolverOptions, penalty: float, log: bool):
-    """jit: (stiffness, holding) values (S, 2) and gradients (Design of (S, 2)) for designs (S,) and radii (n,).
+def _point_objective_fn(options: SolverOptions, penalty: float, log: bool, log_floor: float):
+    """jit: (stiffness, holding, mean-log-qk) values (S, 3) and gradients (Design of (S, 3)) for designs (S,) and radii (n,).
 
-    Both point objectives come out of one compiled function (XLA compiles of the equilibrium
+    The point objectives come out of one compiled function (XLA compiles of the equilibrium
     are slow); the radii are a traced argument, so every radius list of one length shares it.
     """
 
     def f(d, rr):
-        def one(r):
-            return jnp.stack([_point_value(d, r, k, options, penalty, log) for k in ("stiffness", "holding")])
-
-        return jnp.mean(jax.vmap(one)(rr), axis=0)
+        return jnp.mean(jax.vmap(lambda r: _point_values(d, r, options, penalty, log, log_floor))(rr), axis=0)
 
     def value_and_jac(d, rr):
         return f(d, rr), jax.jacrev(f)(d, rr)
@@ -367,6 +537,14 @@ def evaluate(designs: Design, objective: Objective):
     for name, w in objective.terms:
         if name == "max-radius":
             v, g, _ = max_radius(designs, objective.search, objective.options)
+        elif name == "grasp-range":
+            res = grasp_interval(designs, objective.search, objective.options)
+            v, g = jnp.asarray(res.length), res.gradient
+        elif name in ("robust-success", "robust-immobilized"):
+            rr = jnp.asarray(objective.radii, jnp.float64)
+            z = draws(jax.random.PRNGKey(int(objective.seed)), (int(objective.samples),), objective.per_finger)
+            fn = _robust_objective_fn(objective.options, objective.tol, bool(objective.per_finger), float(objective.tau), name == "robust-immobilized")
+            v, g = _chunked(lambda d, fn=fn, rr=rr, z=z: fn(d, rr, z), designs)
         else:
             if name == "immobilized-range":
                 a, b, n = objective.range_radii
@@ -374,9 +552,10 @@ def evaluate(designs: Design, objective: Objective):
                 fn = _range_objective_fn(objective.options, objective.tau)
                 v, g = _chunked(lambda d, fn=fn, rr=rr: fn(d, rr), designs)
             else:
-                rr = jnp.asarray(objective.radii, jnp.float64)
-                fn = _point_objective_fn(objective.options, objective.penalty, objective.log)
-                col = 0 if name == "stiffness" else 1
+                nodes = dist_nodes(objective.dist) if name == "mean-log-qk" else objective.radii
+                rr = jnp.asarray(nodes, jnp.float64)
+                fn = _point_objective_fn(objective.options, objective.penalty, objective.log, float(objective.log_floor))
+                col = ("stiffness", "holding", "mean-log-qk").index(name)
                 v, g = _chunked(lambda d, fn=fn, rr=rr: fn(d, rr), designs)
                 v = v[:, col]
                 g = jax.tree_util.tree_map(lambda x, col=col: x[:, col], g)
@@ -442,9 +621,10 @@ def parse_bounds(items, vary) -> dict:
     for name in vary:
         bounds.setdefault(name, DEFAULT_BOUNDS[name])
     for name, (lo, hi) in bounds.items():
-        if name in ("base", "rho", "l1", "l2") and lo <= 0:
+        kind = name[: -len("_right")] if name.endswith("_right") else name
+        if kind in ("base", "rho", "l1", "l2") and lo <= 0:
             raise ValueError(f"invalid bounds of {name}: must be > 0 (got {lo}:{hi})")
-        if name in ("thickness", "k_a", "k_b") and lo < 0:
+        if kind in ("thickness", "k_a", "k_b") and lo < 0:
             raise ValueError(f"invalid bounds of {name}: must be >= 0 (got {lo}:{hi})")
         if name in ("stop_left", "stop_right") and (lo < 0 or hi >= math.pi / 2):
             raise ValueError(f"invalid bounds of {name}: must lie in [0, pi/2) (got {lo}:{hi})")
@@ -497,6 +677,39 @@ def _make_optimizer(name: str, learning_rate: float):
     return makers[name](learning_rate)
 
 
+def _check_profile_box(design: Design, box: dict) -> None:
+    """Refuse a box in which some finger's torque ratio rho + rho_slope * th2 reaches 0 on [0, pi]."""
+
+    def low(name):
+        if name in box:
+            return box[name][0]
+        v = getattr(design, name)
+        if name.endswith("_right") and (v is None or math.isnan(float(v))):
+            return low(name[: -len("_right")])  # the right finger follows the left one
+        return float(v)
+
+    for suffix in ("", "_right"):
+        rho_lo, slope_lo = low("rho" + suffix), low("rho_slope" + suffix)
+        if rho_lo + min(slope_lo, 0.0) * PROFILE_RANGE[1] <= 0:
+            raise ValueError(
+                f"invalid bounds of rho_slope{suffix}: rho{suffix} + rho_slope{suffix} * th2 must stay > 0 for th2 in [0, pi] "
+                f"over the whole box (lowest rho{suffix} {rho_lo:g}, lowest rho_slope{suffix} {slope_lo:g})"
+            )
+
+
+def _check_dist(dist) -> tuple:
+    try:
+        a, b, n = dist
+        a, b = float(a), float(b)
+    except (TypeError, ValueError):
+        raise ValueError(f"invalid dist: must be (LO, HI, N) (got {dist!r})") from None
+    if not (math.isfinite(a) and math.isfinite(b) and 0 < a < b):
+        raise ValueError(f"invalid dist: need 0 < LO < HI (got {a:g} {b:g})")
+    if isinstance(n, bool) or int(n) != n or int(n) < 1:
+        raise ValueError(f"invalid dist: N must be an integer >= 1 (got {n!r})")
+    return (a, b, int(n))
+
+
 def _check_positive_int(name, v, minimum=1):
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < minimum:
         raise ValueError(f"invalid {name}: must be an integer >= {minimum} (got {v!r})")
@@ -519,6 +732,12 @@ def optimize(
     search: RadiusSearch = RadiusSearch(),
     options: SolverOptions = SolverOptions(),
     range_radii=(4.0, 12.0, 41),
+    dist=(6.0, 10.0, 8),
+    log_floor: float = math.log(1e-4),
+    tol=Tolerance(radius=0.2),
+    samples: int = 16,
+    robust_seed: int = 0,
+    per_finger: bool = True,
     seed: int = 0,
     init=None,
     gtol: float = 1e-4,
@@ -542,6 +761,15 @@ def optimize(
     backtrack   undo a step whose objective drops by more than ``drop`` (relative) and halve
                 that start's step (cliffs of max-radius); the step recovers by 1.25x per good step
     progress    callable(step, best, grad_norm) called after every step (the CLI prints to stderr)
+    dist, log_floor     radius distribution (a, b, n) and log Q_k floor of ``mean-log-qk``
+    tol, samples, robust_seed, per_finger   tolerances (:class:`~gripdesign._robust.Tolerance` or
+                ``"radius=0.2,base=0.05"``), Monte-Carlo samples, their seed and per-finger errors
+                of ``robust-success`` / ``robust-immobilized`` (at the radii ``radii``)
+
+    Varying a right-finger field (``*_right``) turns on ``options.asymmetric`` (the fingers
+    are then no mirror images, so free equilibria are searched off the x = 0 axis too), as
+    does ``per_finger`` with a robust objective. A box in which the torque-ratio profile
+    rho + rho_slope * th2 could reach 0 on th2 in [0, pi] is refused (``ValueError`` naming rho_slope).
     """
     terms = parse_objective(objective) if isinstance(objective, str) else tuple(objective)
     vary = parse_vary(vary)
@@ -556,12 +784,19 @@ def optimize(
     if not (isinstance(learning_rate, (int, float)) and math.isfinite(learning_rate) and learning_rate > 0):
         raise ValueError(f"invalid learning_rate: must be a finite number > 0 (got {learning_rate!r})")
     radii = tuple(float(r) for r in np.atleast_1d(np.asarray(radii, dtype=float)))
-    needs_radius = any(n in ("stiffness", "holding") for n, _ in terms)
+    needs_radius = any(n in ("stiffness", "holding", "robust-success", "robust-immobilized") for n, _ in terms)
     if needs_radius:
         if not radii or not all(math.isfinite(r) and r > 0 for r in radii):
             raise ValueError(f"invalid radius: must be finite numbers > 0 (got {radii!r})")
     design = Design() if design is None else design
     validate(design)
+    _check_profile_box(design, box)
+    tol = parse_tolerance(tol)
+    _check_positive_int("samples", samples)
+    dist = _check_dist(dist) if any(n == "mean-log-qk" for n, _ in terms) else tuple(dist)
+    robust = any(n.startswith("robust-") for n, _ in terms)
+    if (any(n in RIGHT_FIELDS for n in vary) or (robust and per_finger)):
+        options = options._replace(asymmetric=True)
     # a varied stop must exist in the template
     fill = {n: 0.5 * (box[n][0] + box[n][1]) for n in vary}
     template = normalize(design._replace(**fill))
@@ -579,7 +814,19 @@ def optimize(
         # stratified (Latin hypercube) starts
         u0 = np.stack([(rng.permutation(starts) + rng.uniform(size=starts)) / starts for _ in vary], axis=1)
     obj = Objective(
-        terms=terms, radii=radii, log=bool(log), penalty=float(penalty), range_radii=tuple(range_radii), search=search, options=options
+        terms=terms,
+        radii=radii,
+        log=bool(log),
+        penalty=float(penalty),
+        range_radii=tuple(range_radii),
+        search=search,
+        options=options,
+        dist=dist,
+        log_floor=float(log_floor),
+        tol=tol,
+        samples=int(samples),
+        seed=int(robust_seed),
+        per_finger=bool(per_finger),
     )
     opt, update = _update_fn(optimizer, float(learning_rate), int(steps), float(decay))
     lo, hi = np.asarray(lo), np.asarray(hi)
@@ -671,6 +918,7 @@ def add_optimize_command(subparsers) -> None:
     p.add_argument("--log", action="store_true", help="stiffness as log Q_k")
     p.add_argument("--base", type=float, default=6.0, help="fixed base where not varied (default 6)")
     p.add_argument("--rho", type=float, default=1.0, help="fixed rho where not varied (default 1)")
+    p.add_argument("--rho-slope", type=float, default=0.0, help="fixed torque-ratio slope where not varied: rho(th2) = rho + rho_slope*th2 (default 0)")
     p.add_argument("--stops", type=float, nargs=2, metavar=("LEFT", "RIGHT"), help="fixed proximal joint stops [rad]")
     p.add_argument("--l1", type=float, default=12.0)
     p.add_argument("--l2", type=float, default=12.0)
@@ -679,25 +927,51 @@ def add_optimize_command(subparsers) -> None:
     p.add_argument("--kb", type=float, default=0.0)
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
     p.add_argument("--r-range", type=float, nargs=2, default=[2.0, 17.0], metavar=("MIN", "MAX"), help="radius range scanned by max-radius (default 2 17)")
-    p.add_argument("--r-step", type=float, default=0.25, help="radius scan step of max-radius (default 0.25)")
+    p.add_argument("--r-step", type=float, default=0.25, help="radius scan step of max-radius and grasp-range (default 0.25)")
+    p.add_argument("--r-dist", type=float, nargs=3, default=[6.0, 10.0, 8], metavar=("LO", "HI", "N"), help="mean-log-qk: radius uniform on [LO, HI], N midpoint nodes (default 6 10 8)")
+    p.add_argument("--log-floor", type=float, default=math.log(1e-4), help="mean-log-qk: floor of log Q_k, the score of a failed radius (default log 1e-4)")
+    p.add_argument("--tol", default="radius=0.2", help="robust-*: standard deviations NAME=STD,... of radius, base, l1, l2, rho, rho_slope, stop (default radius=0.2)")
+    p.add_argument("--samples", type=int, default=16, help="robust-*: Monte-Carlo samples per radius (default 16)")
+    p.add_argument("--robust-seed", type=int, default=0, help="robust-*: seed of the Monte-Carlo draws (default 0)")
+    p.add_argument("--same-errors", action="store_true", help="robust-*: both fingers get the same errors (default: independent per finger)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--model", default="study", help="study (default); complete (MODEL.md section 9) is not available for any objective yet")
     p.set_defaults(func=handler)
 
 
 def handler(args) -> int:
     """Run ``gripdesign optimize``; 0 on success, 2 (one line on stderr) on bad input."""
     try:
+        model = getattr(args, "model", "study")
+        if model == "complete":
+            raise ValueError(f"invalid model: no objective supports --model complete yet (objectives {', '.join(OBJECTIVES)} use --model study)")
+        if model != "study":
+            raise ValueError(f"invalid model: must be study or complete (got {model!r})")
         left, right = args.stops if args.stops else (None, None)
         design = Design(
-            base=args.base, rho=args.rho, l1=args.l1, l2=args.l2, thickness=args.thickness, k_a=args.ka, k_b=args.kb, stop_left=left, stop_right=right
+            base=args.base,
+            rho=args.rho,
+            l1=args.l1,
+            l2=args.l2,
+            thickness=args.thickness,
+            k_a=args.ka,
+            k_b=args.kb,
+            stop_left=left,
+            stop_right=right,
+            rho_slope=args.rho_slope,
         )
         terms = parse_objective(args.objective)
         vary = parse_vary(args.vary)
-        parse_bounds(args.bounds, vary)
+        _check_profile_box(design, parse_bounds(args.bounds, vary))
         _check_positive_int("starts", args.starts)
         _check_positive_int("steps", args.steps, 0)
         validate(design)
-        if any(n in ("stiffness", "holding") for n, _ in terms):
+        tol = parse_tolerance(args.tol)
+        _check_positive_int("samples", args.samples)
+        dist = _check_dist((args.r_dist[0], args.r_dist[1], args.r_dist[2]))
+        if not math.isfinite(args.log_floor):
+            raise ValueError(f"invalid log-floor: must be a finite number (got {args.log_floor})")
+        if any(n in ("stiffness", "holding", "robust-success", "robust-immobilized") for n, _ in terms):
             for r in args.radius:
                 if not (math.isfinite(r) and r > 0):
                     raise ValueError(f"invalid radius: must be finite numbers > 0 (got {r!r})")
@@ -730,6 +1004,12 @@ def handler(args) -> int:
             seed=args.seed,
             search=search,
             progress=progress,
+            dist=dist,
+            log_floor=args.log_floor,
+            tol=tol,
+            samples=args.samples,
+            robust_seed=args.robust_seed,
+            per_finger=not args.same_errors,
         )
     except ValueError as exc:
         print(f"gripdesign: error: {exc}", file=sys.stderr)

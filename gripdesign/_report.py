@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from ._analyze import Analysis
+from ._complete import COMPLETE_OUTCOMES, END_NAMES, FAR_END, INSIDE, LINK_NAMES, contact_mode, study_contact_mode
 from ._equilibrium import ACTIVE_SET_NAMES, HOLDING_DIRECTIONS, IMMOBILIZED, OUTCOMES, STATUSES
 
 
@@ -43,8 +44,9 @@ def to_dict(result: Analysis) -> dict:
     Keys: outcome, position, theta, contact_forces, contact_lengths, stop_torques,
     palm_force, stiffness, Q_k, holding_force (null unless immobilized; an unbounded
     direction is null too), equilibria (the distinct stable equilibria, same keys),
-    converged; plus status, potential, fingers_collide and, per equilibrium,
-    active_set and potential.
+    converged; plus status, potential, fingers_collide, model ("study"), contact_mode
+    (e.g. "link1 + link2 + link3 + link4 + palm", null when failed), link_forces
+    {link1..link4} and, per equilibrium, active_set, potential, contact_mode, link_forces.
     """
     if np.ndim(result.outcome) != 0:
         raise ValueError("to_dict takes one (design, radius) result; index a batched result first")
@@ -82,11 +84,110 @@ def to_dict(result: Analysis) -> dict:
         rec["selected"] = bool(i == int(result.selected))
         listed.append(rec)
     out["equilibria"] = listed
+    out["model"] = "study"
+    out["contact_mode"] = None if int(result.selected) < 0 else study_contact_mode(int(eq.active_set[int(result.selected)]))
+    out["link_forces"] = _link_forces(result.contact_forces)
+    for rec, i in zip(listed, np.flatnonzero(np.asarray(eq.unique))):
+        rec["contact_mode"] = study_contact_mode(int(eq.active_set[i]))
+        rec["link_forces"] = _link_forces(eq.contact_forces[i])
     out["converged"] = bool(result.converged)
     out["status"] = STATUSES[int(result.status)]
     out["potential"] = _clean(result.potential)
     out["fingers_collide"] = bool(result.fingers_collide)
     return out
+
+
+def _link_forces(forces) -> dict:
+    return {name: _clean(f) for name, f in zip(LINK_NAMES, np.asarray(forces))}
+
+
+def _complete_record(eq, i=None) -> dict:
+    """One equilibrium of the complete model (slot ``i`` of a CompleteEquilibria, or an unbatched one)."""
+    pick = (lambda a: np.asarray(a)) if i is None else (lambda a: np.asarray(a)[i])
+    active, ends = pick(eq.active), pick(eq.ends)
+    stable = bool(pick(eq.stable))
+    return {
+        "outcome": COMPLETE_OUTCOMES[int(pick(eq.outcome))],
+        "contact_mode": contact_mode(active, ends),
+        "position": _clean(pick(eq.position)),
+        "theta": _clean(pick(eq.theta)),
+        "link_forces": _link_forces(pick(eq.link_forces)),
+        "contact_forces": _clean(pick(eq.link_forces)),
+        "palm_force": _clean(pick(eq.palm_force)),
+        "stop_torques": _clean(pick(eq.stop_torques)),
+        "contact_lengths": _clean(pick(eq.contact_lengths)),
+        "tips": [bool(active[k] and int(ends[k]) == FAR_END and k in (1, 3)) for k in range(4)],
+        "contact_ends": [None if not active[k] or int(ends[k]) == INSIDE else END_NAMES[k][int(ends[k]) - 1] for k in range(4)],
+        "potential": _clean(pick(eq.potential)),
+        "stability_margin": _clean(pick(eq.stability_margin)),
+        "stable": stable,
+        "fingers_collide": bool(pick(eq.fingers_collide)),
+    }
+
+
+def complete_to_dict(result) -> dict:
+    """One unbatched :class:`gripdesign.CompleteAnalysis` as a JSON-ready dict (``analyze --model complete --json``).
+
+    Keys: model ("complete"), outcome (study outcomes, other_grasp or failed), contact_mode
+    (e.g. "link2 + link4 + palm", null when failed), link_forces {link1..link4} (units of T),
+    contact_forces (the same as a list), palm_force, stop_torques, position, theta,
+    contact_lengths, tips (per link: the contact is on the rounded fingertip), contact_ends,
+    potential, stability_margin, fingers_collide, start, closing {status, steps}, converged,
+    status, equilibria (distinct stable equilibria found, same keys, plus selected) and
+    lowest_potential (index into equilibria of the lowest-V one).
+    """
+    from ._complete import CLOSING_STATUSES
+
+    if np.ndim(result.outcome) != 0:
+        raise ValueError("complete_to_dict takes one (design, radius) result; index a batched result first")
+    held = int(result.outcome) != int(COMPLETE_OUTCOMES.index("failed"))
+    eq = result.equilibria
+    first = _complete_record(eq, 0)
+    out = first if held else {k: None for k in first}
+    out["outcome"] = COMPLETE_OUTCOMES[int(result.outcome)]
+    out["stable"] = held
+    out["tips"] = first["tips"] if held else [False] * 4
+    out["fingers_collide"] = bool(result.fingers_collide)
+    out["model"] = "complete"
+    out["start"] = _clean(result.start)
+    out["closing"] = {"status": CLOSING_STATUSES[int(result.closing_status)], "steps": int(result.closing_steps)}
+    listed, best = [], None
+    for i in np.flatnonzero(np.asarray(eq.unique)):
+        rec = _complete_record(eq, i)
+        rec["selected"] = bool(i == 0 and held)
+        if int(i) == int(result.best):
+            best = len(listed)
+        listed.append(rec)
+    out["equilibria"] = listed
+    out["lowest_potential"] = best
+    out["converged"] = bool(result.converged)
+    out["status"] = STATUSES[int(result.status)]
+    return out
+
+
+def format_complete_table(result) -> str:
+    """A readable summary of one unbatched complete-model result."""
+    d = complete_to_dict(result)
+    sx, sy = d["start"]
+    lines = [f"outcome      {d['outcome']}  ({d['status']}; complete model, closing from ({sx:.4g}, {sy:.4g}): {d['closing']['status']}, {d['closing']['steps']} steps)"]
+    if d["stable"]:
+        x, y = d["position"]
+        lines.append(f"contacts     {d['contact_mode']}")
+        lines.append(f"position     x = {_fmt(x).strip()}, y = {_fmt(y).strip()}   (units of r1)")
+        lines.append("             " + "".join(f"{h:>10}" for h in ("1", "2", "3", "4")))
+        lines.append("theta [rad]  " + "".join(_fmt(v) for v in d["theta"]))
+        lines.append("force [T]    " + "".join(_fmt(v) for v in d["contact_forces"]))
+        lines.append("c [r1]       " + "".join(_fmt(v) for v in d["contact_lengths"]))
+        lines.append(f"stop torques L = {_fmt(d['stop_torques'][0]).strip()}, R = {_fmt(d['stop_torques'][1]).strip()}   palm force {_fmt(d['palm_force']).strip()}")
+        lines.append(f"V = {d['potential']:.6f}   stability margin {d['stability_margin']:.4g}")
+        if d["fingers_collide"]:
+            lines.append("note         the two fingers' links overlap in this position")
+    lines.append(f"stable equilibria found: {len(d['equilibria'])}")
+    for e in d["equilibria"]:
+        mark = "*" if e["selected"] else " "
+        x, y = e["position"]
+        lines.append(f"  {mark} {e['outcome']:<12} {e['contact_mode']:<34} x = {_fmt(x, 8)}  y = {_fmt(y, 8)}  V = {e['potential']:.6f}")
+    return "\n".join(lines)
 
 
 def _fmt(v, width=10):

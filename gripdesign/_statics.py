@@ -1,14 +1,19 @@
-r"""Frictionless statics with constant tendon tension (MODEL.md section 3).
+r"""Frictionless statics with constant tendon tension (MODEL.md section 3, issue #8 profiles).
 
-Non-dimensional joint torques are 1 (proximal) and rho (distal). Finger equilibrium:
+Non-dimensional joint torques are 1 (proximal) and $\rho(\theta_2)$ (distal), with the
+torque-ratio profile $\rho(\theta_2) = \rho + \rho'\theta_2$ (``rho_slope``; 0 is the study's
+constant $\rho$). Each finger has its own lengths, profile and springs
+(:func:`gripdesign._design.finger`). Finger equilibrium (left; right with 3, 4):
 
-$$f_b = \frac{\rho - k_b\theta_2}{c_2},\qquad
+$$f_b = \frac{\rho(\theta_2) - k_b\theta_2}{c_2},\qquad
   f_a = \frac{1 - k_a\theta_1 - f_b\,(c_2 + l_1\cos\theta_2)}{c_1},$$
 
 net force on the object $F = f_a n_1 + f_b n_2 + f_c n_3 + f_d n_4$, and the potential
-(units of T r1) $V = -(\theta_1 + \rho\theta_2 + \theta_3 + \rho\theta_4)
-+ \tfrac{k_a}{2}(\theta_1^2 + \theta_3^2) + \tfrac{k_b}{2}(\theta_2^2 + \theta_4^2)$,
-with $F = -\nabla V$ and grasp stiffness $K_g = -\partial F/\partial p = \nabla^2 V$.
+(units of T r1) $V = -(\theta_1 + R_2(\theta_2) + \theta_3 + R_2(\theta_4))
++ \tfrac{k_a}{2}\theta_1^2 + \tfrac{k_b}{2}\theta_2^2 + (\text{right springs})$ with
+$R_2(\theta) = \int_0^\theta \rho = \rho\theta + \rho'\theta^2/2$ (the tendon length taken up by
+the distal pulley, in units of r1), so that still $F = -\nabla V$ and
+$K_g = -\partial F/\partial p = \nabla^2 V$.
 """
 
 from __future__ import annotations
@@ -16,8 +21,18 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from ._design import Design
+from ._design import Design, Finger, finger
 from ._geometry import HandGeometry, hand_geometry
+
+
+def torque_ratio(theta2, f: Finger):
+    """rho(th2) = rho + rho_slope * th2: the distal joint torque of finger ``f`` per unit T r1."""
+    return f.rho + f.rho_slope * theta2
+
+
+def distal_potential(theta2, f: Finger):
+    """R2(th2) = int_0^th2 rho = rho th2 + rho_slope th2^2 / 2 (tendon taken up by the distal pulley, units of r1)."""
+    return theta2 * (f.rho + 0.5 * f.rho_slope * theta2)
 
 
 def tendon_forces(geom: HandGeometry, design: Design):
@@ -30,10 +45,11 @@ def tendon_forces(geom: HandGeometry, design: Design):
     c = geom.contact_length
     ok = geom.domain_ok & (c > 0)
     inv_c = jnp.where(ok, 1.0 / jnp.where(ok, c, 1.0), 0.0)
-    fb = (design.rho - design.k_b * th2) * inv_c[1]
-    fd = (design.rho - design.k_b * th4) * inv_c[3]
-    fa = (1.0 - design.k_a * th1 - fb * (c[1] + design.l1 * jnp.cos(th2))) * inv_c[0]
-    fc = (1.0 - design.k_a * th3 - fd * (c[3] + design.l1 * jnp.cos(th4))) * inv_c[2]
+    fl, fr = finger(design, 0), finger(design, 1)
+    fb = (torque_ratio(th2, fl) - fl.k_b * th2) * inv_c[1]
+    fd = (torque_ratio(th4, fr) - fr.k_b * th4) * inv_c[3]
+    fa = (1.0 - fl.k_a * th1 - fb * (c[1] + fl.l1 * jnp.cos(th2))) * inv_c[0]
+    fc = (1.0 - fr.k_a * th3 - fd * (c[3] + fr.l1 * jnp.cos(th4))) * inv_c[2]
     return jnp.where(geom.domain_ok, jnp.stack([fa, fb, fc, fd]), 0.0)
 
 
@@ -45,12 +61,16 @@ def net_force(position, design: Design, radius):
 
 
 def potential_of_angles(theta, design: Design):
-    """Hand potential V (units of T r1) as a function of the joint angles (4,)."""
+    """Hand potential V (units of T r1) as a function of the joint angles (4,).
+
+    V = -(th1 + R2_L(th2) + th3 + R2_R(th4)) + k_aL th1^2/2 + k_bL th2^2/2 + k_aR th3^2/2 + k_bR th4^2/2.
+    """
     th1, th2, th3, th4 = theta
+    fl, fr = finger(design, 0), finger(design, 1)
     return (
-        -(th1 + design.rho * th2 + th3 + design.rho * th4)
-        + 0.5 * design.k_a * (th1**2 + th3**2)
-        + 0.5 * design.k_b * (th2**2 + th4**2)
+        -(th1 + distal_potential(th2, fl) + th3 + distal_potential(th4, fr))
+        + 0.5 * (fl.k_a * th1**2 + fr.k_a * th3**2)
+        + 0.5 * (fl.k_b * th2**2 + fr.k_b * th4**2)
     )
 
 

@@ -18,13 +18,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._analyze import _analyze_flat, bucket_size, shard_batch
-from ._design import NO_STOP, Design, normalize, validate
+from ._analyze import _analyze_flat, bucket_size, shard_batch, specialize
+from ._design import NO_STOP, RIGHT_FIELDS, Design, is_symmetric, normalize, validate
 from ._equilibrium import ACTIVE_SET_NAMES, OUTCOMES, STATUSES, SolverOptions
 
 #: Input columns of a sweep table (the design fields and the object radius).
-INPUT_COLUMNS = ("radius", "base", "rho", "stop_left", "stop_right", "l1", "l2", "thickness", "k_a", "k_b")
-_DEFAULTS = dict(stop_left=NO_STOP, stop_right=NO_STOP, l1=12.0, l2=12.0, thickness=0.5, k_a=0.0, k_b=0.0)
+#: The right-finger columns (issue #8) are NaN (an empty cell) where that finger equals the left.
+INPUT_COLUMNS = ("radius", "base", "rho", "stop_left", "stop_right", "l1", "l2", "thickness", "k_a", "k_b", "rho_slope") + RIGHT_FIELDS
+_DEFAULTS = dict(stop_left=NO_STOP, stop_right=NO_STOP, l1=12.0, l2=12.0, thickness=0.5, k_a=0.0, k_b=0.0, rho_slope=0.0, **{k: np.nan for k in RIGHT_FIELDS})
 
 
 def parse_range(spec, name: str) -> np.ndarray:
@@ -58,8 +59,9 @@ def grid(radius, base, rho, stops=None, **fixed) -> dict:
     """Cartesian product of the given values as a column dict (radius varies fastest).
 
     ``radius``, ``base``, ``rho`` and every keyword of ``fixed`` (l1, l2, thickness,
-    k_a, k_b, stop_left, stop_right) are scalars, sequences or range specs;
-    ``stops=(left, right)`` sets both stops.
+    k_a, k_b, stop_left, stop_right, rho_slope and the right-finger fields l1_right,
+    l2_right, rho_right, rho_slope_right, k_a_right, k_b_right) are scalars, sequences or
+    range specs; ``stops=(left, right)`` sets both stops.
     """
     axes = {"radius": radius, "base": base, "rho": rho}
     if stops is not None:
@@ -71,7 +73,7 @@ def grid(radius, base, rho, stops=None, **fixed) -> dict:
     vals = {}
     for k, v in axes.items():
         if v is None:
-            v = NO_STOP
+            v = np.nan if k in RIGHT_FIELDS else NO_STOP
         a = parse_range(v, k) if isinstance(v, str) else np.atleast_1d(np.asarray(v, dtype=float))
         if a.ndim != 1 or a.size == 0:
             raise ValueError(f"invalid {k}: empty range")
@@ -191,11 +193,13 @@ def _frame(cols, start, stop, fields):
     return pd.DataFrame(data)
 
 
-def _spec_hash(cols, chunk_size, options, dtype) -> str:
+def _spec_hash(cols, chunk_size, options, dtype, robust=None) -> str:
     h = hashlib.sha256()
     for k in INPUT_COLUMNS:
         h.update(np.ascontiguousarray(cols[k]).tobytes())
     h.update(json.dumps([chunk_size, list(options), str(np.dtype(dtype))]).encode())
+    if robust is not None:  # the Monte-Carlo settings of robust columns (issue #8)
+        h.update(json.dumps(robust).encode())
     return h.hexdigest()[:16]
 
 
@@ -213,13 +217,20 @@ def sweep(
     options: SolverOptions | None = None,
     dtype=None,
     exact_chunks: bool = False,
+    robust: int = 0,
+    tol=None,
+    robust_seed: int = 0,
+    model: str = "study",
     **fixed,
 ):
     """Analyse a design-space grid (or a table) and return one row per (design, radius).
 
     Grid: ``radius``, ``base``, ``rho`` and any of l1, l2, thickness, k_a, k_b,
-    stop_left, stop_right given as keywords (scalar, sequence, or ``"start:stop:step"``
+    stop_left, stop_right, rho_slope, l1_right, l2_right, rho_right, rho_slope_right,
+    k_a_right, k_b_right given as keywords (scalar, sequence, or ``"start:stop:step"``
     inclusive), Cartesian product, radius fastest; ``stops=(left, right)`` sets both.
+    A right-finger column is NaN where that finger equals the left; a sweep with any
+    asymmetric row runs with ``SolverOptions(asymmetric=True)``.
     Table: ``table=`` a DataFrame or dict with columns from :data:`INPUT_COLUMNS`
     (radius, base, rho required; the rest default to the study's values; an empty stop
     cell means no stop).
@@ -237,6 +248,14 @@ def sweep(
     Columns: the inputs, outcome, status, converged, active_set, x, y, theta1..4,
     f1..f4 (real contact forces), c1..c4, stop_torque_left/right, palm_force, K_xx,
     K_xy, K_yy, Q_k, H_+x, H_-x, H_+y, H_min, potential, fingers_collide, n_stable.
+
+    ``robust=N`` (> 0) adds the Monte-Carlo robustness of every row under the Gaussian
+    tolerances ``tol`` (:func:`gripdesign._robust.robustness`, N samples, ``robust_seed``;
+    row i always draws the same samples): p_success, se_success, p_immobilized,
+    se_immobilized (binomial standard errors) and robust_not_converged.
+
+    ``model="complete"``: rows of the complete contact model (MODEL.md section 9, closing from
+    the default start; columns of :func:`gripdesign._complete.sweep_frame`).
     """
     import pandas as pd
 
@@ -244,6 +263,21 @@ def sweep(
     if int(chunk_size) < 1:
         raise ValueError(f"invalid chunk_size: must be an integer >= 1 (got {chunk_size})")
     cols = _columns(radius, base, rho, stops, table, fixed)
+    if not options.asymmetric and not is_symmetric(Design(**{k: cols[k] for k in INPUT_COLUMNS if k != "radius"})):
+        options = options._replace(asymmetric=True)  # off-axis free grasps (see analyze)
+    options = specialize(options, cols["stop_left"], cols["stop_right"])
+    if model not in ("study", "complete"):
+        raise ValueError(f"invalid model: must be 'study' or 'complete' (got {model!r})")
+    if model == "complete" and robust:
+        raise ValueError("invalid robust: Monte-Carlo columns need model='study'")
+    robust_spec = None
+    if robust:
+        from ._robust import parse_tolerance
+
+        if isinstance(robust, bool) or not isinstance(robust, (int, np.integer)) or robust < 0:
+            raise ValueError(f"invalid robust: must be an integer >= 0 samples (got {robust!r})")
+        tol = parse_tolerance(tol)
+        robust_spec = [int(robust), list(tol), int(robust_seed)]
     dtype = jnp.result_type(float) if dtype is None else dtype
     n = len(cols["radius"])
     n_dev = len(jax.devices())
@@ -256,7 +290,7 @@ def sweep(
     if out is not None:
         out = Path(out)
         parts_dir = out.with_name(out.name + ".parts")
-        spec = _spec_hash(cols, chunk_size, options, dtype)
+        spec = _spec_hash(cols, chunk_size, options, dtype, robust_spec) + ("" if model == "study" else "-complete")
         manifest = parts_dir / "spec.txt"
         if parts_dir.exists() and (not manifest.exists() or manifest.read_text() != spec):
             shutil.rmtree(parts_dir)  # left over from a different sweep
@@ -275,8 +309,19 @@ def sweep(
         part = parts_dir / f"chunk_{c:06d}.parquet" if parts_dir is not None else None
         if part is not None and part.exists():
             frame = pd.read_parquet(part)
+        elif model == "complete":
+            from ._complete import CompleteOptions, sweep_frame
+
+            frame = sweep_frame(cols, start, stop, CompleteOptions(reject_collisions=options.reject_collisions, study=options), dtype)
         else:
             frame = _frame(cols, start, stop, _analyze_chunk(cols, start, stop, chunk_size, options, dtype))
+            if robust_spec is not None:
+                from ._robust import robust_columns
+
+                rows = Design(**{k: cols[k][start:stop] for k in INPUT_COLUMNS if k != "radius"})
+                extra = robust_columns(rows, cols["radius"][start:stop], int(robust), tol, int(robust_seed), offset=start, options=options)
+                for k, v in extra.items():
+                    frame[k] = v
             if part is not None:
                 tmp = part.with_suffix(".tmp")
                 frame.to_parquet(tmp, index=False)
@@ -287,8 +332,14 @@ def sweep(
     if bar is not None:
         bar.close()
     df = pd.concat(frames, ignore_index=True)
+    if model == "complete":
+        from ._complete import COMPLETE_OUTCOMES
+
+        outcomes = COMPLETE_OUTCOMES
+    else:
+        outcomes = OUTCOMES
     for k in ("outcome", "status"):
-        df[k] = pd.Categorical(df[k], categories=OUTCOMES if k == "outcome" else STATUSES)
+        df[k] = pd.Categorical(df[k], categories=outcomes if k == "outcome" else STATUSES)
     if out is not None:
         df.to_parquet(out, index=False)
         if csv:

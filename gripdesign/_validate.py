@@ -62,6 +62,7 @@ DISAGREEMENTS = (
     "tolerance",  # same outcome and equilibrium, errors above tolerance (soft contact, slow settling)
     "holding_force",  # immobilized in both, but pushes do not confirm the model's holding forces
     "not_at_rest",  # the simulation did not come to rest within its time limit
+    "contact_mode",  # both hold the disc with other contact sets than the study's, but not the same one
     "other",
 )
 
@@ -514,8 +515,16 @@ def _finite(x):
     return x if math.isfinite(x) else None
 
 
-def model_results(cases: list[dict]) -> list[dict]:
-    """:func:`gripdesign.analyze` of every case (one batched call), as plain dicts."""
+def model_results(cases: list[dict], model: str = "study") -> list[dict]:
+    """:func:`gripdesign.analyze` of every case (one batched call), as plain dicts.
+
+    ``model="complete"``: the complete contact model's grasp (:func:`gripdesign.analyze_complete`,
+    the closing from the same open pose as the simulation), with its ``contact_mode``.
+    """
+    if model == "complete":
+        return _complete_results(cases)
+    if model != "study":
+        raise ValueError(f"invalid model: must be 'study' or 'complete' (got {model!r})")
     from ._analyze import analyze
     from ._design import NO_STOP, Design
     from ._equilibrium import ACTIVE_SET_NAMES, OUTCOMES
@@ -560,6 +569,66 @@ def model_results(cases: list[dict]) -> list[dict]:
             )
         )
     return out
+
+
+def _case_design(cases):
+    from ._design import NO_STOP, Design
+
+    def col(key, default=None, stop=False):
+        vals = [c.get(key, default) for c in cases]
+        if stop:
+            vals = [NO_STOP if v is None else v for v in vals]
+        return np.asarray(vals, dtype=float)
+
+    fields = dict(base=col("base"), rho=col("rho"), stop_left=col("stop_left", stop=True), stop_right=col("stop_right", stop=True))
+    for k, dflt in (("l1", 12.0), ("l2", 12.0), ("thickness", 0.5), ("k_a", 0.0), ("k_b", 0.0)):
+        fields[k] = col(k, dflt)
+    return Design(**fields), col("radius")
+
+
+def _complete_results(cases: list[dict]) -> list[dict]:
+    """The complete model's grasp of every case (the closing from the simulation's open pose)."""
+    from ._complete import COMPLETE_OUTCOMES, analyze_complete, contact_mode
+
+    design, radius = _case_design(cases)
+    a = analyze_complete(design, radius)
+    eq = _tree_numpy(a.equilibria)
+    a = _tree_numpy(a)
+    out = []
+    for i in range(len(cases)):
+        outcome = COMPLETE_OUTCOMES[int(a.outcome[i])]
+        held = outcome != "failed"
+        stable = []
+        for j in np.flatnonzero(eq.unique[i]):
+            stable.append(
+                dict(
+                    outcome=COMPLETE_OUTCOMES[int(eq.outcome[i, j])],
+                    active_set=contact_mode(eq.active[i, j], eq.ends[i, j]),
+                    position=eq.position[i, j].tolist(),
+                    theta=eq.theta[i, j].tolist(),
+                    potential=float(eq.potential[i, j]),
+                    selected=bool(j == 0 and held),
+                )
+            )
+        out.append(
+            dict(
+                outcome=outcome,
+                position=a.position[i].tolist() if held else None,
+                theta=a.theta[i].tolist() if held else None,
+                holding_force=None,
+                fingers_collide=bool(a.fingers_collide[i]),
+                converged=bool(a.converged[i]),
+                contact_mode=contact_mode(a.active[i], a.ends[i]) if held else None,
+                stable_equilibria=stable,
+            )
+        )
+    return out
+
+
+def _tree_numpy(tree):
+    import jax
+
+    return jax.tree_util.tree_map(np.asarray, tree)
 
 
 def _errors(model_pos, model_th, sim):
@@ -609,6 +678,8 @@ def _judge(rec, tol: Tolerances):
         if mo == "failed":
             return True, None, "both: no grasp"
         close = rec["position_error"] <= tol.position and rec["angle_error"] <= tol.angle
+        if mo == "other_grasp" and model.get("contact_mode") != sim["detail"]:
+            return False, "contact_mode", f"both held by other contact sets: model {model.get('contact_mode')}, simulation {sim['detail']}"
         if close and not held_below and not kept_above:
             return True, None, "same grasp" + (" (pushes confirm the holding forces)" if pushes else "")
         if close:
@@ -618,7 +689,7 @@ def _judge(rec, tol: Tolerances):
         return False, "tolerance", f"same outcome, errors |dp| = {rec['position_error']:.3g}, |dtheta| = {rec['angle_error']:.3g}"
     if so == "not_at_rest":
         return False, "not_at_rest", sim["detail"]
-    if so == "other_grasp":
+    if so == "other_grasp" and "contact_mode" not in model:
         lifted = [f"link{i + 1}" for i, f in enumerate(sim["contact_forces"]) if f <= 0]
         why = []
         if lifted:
@@ -641,12 +712,14 @@ def _judge(rec, tol: Tolerances):
     return False, "other", f"model {mo}, simulation {so} ({sim['detail']})"
 
 
-def run_validation(n: int = 50, seed: int = 0, settings: SimSettings = SimSettings(), tol: Tolerances = Tolerances(), cases=None, progress=None) -> dict:
-    """Sample ``n`` cases (or take ``cases``), analyse them, simulate them; the JSON report."""
+def run_validation(
+    n: int = 50, seed: int = 0, settings: SimSettings = SimSettings(), tol: Tolerances = Tolerances(), cases=None, progress=None, model: str = "study"
+) -> dict:
+    """Sample ``n`` cases (or take ``cases``), analyse them with ``model`` ("study" or "complete"), simulate them; the JSON report."""
     if cases is None:
         cases = sample_cases(n, seed)
     t0 = time.perf_counter()
-    models = model_results(cases)
+    models = model_results(cases, model)
     t_model = time.perf_counter() - t0
     records = []
     for i, (case, model) in enumerate(zip(cases, models)):
@@ -661,6 +734,7 @@ def run_validation(n: int = 50, seed: int = 0, settings: SimSettings = SimSettin
     held = [r for r in records if r["model_pose"] is not None]
     return dict(
         n=len(records),
+        model=model,
         seed=seed,
         agreement=n_agree / len(records) if records else float("nan"),
         agreed=n_agree,
@@ -732,7 +806,7 @@ def handler(args) -> int:
     progress = None
     if not args.json and not args.quiet:
         progress = lambda i, r: print(f"  case {i + 1}/{args.n}: {r['model_outcome']} / {r['simulated_outcome']}", file=sys.stderr, flush=True)  # noqa: E731
-    report = run_validation(args.n, args.seed, settings, tol, progress=progress)
+    report = run_validation(args.n, args.seed, settings, tol, progress=progress, model=getattr(args, "model", "study"))
     if args.json:
         print(json.dumps(_jsonable(report), allow_nan=False))
     else:
@@ -774,6 +848,7 @@ def add_validate_command(subparsers) -> argparse.ArgumentParser:
         default=SimSettings.closing,
         help="conform (default): the disc is held while the fingers close onto it, then let go; free: the disc is free from the start",
     )
+    p.add_argument("--model", choices=("study", "complete"), default="study", help="study (default): the four-contact model; complete: MODEL.md section 9")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=handler)
     return p

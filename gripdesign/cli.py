@@ -23,6 +23,31 @@ def _add_design_args(p: argparse.ArgumentParser, radius=True) -> None:
     p.add_argument("--thickness", type=float, default=0.5, help="link thickness t (default 0.5)")
     p.add_argument("--ka", type=float, default=0.0, help="proximal spring stiffness (units of T r1 / rad, default 0)")
     p.add_argument("--kb", type=float, default=0.0, help="distal spring stiffness (default 0)")
+    _add_finger_args(p, float)
+
+
+#: Issue #8 flags: (flag, Design field, help). The plain flags are the left finger's, and both
+#: fingers' unless the matching --*-right flag is given.
+_FINGER_FLAGS = (
+    ("--rho-slope", "rho_slope", "torque-ratio profile slope [1/rad]: rho(th2) = rho + rho_slope*th2 (default 0 = constant rho); rho(th2) > 0 on [0, pi] required"),
+    ("--l1-right", "l1_right", "right finger's proximal link length (default: --l1)"),
+    ("--l2-right", "l2_right", "right finger's distal link length (default: --l2)"),
+    ("--rho-right", "rho_right", "right finger's torque ratio (default: --rho)"),
+    ("--rho-slope-right", "rho_slope_right", "right finger's profile slope (default: --rho-slope)"),
+    ("--ka-right", "k_a_right", "right finger's proximal spring stiffness (default: --ka)"),
+    ("--kb-right", "k_b_right", "right finger's distal spring stiffness (default: --kb)"),
+)
+
+
+def _add_finger_args(p: argparse.ArgumentParser, kind) -> None:
+    for flag, field, text in _FINGER_FLAGS:
+        default = (0.0 if kind is float else "0") if field == "rho_slope" else None
+        p.add_argument(flag, dest=field, type=kind, default=default, help=text + ("" if kind is float else "; value or range"))
+
+
+def finger_fields(args) -> dict:
+    """The issue #8 design fields given on the command line (right-finger ones only where set)."""
+    return {field: getattr(args, field) for _, field, _ in _FINGER_FLAGS if getattr(args, field) is not None}
 
 
 def design_from_args(args):
@@ -30,7 +55,8 @@ def design_from_args(args):
 
     left, right = (args.stops if args.stops else (None, None))
     return Design(
-        base=args.base, rho=args.rho, l1=args.l1, l2=args.l2, thickness=args.thickness, k_a=args.ka, k_b=args.kb, stop_left=left, stop_right=right
+        base=args.base, rho=args.rho, l1=args.l1, l2=args.l2, thickness=args.thickness, k_a=args.ka, k_b=args.kb, stop_left=left, stop_right=right,
+        **finger_fields(args),
     )
 
 
@@ -42,6 +68,16 @@ def _cmd_analyze(args) -> int:
 
     design = design_from_args(args)
     validate(design, args.radius)
+    if args.model == "complete":
+        from ._complete import CompleteOptions, analyze_complete
+        from ._report import complete_to_dict, format_complete_table
+
+        start = None if args.start is None else tuple(args.start)
+        result = analyze_complete(design, args.radius, start, options=CompleteOptions(reject_collisions=args.reject_collisions))
+        print(json.dumps(complete_to_dict(result), allow_nan=False) if args.json else format_complete_table(result))
+        return 0
+    if args.start is not None:
+        raise ValueError("invalid --start: the closing process is part of --model complete only")
     result = analyze(design, args.radius, options=SolverOptions(reject_collisions=args.reject_collisions))
     if args.json:
         print(json.dumps(to_dict(result), allow_nan=False))
@@ -59,15 +95,18 @@ def _cmd_sweep(args) -> int:
         raise ValueError(f"invalid --out: must end in .parquet (got {out!r})")
     if args.chunk_size < 1:
         raise ValueError(f"invalid --chunk-size: must be an integer >= 1 (got {args.chunk_size})")
-    fixed = dict(l1=args.l1, l2=args.l2, thickness=args.thickness, k_a=args.ka, k_b=args.kb)
+    fixed = dict(l1=args.l1, l2=args.l2, thickness=args.thickness, k_a=args.ka, k_b=args.kb, **finger_fields(args))
     stops = tuple(args.stops) if args.stops else None
     df = sweep(
         args.radius, args.base, args.rho, stops, out=out, csv=args.csv, chunk_size=args.chunk_size,
-        options=SolverOptions(reject_collisions=args.reject_collisions), progress=None if not args.quiet else False, **fixed,
+        options=SolverOptions(reject_collisions=args.reject_collisions), progress=None if not args.quiet else False,
+        robust=args.robust, tol=args.tol, robust_seed=args.robust_seed, model=args.model, **fixed,
     )
     counts = df["outcome"].value_counts().reindex(df["outcome"].cat.categories, fill_value=0)
     print(f"{len(df)} points -> {out}" + (f" and {str(out)[:-8]}.csv" if args.csv else ""))
     print("  " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    if args.robust:
+        print(f"  robust ({args.robust} samples per row, tol {args.tol}): mean p_success {df['p_success'].mean():.3f}, mean p_immobilized {df['p_immobilized'].mean():.3f}")
     if not df["converged"].all():
         print(f"  not converged: {int((~df['converged']).sum())} points (status column)")
     return 0
@@ -101,6 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_design_args(p)
     p.add_argument("--reject-collisions", action="store_true", help="treat positions where the fingers overlap as invalid")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--model", choices=("study", "complete"), default="study", help="study (default): four-contact model; complete: MODEL.md section 9")
+    p.add_argument("--start", type=float, nargs=2, metavar=("X", "Y"), help="--model complete: disc start of the closing process (default: x = 0 above the palm)")
     p.set_defaults(func=_cmd_analyze)
 
     s = sub.add_parser("sweep", help="analyse a Cartesian grid of designs and radii, write Parquet")
@@ -113,11 +154,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--thickness", default="0.5", help="link thickness(es)")
     s.add_argument("--ka", default="0", help="proximal spring stiffness(es)")
     s.add_argument("--kb", default="0", help="distal spring stiffness(es)")
+    _add_finger_args(s, str)
     s.add_argument("--out", required=True, help="output .parquet file")
     s.add_argument("--csv", action="store_true", help="also write a .csv beside it")
     s.add_argument("--chunk-size", type=int, default=4096, help="points per compiled chunk (bounds memory)")
     s.add_argument("--reject-collisions", action="store_true")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--model", choices=("study", "complete"), default="study", help="study (default) or complete (MODEL.md section 9)")
+    s.add_argument("--robust", type=int, default=0, metavar="N", help="add Monte-Carlo columns p_success, p_immobilized (+ se_*) from N samples per row")
+    s.add_argument("--tol", default="radius=0.1", help="with --robust: standard deviations NAME=STD,... of radius, base, l1, l2, rho, rho_slope, stop (default radius=0.1)")
+    s.add_argument("--robust-seed", type=int, default=0, help="with --robust: seed of the samples (default 0)")
     s.set_defaults(func=_cmd_sweep)
 
     r = sub.add_parser("reproduce", help="run the study's five figures (MODEL.md section 7)")

@@ -100,7 +100,8 @@ def test_jit_matches_eager_and_vmap_shapes():
     eager = [gd.net_force(p, d, 10.0) for p in pts]
     batched = jax.jit(jax.vmap(gd.net_force, in_axes=(0, None, None)))(pts, d, 10.0)
     assert batched.shape == (3, 2)
-    np.testing.assert_allclose(np.stack(eager), batched, rtol=1e-13)
+    # jit may fuse and reorder floating-point operations: equal to rounding (F_x = 0 on the axis)
+    np.testing.assert_allclose(np.stack(eager), batched, rtol=1e-13, atol=1e-15)
     k = jax.vmap(gd.stiffness, in_axes=(0, None, None))(pts, d, 10.0)
     assert k.shape == (3, 2, 2)
 

@@ -153,3 +153,14 @@ def test_parse_range_inclusive():
     np.testing.assert_allclose(parse_range("4:12:0.2", "radius"), np.round(np.arange(41) * 0.2 + 4, 12))
     assert len(parse_range("0.5:2.0:0.1", "rho")) == 16
     assert parse_range("7", "x").tolist() == [7.0]
+
+
+def test_no_recompiles_between_chunks(table):
+    """After the first chunk of a shape, further chunks (and further sweeps) reuse the compiled kernel."""
+    from gripdesign._analyze import _analyze_flat
+
+    before = _analyze_flat._cache_size()
+    # the fixture compiled the 16-point chunk; a different 3-chunk sweep of that shape adds no variant
+    df = sweep(radius="5:9.6:0.2", base=[5.0, 7.0], rho=1.2, stops=(0.40, 0.35), chunk_size=16, exact_chunks=True, progress=False)
+    assert len(df) == 24 * 2 and df["converged"].all()
+    assert before >= 1 and _analyze_flat._cache_size() == before

@@ -1,0 +1,1006 @@
+r"""The complete contact model (MODEL.md section 9): capsule links, lift-off, fingertips, the closing process.
+
+Configuration $q = (\theta_1, \theta_2, \theta_3, \theta_4, x, y)$ (rad, rad, rad, rad, r1, r1).
+The links are capsules of radius $t$ around their axis segments (proximal $J_1 \to J_2$,
+distal $J_2 \to$ tip; the right finger mirrored in $x$, MODEL.md section 2). Constraints
+$g(q) \ge 0$, in this order (:data:`CONSTRAINT_NAMES`):
+
+==========  =======================================================  ===================
+index       $g_j(q)$                                                  multiplier $\lambda_j$
+==========  =======================================================  ===================
+0..3        $\operatorname{dist}(p, \text{segment}_i) - (O_r + t)$     contact force on link i+1 (units of T)
+4           $y - O_r$                                                 palm force (T)
+5, 6        $\theta_1 - \theta_L$, $\theta_3 - \theta_R$ (where set)   stop torque (T r1)
+7..10       $\operatorname{dist}(\text{seg}_a, \text{seg}_b) - 2t$, links 1-3, 1-4, 2-3, 2-4
+            (only with ``CompleteOptions(finger_contact=True)``)       finger-finger force (T)
+==========  =======================================================  ===================
+
+The distance to a segment includes its rounded ends, so a contact on the fingertip (or a
+knuckle) is a contact of the same constraint whose closest point is an end of the segment.
+The potential is $V(q)$ = :func:`gripdesign._statics.potential_of_angles` of the four angles
+(units of T r1): it does not depend on $(x, y)$.
+
+**Equilibria** are KKT points of $\min V$ s.t. $g \ge 0$:
+
+$$\nabla V(q) = \sum_j \lambda_j \nabla g_j(q),\quad \lambda \ge 0,\quad g \ge 0,\quad \lambda_j g_j = 0.$$
+
+Its $(x, y)$ rows are the force balance of the disc, its angle rows the torque balance of the
+fingers: the multipliers are the contact forces. They are solved by an active-set Newton method
+on the square system $(\nabla V - J_A^T\lambda_A = 0,\ g_A = 0,\ \lambda_{\bar A} = 0)$ in
+$(q, \lambda)$, dropping a constraint with a negative multiplier and adding a violated one
+between rounds, and differentiated implicitly (one linear solve in a ``custom_jvp``).
+
+**Stable** means a strict local minimum, checked by the second-order sufficient conditions:
+every active multiplier $> 0$ and the Hessian of the Lagrangian $\nabla^2 V - \sum_j
+\lambda_j \nabla^2 g_j$ positive definite on the null space of the active constraints' gradients
+(with six independent active constraints the point is a vertex, stable when every multiplier is
+positive). Because $V$ does not depend on $(x, y)$, a motion of the disc alone changes $V$ only
+through the fingers it pushes open: the disc is held only if every disc motion the active
+contacts allow is paid for by a rise of $V$. A disc that could slide without moving a finger
+(e.g. a disc on the palm touched only from above) has a zero curvature in that direction: it is
+not a strict local minimum, and not a grasp.
+
+With all four link constraints active and the contacts inside the links this is exactly the
+study's model (sections 2-4): the four tangency equations fix the angles as the functions of
+$p$ of :func:`gripdesign.hand_geometry`, the angle rows give the tendon forces of section 3, the
+$(x, y)$ rows $F + \sum \lambda \nabla g = 0$, and the reduced Hessian is $K_g$ (plus the stop
+terms) in the chart $p \mapsto q(p)$.
+
+**Closing process.** From the open pose (each $\theta_1$ at its stop or 0, straight distal
+links) and the disc at a start position, the hand descends $V$ by the damped gradient flow
+$D\dot q = -\nabla V + J^T\lambda$ with complementary contacts, $D = \operatorname{diag}(1,1,1,1,
+d, d)$, $d$ = ``object_damping`` (0.05: the MuJoCo validation's slide / joint damping). Each step
+is a proximal (implicit-Euler) step with linearized constraints: $\min_{\Delta q} \nabla V\cdot
+\Delta q + \tfrac12\Delta q^T(D/h + [H_L]_+)\Delta q$ s.t. $g + J\Delta q \ge 0$, solved in its
+dual (an LCP in $\lambda$, projected Gauss-Seidel), $[H_L]_+$ the positive part of the
+Lagrangian's Hessian (so that the steps turn into Newton steps near rest), the step capped at
+``max_step`` (rad or r1) and $h$ adapted to it. ``closing="conform"`` (default, as in
+``gripdesign validate``) first holds the disc while the fingers close onto it, then lets it go;
+``"free"`` lets it go from the start. At rest the disc is displaced by ``nudge`` in $+x$ and the
+descent resumed (leaving a symmetric unstable rest state, as the validation's nudge does). The
+rest state is polished by the active-set Newton method above; a joint beyond $2\pi$ means a
+finger slid off the disc and wrapped around: failed.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._design import Design, has_stop, normalize, safe_stop, validate
+from ._equilibrium import _ACTIVE as _STUDY_ACTIVE
+from ._equilibrium import (
+    FAILED,
+    FIVE_POINT,
+    FOUR_POINT,
+    IMMOBILIZED,
+    ON_STOP,
+    OUTCOMES,
+    SolverOptions,
+    _tolerances,
+    equilibria,
+)
+from ._geometry import _segment_distance
+from ._linalg import safe_norm
+from ._statics import potential_of_angles
+
+try:  # per-finger parameters (issue 8) where the design has them
+    from ._design import finger as _finger
+except ImportError:  # pragma: no cover - older _design
+    _finger = None
+
+#: Constraint names, in the order of the multipliers.
+CONSTRAINT_NAMES = ("link1", "link2", "link3", "link4", "palm", "stop_left", "stop_right", "fingers_1_3", "fingers_1_4", "fingers_2_3", "fingers_2_4")
+LINK_NAMES = CONSTRAINT_NAMES[:4]
+#: Outcomes of the complete model: the study's, plus a grasp with another contact set.
+OTHER_GRASP = len(OUTCOMES)
+COMPLETE_OUTCOMES = OUTCOMES + ("other_grasp",)
+#: Where on its capsule a link touches: inside (0), the joint end (1), the far end (2).
+INSIDE, NEAR_END, FAR_END = range(3)
+#: Names of the ends per link (as ``gripdesign validate`` prints them): (near, far).
+END_NAMES = (("base", "knuckle"), ("knuckle", "tip"), ("base", "knuckle"), ("knuckle", "tip"))
+#: Closing statuses.
+CLOSING_STATUSES = ("rest", "wrapped", "not_at_rest", "invalid_start")
+REST, WRAPPED, NOT_AT_REST, INVALID_START = range(4)
+#: Per-point statuses (as the study's).
+CONVERGED, INVALID, NOT_CONVERGED = range(3)
+
+
+class CompleteOptions(NamedTuple):
+    """Static settings of the complete model (hashable: a ``jit`` static argument).
+
+    finger_contact     add the finger-finger non-penetration constraints (links of opposite
+                       fingers keep 2t apart); off: the fingers pass through each other, as in the study
+    reject_collisions  without finger_contact: equilibria where the fingers' links overlap are invalid
+    closing            "conform" (disc held while the fingers close onto it, then let go) or "free"
+    object_damping     d of the closing metric D = diag(1, 1, 1, 1, d, d)
+    max_step           largest step of the closing in any coordinate (rad, r1)
+    max_steps          step limit of each closing phase
+    nudge              +x displacement of the disc at rest before the last phase (r1)
+    pgs_iters          projected Gauss-Seidel sweeps of each step's LCP
+    newton_iters       Newton iterations per active-set round
+    active_set_rounds  rounds of (Newton, drop a negative multiplier or add a violated constraint)
+    study              options of the study model, whose equilibria seed the search
+    """
+
+    finger_contact: bool = False
+    reject_collisions: bool = False
+    closing: str = "conform"
+    object_damping: float = 0.05
+    max_step: float = 0.05
+    max_steps: int = 1500
+    nudge: float = 1e-3
+    pgs_iters: int = 40
+    newton_iters: int = 12
+    active_set_rounds: int = 4
+    study: SolverOptions = SolverOptions()
+
+
+def _n_constraints(options: CompleteOptions) -> int:
+    return 11 if options.finger_contact else 7
+
+
+def _finger_lengths(design: Design):
+    """(l1_left, l2_left, l1_right, l2_right)."""
+    if _finger is None:  # pragma: no cover
+        return design.l1, design.l2, design.l1, design.l2
+    fl, fr = _finger(design, 0), _finger(design, 1)
+    return fl.l1, fl.l2, fr.l1, fr.l2
+
+
+def link_segments(q, design: Design):
+    """Axis segments of links 1..4: (starts (4, 2), ends (4, 2)) = (J1, J2, J3, J4), (J2, tip_L, J4, tip_R)."""
+    th1, th2, th3, th4 = q[0], q[1], q[2], q[3]
+    half = design.base / 2
+    l1l, l2l, l1r, l2r = _finger_lengths(design)
+    zero = jnp.zeros_like(half)
+    j1 = jnp.stack([-half, zero])
+    j2 = j1 + l1l * jnp.stack([-jnp.cos(th1), jnp.sin(th1)])
+    tl = j2 + l2l * jnp.stack([-jnp.cos(th1 + th2), jnp.sin(th1 + th2)])
+    j3 = jnp.stack([half, zero])
+    j4 = j3 + l1r * jnp.stack([jnp.cos(th3), jnp.sin(th3)])
+    tr = j4 + l2r * jnp.stack([jnp.cos(th3 + th4), jnp.sin(th3 + th4)])
+    return jnp.stack([j1, j2, j3, j4]), jnp.stack([j2, tl, j4, tr])
+
+
+def _point_segment(p, a, b):
+    """(distance from p to segment ab, parameter s in [0, 1] of the closest point), NaN-free."""
+    e = b - a
+    ee = e @ e
+    ok = ee > 0
+    s = jnp.clip(jnp.where(ok, (p - a) @ e / jnp.where(ok, ee, 1.0), 0.0), 0.0, 1.0)
+    return safe_norm(p - (a + s * e)), s
+
+
+def constraints(q, design: Design, radius, options: CompleteOptions = CompleteOptions()):
+    """(g (m,), present (m,)): the constraint values of the table above (m = 7, or 11 with finger contact).
+
+    ``present`` is False for a stop that is not set (its g is then replaced by 1 elsewhere).
+    """
+    starts, ends = link_segments(q, design)
+    p = q[4:]
+    reach = radius + design.thickness
+    dist, _ = jax.vmap(_point_segment, in_axes=(None, 0, 0))(p, starts, ends)
+    g = [dist - reach, jnp.stack([p[1] - radius, q[0] - safe_stop(design.stop_left), q[2] - safe_stop(design.stop_right)])]
+    present = [jnp.ones(5, bool), jnp.stack([has_stop(design.stop_left), has_stop(design.stop_right)])]
+    if options.finger_contact:
+        pairs = [(0, 2), (0, 3), (1, 2), (1, 3)]
+        g.append(jnp.stack([_segment_distance(starts[a], ends[a], starts[b], ends[b]) for a, b in pairs]) - 2 * design.thickness)
+        present.append(jnp.ones(4, bool))
+    return jnp.concatenate(g), jnp.concatenate(present)
+
+
+def potential_q(q, design: Design):
+    """V(q) = potential_of_angles(q[:4]) (units of T r1); independent of the disc position."""
+    return potential_of_angles(q[:4], design)
+
+
+def kkt_residual(q, multipliers, design: Design, radius, options: CompleteOptions = CompleteOptions()):
+    r"""$\nabla V(q) - \sum_j \lambda_j \nabla g_j(q)$ (6,): zero at an equilibrium (F = -grad V in 6-D)."""
+    gfun = lambda z: constraints(z, design, radius, options)[0]  # noqa: E731
+    jac = jax.jacfwd(gfun)(q)
+    return jax.grad(potential_q)(q, design) - jac.T @ multipliers
+
+
+# ----------------------------------------------------------------------------- start pose
+
+
+def open_angles(design: Design):
+    """(4,) the open pose: each theta1 at its stop (or 0), straight distal links."""
+    z = jnp.zeros_like(design.base)
+    return jnp.stack([safe_stop(design.stop_left) + z, z, safe_stop(design.stop_right) + z, z])
+
+
+def default_start(design: Design, radius, gap=0.05, step=0.01):
+    """The disc start of ``gripdesign validate``: x = 0, as low as it can be without touching the
+    open fingers or the palm with a clearance ``gap``, on the grid y = O_r + gap + k*step."""
+    reach = radius + design.thickness + gap
+    half = design.base / 2
+
+    def lowest(stop):
+        # distance from (0, y) to the open finger grows with y: its joint end first, then its side
+        ang = safe_stop(stop)
+        y_joint = jnp.sqrt(jnp.maximum(reach**2 - half**2, 0.0))
+        on_joint = -half * jnp.cos(ang) + y_joint * jnp.sin(ang) <= 0
+        return jnp.where(on_joint, y_joint, (reach - half * jnp.sin(ang)) / jnp.cos(ang))
+
+    y0 = radius + gap
+    need = jnp.maximum(lowest(design.stop_left), lowest(design.stop_right))
+    k = jnp.maximum(jnp.ceil((need - y0) / step - 1e-9), 0.0)
+    return jnp.stack([jnp.zeros_like(y0), y0 + k * step])
+
+
+# ----------------------------------------------------------------------------- closing
+
+
+def _pgs(a, b, lam0, ok, iters):
+    """Projected Gauss-Seidel for the LCP  w = a lam + b >= 0, lam >= 0, w.lam = 0."""
+    m = a.shape[0]
+    diag = jnp.diag(a)
+    ok = ok & (diag > 1e-13 * (1.0 + jnp.max(diag)))
+    inv = jnp.where(ok, 1.0 / jnp.where(ok, diag, 1.0), 0.0)
+
+    def sweep(_, lam):
+        for j in range(m):
+            r = b[j] + a[j] @ lam
+            lam = lam.at[j].set(jnp.where(ok[j], jnp.maximum(0.0, lam[j] - r * inv[j]), 0.0))
+        return lam
+
+    lam = jax.lax.fori_loop(0, iters, sweep, jnp.where(ok, jnp.maximum(lam0, 0.0), 0.0))
+    # PGS crawls on ill-conditioned contact sets: solve exactly on the support it found, and keep
+    # that solution where it is a solution of the LCP
+    sup = lam > 0
+    mat = jnp.where(sup[:, None] & sup[None, :], a, 0.0) + jnp.diag(jnp.where(sup, 0.0, 1.0))
+    exact = jnp.linalg.solve(mat, jnp.where(sup, -b, 0.0))
+    w = a @ exact + b
+    tol = 1e-9 * (1.0 + jnp.max(jnp.abs(b)))
+    good = jnp.all(jnp.isfinite(exact)) & jnp.all(jnp.where(sup, exact >= 0, True)) & jnp.all(jnp.where(ok & ~sup, w >= -tol, True))
+    return jnp.where(good, jnp.where(sup, exact, 0.0), lam)
+
+
+def _closing_loop(q0, design: Design, radius, options: CompleteOptions, first_phase):
+    """The closing's descent (q, lam, steps, status): phase 0 holds the disc (conform closing),
+    phase 1 lets it go, phase 2 starts after the nudge; a phase ends at rest or after max_steps.
+
+    One ``while_loop`` for all phases (one compiled body); the step is the proximal step of the
+    module docstring.
+    """
+    dtype = q0.dtype
+    m = _n_constraints(options)
+    rest_tol = 0.7 * jnp.finfo(dtype).eps ** 0.5  # 1e-8 in float64, 2.4e-4 in float32: then Newton polishes
+    h_max = 1e4
+    gfun = lambda z: constraints(z, design, radius, options)[0]  # noqa: E731
+    d_free = jnp.asarray([1.0, 1.0, 1.0, 1.0, options.object_damping, options.object_damping], dtype)
+    d_hold = jnp.asarray([1.0, 1.0, 1.0, 1.0, 1e12, 1e12], dtype)
+
+    def step(state):
+        k, k_phase, phase, q, lam, h, status = state
+        hold = phase == 0
+        g, present = constraints(q, design, radius, options)
+        jac = jax.jacfwd(gfun)(q) * present[:, None]
+        g = jnp.where(present, g, 1.0)
+        lam = jnp.where(present, lam, 0.0)
+        grad_v = jax.grad(potential_q)(q, design)
+        h_l = jax.hessian(potential_q)(q, design) - jax.hessian(lambda z: lam @ gfun(z))(q)
+        w, u = jnp.linalg.eigh(0.5 * (h_l + h_l.T))
+        mat = jnp.diag(jnp.where(hold, d_hold, d_free) / h) + (u * jnp.maximum(w, 0.0)) @ u.T
+        sol = jnp.linalg.solve(mat, jnp.concatenate([grad_v[:, None], jac.T], axis=1))
+        m_g, m_j = sol[:, 0], sol[:, 1:]
+        lam_new = _pgs(jac @ m_j, g - jac @ m_g, lam, present, options.pgs_iters)
+        dq = -m_g + m_j @ lam_new
+        dq = jnp.where(hold, dq.at[4:].set(0.0), dq)
+        size = jnp.max(jnp.abs(dq))
+        scale = jnp.minimum(1.0, options.max_step / jnp.maximum(size, 1e-300))
+        q_new = q + scale * dq
+        finite = jnp.all(jnp.isfinite(q_new)) & jnp.all(jnp.isfinite(lam_new))
+        q_new = jnp.where(finite, q_new, q)
+        lam_new = jnp.where(finite, lam_new, lam)
+        h_new = jnp.where(scale < 1, h * scale, jnp.minimum(2 * h, h_max))
+        wrapped = jnp.any(jnp.abs(q_new[:4]) > 2 * math.pi)
+        at_rest = size < rest_tol
+        timeout = k_phase + 1 >= options.max_steps
+        # next phase at rest; the last phase (2) ends there; a timeout ends the closing
+        next_phase = phase + (at_rest & ~wrapped & finite)
+        status = jnp.select([wrapped, ~finite | (timeout & ~at_rest), at_rest & (phase == 2)], [WRAPPED, NOT_AT_REST, REST], -1)
+        q_new = q_new.at[4].add(jnp.where(next_phase == 2, options.nudge, 0.0) * (phase == 1))
+        h_new = jnp.where(next_phase != phase, options.max_step, h_new)
+        k_phase = jnp.where(next_phase != phase, 0, k_phase + 1)
+        return k + 1, k_phase, next_phase, q_new, lam_new, h_new, status.astype(jnp.int32)
+
+    def cond(state):
+        return state[6] < 0
+
+    init = (jnp.asarray(0), jnp.asarray(0), jnp.asarray(first_phase), q0, jnp.zeros(m, dtype), jnp.asarray(options.max_step, dtype), jnp.asarray(-1, jnp.int32))
+    k, _, _, q, lam, _, status = jax.lax.while_loop(cond, step, init)
+    return q, lam, k, status
+
+
+def start_is_feasible(design: Design, radius, start, options: CompleteOptions = CompleteOptions()):
+    """True where the disc at ``start`` clears the palm and the open fingers (g >= 0)."""
+    q0 = jnp.concatenate([open_angles(design), jnp.asarray(start)])
+    g, present = constraints(q0, design, radius, options)
+    return jnp.all(jnp.where(present, g >= 0, True)) & jnp.all(jnp.isfinite(q0))
+
+
+def closing(design: Design, radius, start, options: CompleteOptions = CompleteOptions()):
+    """The closing process from the open pose with the disc at ``start``: (q, lam, steps, status).
+
+    Unpolished end point of the descent (see the module docstring); ``status`` indexes
+    :data:`CLOSING_STATUSES`.
+    """
+    dtype = radius.dtype
+    start = jnp.asarray(start, dtype)
+    ok = start_is_feasible(design, radius, start, options)
+    q0 = jnp.concatenate([open_angles(design), jnp.where(ok, start, jnp.stack([0.0 * radius, 3 * radius + design.l1 + design.l2 + design.base]))])
+    q, lam, steps, status = _closing_loop(q0, design, radius, options, 0 if options.closing == "conform" else 1)
+    return q, lam, steps, jnp.where(ok, status, INVALID_START).astype(jnp.int32)
+
+
+# ----------------------------------------------------------------------------- active-set Newton
+
+
+def _kkt_system(z, active, design, radius, options):
+    q, lam = z[:6], z[6:]
+    gfun = lambda w: constraints(w, design, radius, options)[0]  # noqa: E731
+    g = gfun(q)
+    jac = jax.jacfwd(gfun)(q)
+    stat = jax.grad(potential_q)(q, design) - jac.T @ jnp.where(active, lam, 0.0)
+    return jnp.concatenate([stat, jnp.where(active, g, lam)])
+
+
+def _newton(z, active, design, radius, options):
+    """Damped Newton on the KKT system of the active set: the best of a few step lengths, never worse."""
+    alphas = jnp.asarray([1.0, 0.5, 0.25, 0.1], z.dtype)
+    fun = lambda w: _kkt_system(w, active, design, radius, options)  # noqa: E731
+
+    def merit(w):
+        r = fun(w)
+        v = r @ r
+        return jnp.where(jnp.isfinite(v), v, jnp.inf)
+
+    def body(_, w):
+        r = fun(w)
+        step = jnp.linalg.solve(jax.jacfwd(fun)(w), r)
+        ok = jnp.all(jnp.isfinite(step))
+        trials = w[None, :] - alphas[:, None] * jnp.where(ok, step, 0.0)[None, :]
+        vals = jax.vmap(merit)(trials)
+        k = jnp.argmin(vals)
+        return jnp.where(ok & (vals[k] < merit(w)), trials[k], w)
+
+    return jax.lax.fori_loop(0, options.newton_iters, body, z)
+
+
+def _active_set_solve(q, lam, active, design, radius, options):
+    """Active-set Newton from (q, lam, active): returns (z = (q, lam), active)."""
+    _, feas_tol = _tolerances(q.dtype)
+    z = jnp.concatenate([q, jnp.where(active, lam, 0.0)])
+
+    def round_(i, carry):
+        # update the active set from the previous round's solution (not before the first), then Newton
+        z, active = carry
+        lam = z[6:]
+        g, present = constraints(z[:6], design, radius, options)
+        neg = active & (lam < 0) & (i > 0)
+        viol = present & ~active & (g < -feas_tol) & (i > 0)
+        j_drop = jnp.argmin(jnp.where(neg, lam, jnp.inf))
+        j_add = jnp.argmin(jnp.where(viol, g, jnp.inf))
+        drop, add = jnp.any(neg), ~jnp.any(neg) & jnp.any(viol)
+        active = jnp.where(drop, active.at[j_drop].set(False), jnp.where(add, active.at[j_add].set(True), active))
+        z = z.at[6 + j_drop].set(jnp.where(drop, 0.0, z[6 + j_drop]))
+        return _newton(z, active, design, radius, options), active
+
+    return jax.lax.fori_loop(0, options.active_set_rounds + 1, round_, (z, active))
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(5,))
+def _implicit_kkt(z, active, design, radius, ok, options):
+    return z
+
+
+@_implicit_kkt.defjvp
+def _implicit_kkt_jvp(options, primals, tangents):
+    # dz/dxi = -(dr/dz)^{-1} dr/dxi at the solved KKT point: one linear solve, no unrolled Newton
+    z, active, design, radius, ok = primals
+    _, _, d_design, d_radius, _ = tangents
+    fun = lambda w, d, r: _kkt_system(w, active, d, r, options)  # noqa: E731
+    jac = jax.jacfwd(fun)(z, design, radius)
+    _, r_dot = jax.jvp(lambda d, r: fun(z, d, r), (design, radius), (d_design, d_radius))
+    dz = jnp.linalg.solve(jac, -r_dot)
+    return z, jnp.where(ok & jnp.all(jnp.isfinite(dz)), dz, 0.0)
+
+
+# ----------------------------------------------------------------------------- evaluation
+
+
+class CompleteEquilibria(NamedTuple):
+    """Candidate equilibria of the complete model (leading axis: candidate slot; slot 0 = the closing's end).
+
+    q                 (6,) th1..th4 (rad), x, y (r1)
+    position, theta   (2,), (4,) the same, split
+    active            (m,) constraints in contact (see ``CONSTRAINT_NAMES``)
+    multipliers       (m,) lambda_j >= 0 (0 where inactive)
+    link_forces       (4,) contact forces on links 1..4, units of T
+    palm_force        units of T
+    stop_torques      (2,) left, right, units of T r1
+    finger_forces     (4,) finger-finger forces of pairs 1-3, 1-4, 2-3, 2-4 (0 without finger_contact)
+    contact_lengths   (4,) distance from each link's joint to its closest point to the disc centre
+    ends              (4,) where on its capsule each link is closest: INSIDE, NEAR_END (joint), FAR_END (tip / knuckle)
+    outcome           index into ``COMPLETE_OUTCOMES``
+    stable            a strict local minimum (second-order sufficient conditions)
+    converged         the KKT system is solved to tolerance
+    unique            stable and not a repeat of an earlier slot
+    stability_margin  smallest eigenvalue of the reduced Hessian of the Lagrangian (vertex: smallest multiplier)
+    potential         V, units of T r1
+    residual          max |KKT residual|
+    fingers_collide   links of opposite fingers come closer than 2t
+    """
+
+    q: jnp.ndarray
+    position: jnp.ndarray
+    theta: jnp.ndarray
+    active: jnp.ndarray
+    multipliers: jnp.ndarray
+    link_forces: jnp.ndarray
+    palm_force: jnp.ndarray
+    stop_torques: jnp.ndarray
+    finger_forces: jnp.ndarray
+    contact_lengths: jnp.ndarray
+    ends: jnp.ndarray
+    outcome: jnp.ndarray
+    stable: jnp.ndarray
+    converged: jnp.ndarray
+    unique: jnp.ndarray
+    stability_margin: jnp.ndarray
+    potential: jnp.ndarray
+    residual: jnp.ndarray
+    fingers_collide: jnp.ndarray
+
+
+def reduced_hessian_margin(q, multipliers, active, design, radius, options: CompleteOptions = CompleteOptions()):
+    r"""Smallest eigenvalue of $Z^T(\nabla^2 V - \sum_j \lambda_j\nabla^2 g_j)Z$, Z a basis of the
+    null space of the active gradients (no null space: the smallest active multiplier)."""
+    gfun = lambda w: constraints(w, design, radius, options)[0]  # noqa: E731
+    lam = jnp.where(active, multipliers, 0.0)
+    h_l = jax.hessian(potential_q)(q, design) - jax.hessian(lambda w: lam @ gfun(w))(q)
+    jac = jax.lax.stop_gradient(jax.jacfwd(gfun)(q) * active[:, None])
+    _, s, vt = jnp.linalg.svd(jac, full_matrices=True)
+    s = jnp.concatenate([s, jnp.zeros(6 - s.shape[0], s.dtype)]) if s.shape[0] < 6 else s[:6]
+    null = s <= 1e-8 * jnp.maximum(jnp.max(s), 1.0)
+    red = vt @ (0.5 * (h_l + h_l.T)) @ vt.T
+    big = 1e3 * (1.0 + jnp.max(jnp.abs(red)))
+    red = jnp.where(null[:, None] & null[None, :], red, 0.0) + jnp.diag(jnp.where(null, 0.0, big))
+    eig = jnp.linalg.eigvalsh(red)[0]
+    return jnp.where(jnp.any(null), eig, jnp.min(jnp.where(active, lam, jnp.inf)))
+
+
+def _evaluate(z, active, present_slot, design, radius, options):
+    dtype = z.dtype
+    residual_tol, feas_tol = _tolerances(dtype)
+    m = _n_constraints(options)
+    r = _kkt_system(jax.lax.stop_gradient(z), active, jax.lax.stop_gradient(design), jax.lax.stop_gradient(radius), options)
+    res = jnp.max(jnp.abs(r))
+    scale = 1.0 + radius + design.l1 + design.l2
+    converged = present_slot & jnp.isfinite(res) & (res < 10 * residual_tol * scale)
+    z = jnp.where(converged, z, jax.lax.stop_gradient(jnp.where(jnp.isfinite(z), z, 0.0)))
+    z = _implicit_kkt(z, active, design, radius, converged, options)
+    q, lam = z[:6], jnp.where(active, z[6:], 0.0)
+    g, present = constraints(q, design, radius, options)
+    inactive_ok = jnp.all(jnp.where(present & ~active, g >= -feas_tol, True))
+    active_ok = jnp.all(jnp.where(active, present & (lam > 0), True))
+    starts, ends = link_segments(q, design)
+    _, s = jax.vmap(_point_segment, in_axes=(None, 0, 0))(q[4:], starts, ends)
+    l1l, l2l, l1r, l2r = _finger_lengths(design)
+    lengths = jnp.stack([l1l, l2l, l1r, l2r])
+    end_code = jnp.where(s <= 0, NEAR_END, jnp.where(s >= 1, FAR_END, INSIDE)).astype(jnp.int32)
+    pairs = [(0, 2), (0, 3), (1, 2), (1, 3)]
+    sg = jax.lax.stop_gradient
+    gap = jnp.min(jnp.stack([_segment_distance(sg(starts[a]), sg(ends[a]), sg(starts[b]), sg(ends[b])) for a, b in pairs]))
+    collide = gap < 2 * design.thickness - feas_tol
+    feasible = inactive_ok & active_ok & ~(options.reject_collisions & collide)
+    margin = reduced_hessian_margin(q, lam, active, design, radius, options)
+    stable = converged & feasible & (margin > 1e-10) & jnp.any(active)
+    links_on = active[:4]
+    study_like = jnp.all(links_on) & jnp.all(end_code == INSIDE)
+    if m > 7:
+        study_like = study_like & ~jnp.any(active[7:])
+    n_cons = jnp.sum(active[4:7].astype(jnp.int32))
+    outcome = jnp.select(
+        [~stable, study_like & (n_cons >= 2), study_like & active[4], study_like & (n_cons == 1), study_like],
+        [FAILED, IMMOBILIZED, FIVE_POINT, ON_STOP, FOUR_POINT],
+        OTHER_GRASP,
+    ).astype(jnp.int32)
+    finger = lam[7:] if m > 7 else jnp.zeros(4, dtype)
+    return CompleteEquilibria(
+        q=q,
+        position=q[4:],
+        theta=q[:4],
+        active=active,
+        multipliers=lam,
+        link_forces=lam[:4],
+        palm_force=lam[4],
+        stop_torques=lam[5:7],
+        finger_forces=finger,
+        contact_lengths=s * lengths,
+        ends=end_code,
+        outcome=outcome,
+        stable=stable,
+        converged=converged,
+        unique=stable,
+        stability_margin=margin,
+        potential=potential_q(q, design),
+        residual=res,
+        fingers_collide=collide,
+    )
+
+
+def solve_from(q, lam, active, design: Design, radius, options: CompleteOptions = CompleteOptions(), present=True):
+    """Polish (q, lam, active) into a KKT point by the active-set Newton method and evaluate it."""
+    sg = jax.lax.stop_gradient
+    d0, r0 = jax.tree_util.tree_map(sg, design), sg(radius)
+    z, act = _active_set_solve(sg(q), sg(lam), active, d0, r0, options)
+    return _evaluate(z, act, jnp.asarray(present), design, radius, options)
+
+
+def _active_of(q, lam, design, radius, options):
+    g, present = constraints(q, design, radius, options)
+    return present & (lam > 0) & (g < 1e-4 * (1.0 + radius))
+
+
+def grasp_from_start(design: Design, radius, start, options: CompleteOptions = CompleteOptions()):
+    """Closing process from ``start`` and its polished end point: (CompleteEquilibria of one slot, steps, closing status)."""
+    sg = jax.lax.stop_gradient
+    d0, r0 = jax.tree_util.tree_map(sg, design), sg(radius)
+    q, lam, steps, status = closing(d0, r0, sg(start), options)
+    active = _active_of(q, lam, d0, r0, options)
+    eq = solve_from(q, lam, active, design, radius, options, present=status == REST)
+    return eq, steps, status
+
+
+# ----------------------------------------------------------------------------- analysis
+
+
+class CompleteAnalysis(NamedTuple):
+    """The grasp of the complete model for one start (or a batch: leading axes = the input shape).
+
+    The grasp is the end of the closing process from ``start`` (MODEL.md section 9);
+    ``equilibria`` also lists the KKT points found from the study model's candidates.
+
+    outcome          index into ``COMPLETE_OUTCOMES`` (the study's, or other_grasp, or failed)
+    status           index into ``STATUSES`` (converged, invalid, not_converged)
+    converged        status == converged
+    closing_status   index into ``CLOSING_STATUSES`` (rest, wrapped, not_at_rest, invalid_start)
+    closing_steps    descent steps taken
+    start            (2,) the disc's start position
+    position, theta  the grasp (NaN when failed)
+    active           (m,) constraints in contact
+    link_forces      (4,) contact forces on links 1..4 (T); palm_force (T); stop_torques (2,) (T r1)
+    finger_forces    (4,) finger-finger forces
+    contact_lengths  (4,) closest point of each link to the disc centre, from its joint
+    ends             (4,) INSIDE / NEAR_END / FAR_END per link (a fingertip contact is FAR_END of link 2 or 4)
+    potential        V (T r1); stability_margin; fingers_collide
+    best             index in ``equilibria`` of the lowest-V stable equilibrium found (-1: none)
+    any_stable       a stable equilibrium exists among those found
+    equilibria       :class:`CompleteEquilibria`, slot 0 = the closing's end, then one per study candidate
+    """
+
+    outcome: jnp.ndarray
+    status: jnp.ndarray
+    converged: jnp.ndarray
+    closing_status: jnp.ndarray
+    closing_steps: jnp.ndarray
+    start: jnp.ndarray
+    position: jnp.ndarray
+    theta: jnp.ndarray
+    active: jnp.ndarray
+    link_forces: jnp.ndarray
+    palm_force: jnp.ndarray
+    stop_torques: jnp.ndarray
+    finger_forces: jnp.ndarray
+    contact_lengths: jnp.ndarray
+    ends: jnp.ndarray
+    potential: jnp.ndarray
+    stability_margin: jnp.ndarray
+    fingers_collide: jnp.ndarray
+    best: jnp.ndarray
+    any_stable: jnp.ndarray
+    equilibria: CompleteEquilibria
+
+
+def study_seeds(eq, options: CompleteOptions = CompleteOptions()):
+    """The study model's candidates ``eq`` (:class:`gripdesign.Equilibria` of one configuration) as
+    seeds of the complete model: (q (k, 6), lam (k, m), active (k, m), present (k,)).
+
+    Each starts with all four links in contact plus the study's active palm/stops; the
+    active-set rounds then drop a link whose force is negative (it lifts off).
+    """
+    m = _n_constraints(options)
+    dtype = eq.position.dtype
+    k = eq.position.shape[0]
+    q = jnp.concatenate([eq.theta, eq.position], axis=1)
+    lam = jnp.concatenate([eq.contact_forces, eq.palm_force[:, None], eq.stop_torques, jnp.zeros((k, m - 7), dtype)], axis=1)
+    study_active = jnp.asarray(_STUDY_ACTIVE)[eq.active_set]  # (k, 3): palm, left stop, right stop
+    active = jnp.concatenate([jnp.ones((k, 4), bool), study_active, jnp.zeros((k, m - 7), bool)], axis=1)
+    converged = (eq.status == 0) | (eq.status == 1)  # ok or infeasible: a solved study point
+    ok = converged & jnp.all(jnp.isfinite(q), axis=1)
+    return jnp.where(ok[:, None], q, 0.0), jnp.where(jnp.isfinite(lam), lam, 0.0), active, ok
+
+
+def analyze_complete_point(design: Design, radius, start, options: CompleteOptions = CompleteOptions(), study=None) -> CompleteAnalysis:
+    """Pure kernel: the complete model's grasp of one design for one radius and disc start.
+
+    ``study``: the study model's :class:`gripdesign.Equilibria` of this configuration (seeds of
+    the search), computed here when ``None``.
+    """
+    sg = jax.lax.stop_gradient
+    d0, r0 = jax.tree_util.tree_map(sg, design), sg(radius)
+    qc, lc, steps, cstatus = closing(d0, r0, sg(jnp.asarray(start, r0.dtype)), options)
+    if study is None:
+        study = equilibria(d0, r0, options.study)
+    q, lam, active, present = study_seeds(jax.tree_util.tree_map(sg, study), options)
+    # slot 0: the closing's end; then the study's candidates (one vmap: one compiled solver)
+    q = jnp.concatenate([qc[None], q])
+    lam = jnp.concatenate([lc[None], lam])
+    active = jnp.concatenate([_active_of(qc, lc, d0, r0, options)[None], active])
+    present = jnp.concatenate([(cstatus == REST)[None], present])
+    eq = jax.vmap(solve_from, in_axes=(0, 0, 0, None, None, None, 0))(q, lam, active, design, radius, options, present)
+    first = jax.tree_util.tree_map(lambda a: a[0], eq)
+    same = jnp.all(eq.active[:, None] == eq.active[None, :], axis=-1) & (
+        jnp.max(jnp.abs(sg(eq.q)[:, None] - sg(eq.q)[None, :]), axis=-1) < 1e-6 * (1 + r0)
+    )
+    earlier = jnp.tril(same & eq.stable[None, :], k=-1)
+    eq = eq._replace(unique=eq.stable & ~jnp.any(earlier, axis=1))
+    v = jnp.where(eq.stable, sg(eq.potential), jnp.inf)
+    # lowest V, the first slot among ties (MODEL.md section 4 then breaks ties by smaller y)
+    tie = eq.stable & (v <= jnp.min(v) + 1e-9 * (1 + jnp.abs(jnp.min(v))))
+    best = jnp.argmin(jnp.where(tie, sg(eq.position[:, 1]), jnp.inf))
+    any_stable = jnp.any(eq.stable)
+    held = first.stable
+
+    def keep(x):
+        return jnp.where(held, x, jnp.nan)
+
+    status = jnp.select([cstatus == INVALID_START, (cstatus == NOT_AT_REST) | ((cstatus == REST) & ~first.converged)], [INVALID, NOT_CONVERGED], CONVERGED)
+    return CompleteAnalysis(
+        outcome=jnp.where(held, first.outcome, FAILED).astype(jnp.int32),
+        status=status.astype(jnp.int32),
+        converged=status == CONVERGED,
+        closing_status=cstatus,
+        closing_steps=steps,
+        start=jnp.asarray(start, radius.dtype),
+        position=keep(first.position),
+        theta=keep(first.theta),
+        active=held & first.active,
+        link_forces=keep(first.link_forces),
+        palm_force=keep(first.palm_force),
+        stop_torques=keep(first.stop_torques),
+        finger_forces=keep(first.finger_forces),
+        contact_lengths=keep(first.contact_lengths),
+        ends=jnp.where(held, first.ends, INSIDE),
+        potential=keep(first.potential),
+        stability_margin=first.stability_margin,
+        fingers_collide=held & first.fingers_collide,
+        best=jnp.where(any_stable, best, -1).astype(jnp.int32),
+        any_stable=any_stable,
+        equilibria=eq,
+    )
+
+
+@functools.partial(jax.jit, static_argnames=("options",))
+def _complete_flat(design: Design, radius, start, study, options: CompleteOptions):
+    def one(d, r, s, st):
+        # a NaN start stands for the default one (computed here: no eager ops on the host)
+        s = jnp.where(jnp.any(jnp.isnan(s)), default_start(d, r), s)
+        return analyze_complete_point(d, r, s, options, st)
+
+    return jax.vmap(one)(design, radius, start, study)
+
+
+def _check_options(options: CompleteOptions):
+    if options.closing not in ("conform", "free"):
+        raise ValueError(f"invalid closing: must be 'conform' or 'free' (got {options.closing!r})")
+
+
+def analyze_complete(design: Design, radius, start=None, *, options: CompleteOptions | None = None, dtype=None) -> CompleteAnalysis:
+    """Grasp of the complete contact model (MODEL.md section 9): the closing process from ``start``.
+
+    ``start`` (..., 2) is the disc's start position (x0, y0) in units of r1; ``None`` takes
+    :func:`default_start` (x = 0 just above the palm, clear of the open fingers, as
+    ``gripdesign validate``). Design fields, ``radius`` and ``start`` broadcast; every leaf has
+    the broadcast shape as its leading axes. A concrete start that overlaps the palm or the
+    open fingers is a ``ValueError``. Takes concrete inputs (it batches on the host); for
+    ``jit``/``vmap``/``grad`` use the kernel :func:`analyze_complete_point`, whose gradients come
+    from implicit differentiation of the KKT system.
+    """
+    from ._analyze import MAX_BATCH, analyze, broadcast_inputs, bucket_size, shard_batch
+
+    options = CompleteOptions() if options is None else options
+    _check_options(options)
+    validate(design, radius)
+    if dtype is None and hasattr(radius, "dtype") and jnp.issubdtype(radius.dtype, jnp.floating):
+        dtype = radius.dtype
+    d, r, shape = broadcast_inputs(design, radius, dtype)
+    given = start is not None
+    if given:
+        s = np.asarray(start, dtype=float)
+        if s.shape[-1:] != (2,):
+            raise ValueError(f"invalid start: must have a last axis of length 2 (x0, y0) (got shape {s.shape})")
+        if not np.all(np.isfinite(s)):
+            raise ValueError("invalid start: must be finite numbers (x0, y0)")
+        shape = jnp.broadcast_shapes(shape, s.shape[:-1])
+    else:
+        s = np.full(shape + (2,), np.nan)
+    n = int(np.prod(shape))
+    flat_d0 = Design(*(np.broadcast_to(np.asarray(f), shape).reshape(n) for f in d))
+    flat_r0 = np.broadcast_to(np.asarray(r), shape).reshape(n)
+    flat_s0 = np.broadcast_to(s, shape + (2,)).reshape(n, 2)
+    # the study's equilibria (its own compiled search, shared with ``analyze``) seed the search
+    study = jax.tree_util.tree_map(np.asarray, analyze(flat_d0, flat_r0, options=options.study, dtype=r.dtype).equilibria)
+    # ``analyze`` compiles fewer candidate slots for designs without stops: pad to a fixed
+    # count (empty slots), so that every kind of design shares one compilation here
+    k = study.position.shape[1]
+    k_pad = max(16, -(-k // 8) * 8)
+    study = jax.tree_util.tree_map(lambda a: np.concatenate([a, np.zeros((a.shape[0], k_pad - k) + a.shape[2:], a.dtype)], axis=1), study)
+    study = study._replace(status=np.where(np.arange(k_pad) < k, study.status, 3).astype(study.status.dtype))
+    chunk = bucket_size(n, cap=MAX_BATCH)
+    pieces = []
+    for lo in range(0, max(n, 1), chunk):
+        take = np.minimum(np.arange(lo, lo + chunk), max(n - 1, 0))
+        args = (Design(*(f[take] for f in flat_d0)), flat_r0[take], flat_s0[take].astype(r.dtype), jax.tree_util.tree_map(lambda a, t=take: a[t], study))
+        pieces.append(_complete_flat(*shard_batch(*args), options))
+    flat = pieces[0] if len(pieces) == 1 else jax.tree_util.tree_map(lambda *a: jnp.concatenate(a), *pieces)
+    if given:
+        bad = np.flatnonzero(np.asarray(flat.closing_status)[:n] == INVALID_START)
+        if bad.size:
+            x0, y0 = flat_s0[bad[0]]
+            raise ValueError(
+                f"invalid start: the disc at ({x0:g}, {y0:g}) must clear the palm (y0 >= O_r) and the open fingers (distance >= O_r + t)"
+            )
+    return jax.tree_util.tree_map(lambda a: a[:n].reshape(shape + a.shape[1:]), flat)
+
+
+# ----------------------------------------------------------------------------- naming
+
+
+def contact_mode(active, ends) -> str:
+    """Readable contact set, in ``gripdesign validate``'s notation: e.g. ``"link2 + link4(tip) + palm"``.
+
+    ``active``: constraint flags (7 or 11), ``ends``: (4,) end codes. Empty string: no contact.
+    """
+    active = np.asarray(active, dtype=bool)
+    ends = np.asarray(ends)
+    names = []
+    for i in range(4):
+        if active[i]:
+            e = int(ends[i])
+            names.append(LINK_NAMES[i] + ("" if e == INSIDE else f"({END_NAMES[i][e - 1]})"))
+    names += [CONSTRAINT_NAMES[j] for j in range(4, len(active)) if active[j]]
+    return " + ".join(names)
+
+
+def study_contact_mode(active_set: int) -> str:
+    """The contact mode of a study-model equilibrium of ``active_set`` (index into ``ACTIVE_SET_NAMES``)."""
+    flags = np.concatenate([np.ones(4, bool), _STUDY_ACTIVE[int(active_set)]])
+    return contact_mode(flags, np.zeros(4, int))
+
+
+# ----------------------------------------------------------------------------- acquisition region
+
+
+@functools.partial(jax.jit, static_argnames=("options",))
+def _acquisition_flat(design, radius, starts, options):
+    def one(s):
+        eq, steps, status = grasp_from_start(design, radius, s, options)
+        return eq, steps, status
+
+    return jax.vmap(one)(starts)
+
+
+def acquisition_region(design: Design, radius, xs, ys, *, options: CompleteOptions | None = None):
+    """Closing from every start (x0, y0) of the grid ``xs`` x ``ys`` for one design and radius.
+
+    Returns a dict of numpy arrays of shape (len(ys), len(xs)): ``outcome`` (index into
+    ``COMPLETE_OUTCOMES``, -1 for an infeasible start), ``held``, ``mode`` (contact-mode
+    strings), ``x``, ``y`` (end position), ``closing_status``, and ``xs``, ``ys``.
+    """
+    options = CompleteOptions() if options is None else options
+    _check_options(options)
+    validate(design, radius)
+    d = normalize(design)
+    r = jnp.asarray(radius, d.base.dtype)
+    xs, ys = np.asarray(xs, float), np.asarray(ys, float)
+    gx, gy = np.meshgrid(xs, ys)
+    starts = jnp.asarray(np.stack([gx.ravel(), gy.ravel()], axis=1), r.dtype)
+    eq, _, status = _acquisition_flat(d, r, starts, options)
+    eq = jax.tree_util.tree_map(np.asarray, eq)
+    status = np.asarray(status)
+    outcome = np.where(status == INVALID_START, -1, np.where(eq.stable, eq.outcome, FAILED))
+    modes = np.array([contact_mode(a, e) if s else "" for a, e, s in zip(eq.active, eq.ends, eq.stable)], dtype=object)
+    shape = gy.shape
+    return dict(
+        xs=xs, ys=ys, outcome=outcome.reshape(shape), held=(eq.stable & (status != INVALID_START)).reshape(shape),
+        mode=modes.reshape(shape), x=eq.position[:, 0].reshape(shape), y=eq.position[:, 1].reshape(shape),
+        closing_status=status.reshape(shape),
+    )
+
+
+def plot_acquisition(design: Design, radius, region: dict, out=None, ax=None, title=None):
+    """Map of the acquisition region (matplotlib): each start coloured by the contact mode it ends in."""
+    import matplotlib
+
+    if ax is None:
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    from ._plots import OKABE_ITO
+
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(6, 5))
+    modes = region["mode"]
+    held = region["held"]
+    valid = region["outcome"] >= 0
+    names = sorted({m for m in modes.ravel() if m})
+    code = np.full(modes.shape, np.nan)
+    code[valid & ~held] = 0
+    for k, name in enumerate(names):
+        code[(modes == name) & held] = k + 1
+    colours = ["#bbbbbb"] + [OKABE_ITO[(k + 1) % len(OKABE_ITO)] for k in range(len(names))]
+    xs, ys = region["xs"], region["ys"]
+    ax.pcolormesh(xs, ys, np.ma.masked_invalid(code), cmap=ListedColormap(colours), vmin=-0.5, vmax=len(names) + 0.5, shading="nearest")
+    from matplotlib.patches import Patch
+
+    handles = [Patch(color=colours[0], label="not held")] + [Patch(color=colours[k + 1], label=n) for k, n in enumerate(names)]
+    d = normalize(design)
+    half = float(d.base) / 2
+    ax.plot([-half, half], [0, 0], "k-", lw=3)
+    ax.set_xlabel("start x0 [r1]")
+    ax.set_ylabel("start y0 [r1]")
+    ax.set_aspect("equal")
+    ax.legend(handles=handles, fontsize=7, loc="upper right")
+    ax.set_title(title or f"acquisition region: O_r = {float(radius):g}, b_r = {float(d.base):g}, rho = {float(d.rho):g}")
+    if own:
+        fig.tight_layout()
+        if out is not None:
+            fig.savefig(out, dpi=120)
+        plt.close(fig)
+    return ax
+
+
+# ----------------------------------------------------------------------------- sweep rows
+
+
+def sweep_frame(cols: dict, start: int, stop: int, options: CompleteOptions = CompleteOptions(), dtype=None):
+    """Rows ``start:stop`` of a sweep table (columns dict of :mod:`gripdesign._sweep`) analysed by
+    the complete model from the default start, as a pandas DataFrame.
+
+    Columns: the inputs, outcome (``COMPLETE_OUTCOMES``), status, converged, contact_mode, x, y,
+    theta1..4, f1..f4 (link forces), c1..c4, tip2, tip4 (contact on the fingertip), palm_force,
+    stop_torque_left/right, potential, fingers_collide, any_stable (a stable equilibrium exists
+    among those found), closing_status, closing_steps.
+    """
+    import pandas as pd
+
+    from ._sweep import INPUT_COLUMNS
+
+    STATUSES = ("converged", "invalid", "not_converged")
+    fields = {k: np.asarray(cols[k][start:stop]) for k in INPUT_COLUMNS}
+    design = Design(**{k: fields[k] for k in INPUT_COLUMNS if k != "radius"})
+    a = jax.tree_util.tree_map(np.asarray, analyze_complete(design, fields["radius"], options=options, dtype=dtype))
+    data = dict(fields)
+    for k in ("stop_left", "stop_right"):
+        data[k] = np.where(np.isfinite(data[k]), data[k], np.nan)
+    held = a.outcome != FAILED
+    data["outcome"] = pd.Categorical.from_codes(a.outcome, COMPLETE_OUTCOMES)
+    data["status"] = pd.Categorical.from_codes(a.status, STATUSES)
+    data["converged"] = a.status == CONVERGED
+    data["contact_mode"] = [contact_mode(act, e) if h else "none" for act, e, h in zip(a.active, a.ends, held)]
+    data["x"], data["y"] = a.position[:, 0], a.position[:, 1]
+    for i in range(4):
+        data[f"theta{i + 1}"] = a.theta[:, i]
+    for i in range(4):
+        data[f"f{i + 1}"] = a.link_forces[:, i]
+    for i in range(4):
+        data[f"c{i + 1}"] = a.contact_lengths[:, i]
+    data["tip2"] = held & a.active[:, 1] & (a.ends[:, 1] == FAR_END)
+    data["tip4"] = held & a.active[:, 3] & (a.ends[:, 3] == FAR_END)
+    data["palm_force"] = a.palm_force
+    data["stop_torque_left"], data["stop_torque_right"] = a.stop_torques[:, 0], a.stop_torques[:, 1]
+    data["potential"] = a.potential
+    data["fingers_collide"] = a.fingers_collide
+    data["any_stable"] = a.any_stable
+    data["closing_status"] = np.asarray(CLOSING_STATUSES)[a.closing_status]
+    data["closing_steps"] = a.closing_steps
+    return pd.DataFrame(data)
+
+
+# ----------------------------------------------------------------------------- findings (docs/complete.md)
+
+
+def findings(out_dir, radius="4:12:0.4", base="2:14:2", rho="0.5:2.0:0.25", acquisition=((7.6, 8.0, 1.3), (10.0, 6.0, 1.0)), n_start=(49, 33), sweeps=True, progress=False):
+    """Regenerate the figures and tables of docs/complete.md under ``out_dir``.
+
+    The study's grasp-range map (MODEL.md section 7, study 1: max O_r over (b_r, rho), no stops)
+    by both models on the grid ``radius`` x ``base`` x ``rho``, side by side; the points the
+    study calls failed that the complete model holds, by contact mode (``held_by_mode.csv``);
+    and acquisition regions (conform and free closing) of the designs ``acquisition``
+    ((O_r, b_r, rho), ...) over starts x0 in +-(b_r/2 + 6), y0 in [O_r, O_r + 8].
+    ``sweeps=False`` redraws the acquisition regions only.
+    """
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ._sweep import grasp_range, sweep
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {}
+    if sweeps:
+        study = sweep(radius, base, rho, progress=progress)
+        complete = sweep(radius, base, rho, model="complete", progress=progress, chunk_size=256)
+        keys = ["radius", "base", "rho"]
+        both = study[keys + ["outcome"]].merge(complete[keys + ["outcome", "contact_mode", "any_stable", "closing_status"]], on=keys, suffixes=("_study", "_complete"))
+        both.to_csv(out / "complete_vs_study.csv", index=False)
+        held = both[(both["outcome_study"].astype(str) == "failed") & (both["outcome_complete"].astype(str) != "failed")]
+        by_mode = held.groupby("contact_mode").size().sort_values(ascending=False).rename("points").reset_index()
+        by_mode.to_csv(out / "held_by_mode.csv", index=False)
+        lost = both[(both["outcome_study"].astype(str) != "failed") & (both["outcome_complete"].astype(str) == "failed")]
+        lost.to_csv(out / "study_held_complete_failed.csv", index=False)
+
+        maps = []
+        for df in (study, complete):
+            g = grasp_range(df)
+            maps.append(g.pivot_table(index="rho", columns="base", values="max_radius", dropna=False))
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+        vmin = float(np.nanmin([np.nanmin(m.to_numpy()) for m in maps]))
+        vmax = float(np.nanmax([np.nanmax(m.to_numpy()) for m in maps]))
+        for ax, m, name in zip(axes, maps, ("study model (four contacts)", "complete model (closing from the open pose)")):
+            im = ax.pcolormesh(m.columns, m.index, m.to_numpy(), shading="nearest", vmin=vmin, vmax=vmax, cmap="viridis")
+            ax.set_xlabel("b_r")
+            ax.set_title(f"max O_r: {name}", fontsize=10)
+        axes[0].set_ylabel("rho")
+        fig.colorbar(im, ax=axes, label="largest O_r grasped")
+        fig.savefig(out / "complete_grasp_range.png", dpi=120)
+        plt.close(fig)
+        summary = _summary(both, held, lost)
+
+    for r, b, rh in acquisition:
+        d = Design(base=b, rho=rh)
+        span = b / 2 + 6.0
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
+        for ax, how in zip(axes, ("conform", "free")):
+            reg = acquisition_region(d, r, np.linspace(-span, span, n_start[0]), np.linspace(r, r + 8.0, n_start[1]), options=CompleteOptions(closing=how))
+            plot_acquisition(d, r, reg, ax=ax, title=f"O_r = {r:g}, b_r = {b:g}, rho = {rh:g}: {how} closing")
+            summary[f"acquisition_r{r:g}_b{b:g}_rho{rh:g}_{how}"] = dict(
+                starts=int((reg["outcome"] >= 0).sum()), held=int(reg["held"].sum()),
+                modes={m: int(((reg["mode"] == m) & reg["held"]).sum()) for m in sorted({m for m in reg["mode"].ravel() if m})},
+            )
+        fig.tight_layout()
+        fig.savefig(out / f"acquisition_r{r:g}_b{b:g}_rho{rh:g}.png", dpi=110)
+        plt.close(fig)
+    import json
+
+    name = "complete_summary.json" if sweeps else "acquisition_summary.json"
+    (out / name).write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+def _summary(both, held, lost):
+    return dict(
+        points=int(len(both)),
+        study_held=int((both["outcome_study"].astype(str) != "failed").sum()),
+        complete_held=int((both["outcome_complete"].astype(str) != "failed").sum()),
+        complete_any_stable=int(both["any_stable"].sum()),
+        failed_by_study_held_by_complete=int(len(held)),
+        held_by_study_failed_by_complete=int(len(lost)),
+        complete_closing_status={str(k): int(v) for k, v in both["closing_status"].value_counts().items()},
+    )

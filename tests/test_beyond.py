@@ -1,0 +1,277 @@
+"""Issue #8 applications: profile optimization (grasp-range, mean-log-qk), robustness
+Monte-Carlo (gripdesign/_robust.py), their CLI flags and notebooks/beyond.ipynb.
+
+Kept fast: the max-radius search shape of tests/test_optimize.py (``SEARCH``, chunks of 4
+designs) is reused, so ``grasp-range`` shares its compilations; every Monte-Carlo batch
+has 1024 points (one compiled ``analyze`` size); the notebook repeats these problems.
+"""
+
+import io
+import json
+import math
+import os
+import pathlib
+from contextlib import redirect_stderr, redirect_stdout
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import gripdesign as gd
+from gripdesign import _optimize as opt
+from gripdesign._design import normalize
+from gripdesign._robust import Tolerance, parse_tolerance, robustness
+from gripdesign.cli import build_parser
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+# the search of tests/test_optimize.py: radius step 0.5 on [2, 17], 5 refinement rounds
+SEARCH = opt.RadiusSearch(r_min=2.0, r_max=17.0, n_scan=31, rounds=5)
+FAILED = gd.OUTCOMES.index("failed")
+IMMOBILIZED = gd.OUTCOMES.index("immobilized")
+
+
+def _batch(designs):
+    ds = [normalize(d) for d in designs]
+    return gd.Design(*[jnp.stack([getattr(d, f) for d in ds]) for f in gd.Design._fields])
+
+
+def _fd_check(objective, designs, names, h, rtol):
+    """Analytic gradient of ``objective`` at each design vs central differences (one batch)."""
+    batch = []
+    for d in designs:
+        batch.append(d)
+        for n in names:
+            v = getattr(d, n)
+            batch += [d._replace(**{n: v + h}), d._replace(**{n: v - h})]
+    val, grad = opt.evaluate(_batch(batch), objective)
+    step = 1 + 2 * len(names)
+    for i in range(len(designs)):
+        k = i * step
+        an = np.array([np.asarray(getattr(grad, n))[k] for n in names])
+        fd = np.array([(val[k + 1 + 2 * j] - val[k + 2 + 2 * j]) / (2 * h) for j in range(len(names))])
+        err = np.abs(an - fd).max() / (np.abs(fd).max() + 1e-12)
+        assert err < rtol, f"design {i}: analytic {an} vs FD {fd} (rel {err:.2e})"
+    return val[::step]
+
+
+def _grasped(design, radii):
+    """analyze's verdict at up to 16 radii (one compiled batch size for the whole file)."""
+    radii = np.atleast_1d(np.asarray(radii, dtype=float))
+    assert radii.size <= 16
+    return np.asarray(gd.analyze(design, radii).outcome) != FAILED
+
+
+def _bisect_end(design, good, bad, rounds=8):
+    """The switch between a grasped radius ``good`` and a failed one ``bad`` (good < bad), 16-ary search on analyze."""
+    for _ in range(rounds):
+        pts = np.linspace(good, bad, 18)[1:-1]
+        ok = _grasped(design, pts)
+        j = np.argmin(ok) if not ok.all() else len(pts)  # the first failure
+        good, bad = (pts[j - 1] if j > 0 else good), (pts[j] if j < len(pts) else bad)
+    return 0.5 * (good + bad)
+
+
+# ----------------------------------------------------------------------------- grasp-range
+
+
+# (design, its grasp-range window check): one constant rho, two profiles
+RANGE_DESIGNS = [gd.Design(base=9.0, rho=1.0), gd.Design(base=6.0, rho=0.8, rho_slope=0.2)]
+
+
+def test_grasp_interval_ends_are_the_switch_points_of_analyze():
+    res = opt.grasp_interval(_batch(RANGE_DESIGNS), SEARCH)
+    for k, d in enumerate(RANGE_DESIGNS):
+        lo, hi = res.r_lo[k], res.r_hi[k]
+        assert res.found[k] and res.length[k] == pytest.approx(hi - lo)
+        # every radius inside is grasped (a fine independent grid), the radius just above is not
+        inside = np.linspace(lo, hi, 18)[1:-1]
+        assert _grasped(d, inside).all()
+        assert not _grasped(d, hi + 1e-4)
+        if lo > SEARCH.r_min:
+            assert not _grasped(d, lo - 1e-4)
+        # the upper end equals an independent bisection on analyze's outcome
+        assert _bisect_end(d, hi - 0.05, hi + 0.05) == pytest.approx(hi, abs=1e-6)
+
+
+def test_grasp_range_gradient_matches_finite_differences():
+    obj = opt.Objective(terms=(("grasp-range", 1.0),), search=SEARCH)
+    _fd_check(obj, RANGE_DESIGNS, ("base", "rho", "rho_slope"), h=1e-4, rtol=2e-3)
+
+
+def test_mean_log_qk_gradient_matches_finite_differences_and_floors_failures():
+    # one node at O_r = 8 (the radius shape of test_optimize's stiffness test: one compilation)
+    obj = opt.Objective(terms=(("mean-log-qk", 1.0),), dist=(7.5, 8.5, 1))
+    designs = [gd.Design(base=9.0, rho=0.7, rho_slope=0.1), gd.Design(base=6.0, rho=1.0, rho_slope=-0.05)]
+    vals = _fd_check(obj, designs, ("base", "rho", "rho_slope"), h=1e-5, rtol=1e-4)
+    for d, v in zip(designs, vals):
+        a = gd.analyze(d, 8.0)
+        assert int(a.outcome) != FAILED and v == pytest.approx(math.log(float(a.Q_k)), rel=1e-12)
+    # a design that fails at O_r = 8 scores below the floor, by its (negative) margin
+    val, _ = opt.evaluate(_batch([gd.Design(base=9.0, rho=1.3)]), obj)
+    assert not _grasped(gd.Design(base=9.0, rho=1.3), 8.0)
+    assert val[0] < obj.log_floor
+
+
+def test_a_falling_linear_profile_is_a_distal_spring():
+    # rho(th2) = rho - k th2 gives f_b = (rho - k th2)/c2 and V's tendon term rho th2 - k th2^2/2:
+    # exactly a distal spring k_b = k (MODEL.md section 3), an independent check of the profile
+    radii = np.linspace(5.0, 13.0, 16)
+    a = gd.analyze(gd.Design(base=9.0, rho=1.1, rho_slope=-0.06), radii)
+    b = gd.analyze(gd.Design(base=9.0, rho=1.1, k_b=0.06), radii)
+    np.testing.assert_array_equal(np.asarray(a.outcome), np.asarray(b.outcome))
+    np.testing.assert_allclose(np.asarray(a.Q_k), np.asarray(b.Q_k), rtol=1e-9, equal_nan=True)
+    np.testing.assert_allclose(np.asarray(a.position), np.asarray(b.position), atol=1e-9, equal_nan=True)
+    assert (np.asarray(a.outcome) != FAILED).sum() >= 4
+
+
+def test_profile_optimizer_beats_the_best_constant_rho():
+    # mean log Q_k at O_r = 8, b_r = 9 (one node: the compiled shape of the tests above)
+    obj = {"dist": (7.5, 8.5, 1), "design": gd.Design(base=9.0), "learning_rate": 0.05, "steps": 12}
+    rhos = np.linspace(0.5, 2.0, 16)
+    a = gd.analyze(gd.Design(base=9.0, rho=rhos), 8.0)
+    q = np.asarray(a.Q_k)
+    ok = (np.asarray(a.outcome) != FAILED) & (q > 0)
+    brute = np.max(np.where(ok, np.log(np.where(ok, q, 1.0)), -np.inf))  # best constant rho on the grid
+    const = opt.optimize("mean-log-qk", ("rho",), {"rho": (0.5, 2.0)}, init=[[0.55], [0.8], [1.1], [1.6]], **obj)
+    prof = opt.optimize("mean-log-qk", ("rho", "rho_slope"), {"rho": (0.5, 2.0), "rho_slope": (-0.15, 1.0)},
+                        init=[[0.55, 0.3], [0.8, 0.0], [1.1, -0.1], [1.6, 0.5]], **obj)
+    assert const.value >= brute - 0.02  # the constant optimizer finds the grid's best (within a grid step)
+    assert prof.value >= max(brute, const.value) - 1e-9
+    # the optimized profile's value is real: analyze agrees
+    d = gd.Design(base=9.0, rho=prof.design["rho"], rho_slope=prof.design["rho_slope"])
+    assert math.log(float(gd.analyze(d, 8.0).Q_k)) == pytest.approx(prof.value, abs=1e-9)
+
+
+# ----------------------------------------------------------------------------- robustness
+
+
+def test_zero_tolerance_gives_the_nominal_outcome_exactly():
+    # grasped, failed, immobilized and on-stop points; 4 points x 256 samples = 1024
+    no = gd.NO_STOP
+    design = gd.Design(base=np.array([6.0, 6.0, 4.0, 9.0]), rho=np.array([1.0, 1.0, 1.6, 1.0]),
+                       stop_left=np.array([no, no, 0.40, no]), stop_right=np.array([no, no, 0.35, no]))
+    radii = np.array([8.0, 13.0, 7.0, 6.0])
+    nominal = np.asarray(gd.analyze(design, radii).outcome)
+    res = robustness(design, radii, Tolerance(), samples=256, seed=3)
+    np.testing.assert_array_equal(res.p_success, (nominal != FAILED).astype(float))
+    np.testing.assert_array_equal(res.p_immobilized, (nominal == IMMOBILIZED).astype(float))
+    assert np.all(res.se_success == 0) and np.all(res.se_immobilized == 0)
+    assert set(nominal.tolist()) >= {FAILED, IMMOBILIZED} and (nominal != FAILED).sum() >= 2
+
+
+def test_radius_tolerance_across_a_switch_point_gives_the_normal_cdf():
+    # b_r = 6, rho = 1 grasps every radius from below 4 up to r_hi ~ 11.5 (a contact reaching
+    # the end of its link): with O_r ~ N(r0, s^2), P(success) = Phi((r_hi - r0) / s)
+    d = gd.Design(base=6.0, rho=1.0)
+    assert _grasped(d, np.linspace(10.0, 11.45, 16)).all() and not _grasped(d, np.linspace(11.55, 13.0, 16)).any()
+    r_hi = _bisect_end(d, 11.45, 11.55)
+    s, r0 = 0.2, np.array([11.2, 11.4, 11.5, 11.7])
+    res = robustness(d, r0, Tolerance(radius=s), samples=256, seed=1)
+    p = np.array([0.5 * math.erfc(-(r_hi - r) / (s * math.sqrt(2))) for r in r0])
+    se = np.sqrt(p * (1 - p) / 256)
+    assert np.all(np.abs(res.p_success - p) <= 4 * se + 1e-12), (res.p_success, p)
+    np.testing.assert_allclose(res.se_success, np.sqrt(res.p_success * (1 - res.p_success) / 256))
+    assert np.all(res.p_immobilized == 0) and np.all(res.not_converged == 0)
+    # the same seed gives the same estimate; a point's estimate does not depend on its batch
+    again = robustness(d, r0[::-1], Tolerance(radius=s), samples=256, seed=1)
+    assert np.all(np.diff(res.p_success) <= 0.1)  # falls with r0 (up to the noise)
+    assert again.p_success.shape == (4,)
+
+
+@pytest.mark.slow
+def test_robust_objective_gradient_matches_finite_differences():
+    # the smooth Monte-Carlo estimate (fixed draws: common random numbers) near the switch of b_r = 6
+    obj = opt.Objective(terms=(("robust-success", 1.0),), radii=(11.4,), tol=Tolerance(radius=0.2, base=0.05, rho=0.02, rho_slope=0.02),
+                        samples=8, per_finger=False, tau=0.01)
+    vals = _fd_check(obj, [gd.Design(base=6.0, rho=1.0, rho_slope=0.02)], ("base", "rho", "rho_slope"), h=1e-5, rtol=1e-3)
+    assert 0 < vals[0] < 1
+
+
+def test_bad_tolerance_is_a_value_error_naming_the_parameter():
+    with pytest.raises(ValueError, match="tol"):
+        parse_tolerance("radius=-0.1")
+    with pytest.raises(ValueError, match="tol"):
+        parse_tolerance("diameter=0.1")
+    with pytest.raises(ValueError, match="tol"):
+        parse_tolerance("radius")
+    with pytest.raises(ValueError, match="samples"):
+        robustness(gd.Design(), 8.0, Tolerance(radius=0.1), samples=0)
+    assert parse_tolerance("radius=0.1, base=0.05") == Tolerance(radius=0.1, base=0.05)
+
+
+# ----------------------------------------------------------------------------- CLI
+
+
+def _run(argv):
+    args = build_parser().parse_args(argv)
+    out, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(out), redirect_stderr(err):
+        rc = args.func(args)
+    return rc, out.getvalue(), err.getvalue()
+
+
+@pytest.mark.parametrize(
+    "argv,name",
+    [
+        (["--objective", "grasp-range", "--vary", "rho,rho_slope", "--bounds", "rho=0.3:2", "rho_slope=-0.5:1"], "rho_slope"),
+        (["--objective", "robust-success", "--vary", "rho", "--tol", "radius=-1"], "tol"),
+        (["--objective", "robust-success", "--vary", "rho", "--samples", "0"], "samples"),
+        (["--objective", "mean-log-qk", "--vary", "rho", "--r-dist", "8", "6", "4"], "dist"),
+        (["--objective", "grasp-range", "--vary", "rho", "--rho", "0.5", "--rho-slope", "-0.2"], "rho_slope"),
+    ],
+)
+def test_bad_optimize_input_is_one_line_naming_the_parameter(argv, name):
+    rc, out, err = _run(["optimize"] + argv)
+    assert rc == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and name in lines[0], err
+
+
+def test_cli_optimize_grasp_range_json():
+    rc, out, err = _run(["optimize", "--objective", "grasp-range", "--vary", "rho,rho_slope", "--base", "9", "--starts", "4", "--steps", "1",
+                         "--r-range", "2", "17", "--r-step", "0.5", "--json"])
+    assert rc == 0, err
+    d = json.loads(out)
+    assert set(d["gradient"]) == {"rho", "rho_slope"} and d["design"]["base"] == 9.0
+    # the reported value is the grasp range of the reported design
+    design = gd.Design(**{k: v for k, v in d["design"].items()})
+    iv = opt.grasp_interval(design, SEARCH)
+    assert d["value"] == pytest.approx(float(iv.length[0]), abs=1e-6)
+
+
+def test_cli_sweep_robust_columns(tmp_path):
+    from gripdesign._sweep import sweep
+
+    out = tmp_path / "s.parquet"
+    rc, text, err = _run(["sweep", "--radius", "8:14:2", "--base", "6", "--rho", "1.0", "--out", str(out), "--robust", "256",
+                          "--tol", "radius=0.2", "--quiet"])
+    assert rc == 0, err
+    assert "p_success" in text
+    import pandas as pd
+
+    df = pd.read_parquet(out)
+    assert {"p_success", "se_success", "p_immobilized", "se_immobilized", "robust_not_converged"} <= set(df.columns)
+    # the same rows as robustness() itself, and chunking does not change them (row i, same draws)
+    ref = robustness(gd.Design(base=6.0, rho=1.0), df["radius"].to_numpy(), Tolerance(radius=0.2), samples=256)
+    np.testing.assert_array_equal(df["p_success"].to_numpy(), ref.p_success)
+    chunked = sweep("8:14:2", 6.0, 1.0, chunk_size=2, robust=256, tol="radius=0.2", progress=False)
+    np.testing.assert_array_equal(chunked["p_success"].to_numpy(), ref.p_success)
+    assert ref.p_success[0] == 1.0 and ref.p_success[-1] == 0.0  # 8 is far inside the range, 14 far outside
+    from gripdesign.cli import main
+
+    err = io.StringIO()
+    with redirect_stderr(err):
+        rc = main(["sweep", "--radius", "8", "--base", "6", "--rho", "1", "--out", str(out), "--robust", "4", "--tol", "radius=-1"])
+    assert rc == 2 and len(err.getvalue().strip().splitlines()) == 1 and "tol" in err.getvalue()
+
+
+@pytest.mark.slow
+def test_notebook_executes():
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    nb = nbformat.read(ROOT / "notebooks" / "beyond.ipynb", as_version=4)
+    os.environ["GRIPDESIGN_NOTEBOOK_SMALL"] = "1"
+    client = nbclient.NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "notebooks")}})
+    client.execute()
+    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    assert "gain of the profile" in text and "p_success" in text

@@ -1,0 +1,244 @@
+"""The complete contact model (MODEL.md section 9, issue 7).
+
+One batched ``analyze_complete`` call of 16 points (one compilation; the study's search inside
+it is the same compiled function as ``analyze`` of 16 points) serves most tests.
+"""
+
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import gripdesign as gd
+from gripdesign import _complete as C
+from gripdesign._analyze import broadcast_inputs
+from gripdesign._design import NO_STOP, normalize
+from gripdesign.cli import main
+
+S = (0.40, 0.35)
+# (radius, base, rho, stops, start): calibration, lift-off case, its mirror pair, 12 grid points
+CASES = [
+    (10.0, 6.0, 1.0, None, None),
+    (7.6, 8.0, 1.3, None, None),
+    (7.6, 8.0, 1.3, None, (0.8, 7.8)),
+    (7.6, 8.0, 1.3, None, (-0.8, 7.8)),
+] + [(r, 9.0, rho, None, None) for r in (6.0, 8.0, 10.0) for rho in (0.8, 1.4)] + [(r, 6.0, rho, S, None) for r in (6.0, 8.0, 10.0) for rho in (0.8, 1.4)]
+
+
+def _design(cases):
+    col = lambda i: np.array([c[i] for c in cases], float)  # noqa: E731
+    stops = np.array([c[3] if c[3] else (NO_STOP, NO_STOP) for c in cases], float)
+    return gd.Design(base=col(1), rho=col(2), stop_left=stops[:, 0], stop_right=stops[:, 1]), col(0)
+
+
+@pytest.fixture(scope="module")
+def batch():
+    design, radius = _design(CASES)
+    d, _, _ = broadcast_inputs(design, radius)
+    starts = np.array([c[4] if c[4] else np.asarray(C.default_start(gd.Design(*(f[i] for f in d)), radius[i])) for i, c in enumerate(CASES)])
+    a = C.analyze_complete(design, radius, starts)
+    study = gd.analyze(design, radius)
+    return jax.tree_util.tree_map(np.asarray, a), jax.tree_util.tree_map(np.asarray, study), design, radius
+
+
+def _one(tree, i):
+    return jax.tree_util.tree_map(lambda x: x[i], tree)
+
+
+def test_reproduces_study_equilibria(batch):
+    """Four link contacts inside the links: the study's equilibria are the complete model's, exactly."""
+    a, s, _, _ = batch
+    compared = set()
+    for i in range(len(CASES)):
+        eq, seq = a.equilibria, s.equilibria
+        for j in np.flatnonzero(seq.unique[i]):
+            outcome = gd.OUTCOMES[int(seq.outcome[i, j])]
+            q_study = np.concatenate([seq.theta[i, j], seq.position[i, j]])
+            # the complete model's equilibria: the same point, stable, same outcome, same forces
+            k = np.flatnonzero(eq.stable[i] & (np.max(np.abs(eq.q[i] - q_study), axis=1) < 1e-9))
+            assert k.size, (CASES[i], outcome)
+            k = k[0]
+            assert C.COMPLETE_OUTCOMES[int(eq.outcome[i, k])] == outcome
+            np.testing.assert_allclose(eq.link_forces[i, k], seq.contact_forces[i, j], rtol=1e-8, atol=1e-11)
+            np.testing.assert_allclose(eq.palm_force[i, k], seq.palm_force[i, j], atol=1e-10)
+            np.testing.assert_allclose(eq.stop_torques[i, k], seq.stop_torques[i, j], atol=1e-10)
+            np.testing.assert_allclose(eq.contact_lengths[i, k], seq.contact_lengths[i, j], rtol=1e-9)
+            assert np.all(eq.ends[i, k] == C.INSIDE)
+            compared.add(outcome)
+    assert {"four_point", "five_point", "immobilized"} <= compared
+
+
+def test_closing_reaches_the_study_grasp(batch):
+    """An independent route: where the closing from the open pose ends with four link contacts,
+    it ends exactly in the study's selected grasp."""
+    a, s, _, _ = batch
+    n = 0
+    for i in range(len(CASES)):
+        if C.COMPLETE_OUTCOMES[int(a.outcome[i])] in gd.OUTCOMES[:4]:
+            assert gd.OUTCOMES[int(s.outcome[i])] == C.COMPLETE_OUTCOMES[int(a.outcome[i])]
+            np.testing.assert_allclose(a.position[i], s.position[i], atol=1e-9)
+            np.testing.assert_allclose(a.theta[i], s.theta[i], atol=1e-9)
+            np.testing.assert_allclose(a.link_forces[i], s.contact_forces[i], rtol=1e-8, atol=1e-11)
+            n += 1
+    assert n >= 5
+    # the calibration point (MODEL.md section 8) to the printed digits
+    assert C.COMPLETE_OUTCOMES[int(a.outcome[0])] == "four_point"
+    np.testing.assert_allclose(a.theta[0], [0.39, 1.61, 0.39, 1.61], atol=5e-3)
+    np.testing.assert_allclose(a.link_forces[0], [0.0412, 0.0914, 0.0412, 0.0914], atol=1e-4)
+
+
+def test_liftoff_case_is_a_three_contact_grasp(batch):
+    """O_r = 7.6, b_r = 8, rho = 1.3, no stops: palm + both distal links, proximal links off the disc."""
+    a, s, _, _ = batch
+    i, r, b, rho, l1 = 1, 7.6, 8.0, 1.3, 12.0
+    assert gd.OUTCOMES[int(s.outcome[i])] == "failed"  # the study's criterion
+    assert C.COMPLETE_OUTCOMES[int(a.outcome[i])] == "other_grasp" and a.converged[i]
+    assert C.contact_mode(a.active[i], a.ends[i]) == "link2 + link4 + palm"
+    assert a.stability_margin[i] > 1e-3
+    f = a.link_forces[i]
+    assert f[0] == 0 and f[2] == 0 and f[1] > 0.05 and f[3] > 0.05 and a.palm_force[i] > 0.05
+    x, y = a.position[i]
+    th1, th2, th3, th4 = a.theta[i]
+    assert abs(x) < 1e-9 and abs(y - r) < 1e-12
+    # independent geometry: the proximal links are clear of the disc, the distal ones tangent
+    p = np.array([x, y])
+    j1 = np.array([-b / 2, 0.0])
+    u1 = np.array([-math.cos(th1), math.sin(th1)])
+    j2 = j1 + l1 * u1
+    u2 = np.array([-math.cos(th1 + th2), math.sin(th1 + th2)])
+    n2 = np.array([math.sin(th1 + th2), math.cos(th1 + th2)])
+    c1 = (p - j1) @ u1
+    assert 0 < c1 < l1 and np.linalg.norm(p - j1 - c1 * u1) > r + 0.5 + 0.1
+    c2 = (p - j2) @ u2
+    assert 0 < c2 < 12.0 and abs((p - j2) @ n2 - (r + 0.5)) < 1e-9
+    # statics with f_a = 0 (docs/validation.md): f_b = rho / c2 and f_b (c2 + l1 cos th2) = 1
+    assert abs(f[1] - rho / c2) < 1e-9
+    assert abs(math.cos(th2) - c2 * (1 - rho) / (rho * l1)) < 1e-9
+    # the disc's balance: the palm carries the distal links' push, y components
+    n4 = np.array([-math.sin(th3 + th4), math.cos(th3 + th4)])
+    np.testing.assert_allclose(f[1] * n2 + f[3] * n4 + np.array([0.0, a.palm_force[i]]), 0.0, atol=1e-10)
+
+
+def test_mirror_symmetry(batch):
+    """Mirror-image starts end in mirror-image grasps."""
+    a, _, _, _ = batch
+    i, j = 2, 3
+    assert a.outcome[i] == a.outcome[j] and a.outcome[i] != gd.OUTCOMES.index("failed")
+    perm = [2, 3, 0, 1]
+    np.testing.assert_allclose(a.theta[j], a.theta[i][perm], atol=1e-7)
+    np.testing.assert_allclose(a.position[j], a.position[i] * np.array([-1, 1]), atol=1e-7)
+    np.testing.assert_allclose(a.link_forces[j], a.link_forces[i][perm], atol=1e-7)
+    np.testing.assert_allclose(a.palm_force[j], a.palm_force[i], atol=1e-7)
+
+
+def test_kkt_residual_with_reported_multipliers(batch):
+    """grad V = sum_j lambda_j grad g_j in 6-D: at every stable equilibrium reported, and at the
+    study's equilibria with the study's own forces (the 6-D form of F = -grad V)."""
+    a, s, design, radius = batch
+    d, _, _ = broadcast_inputs(design, radius)
+    res = jax.jit(jax.vmap(C.kkt_residual, in_axes=(0, 0, 0, 0)))
+    eq = a.equilibria
+    flat = lambda x: x.reshape((-1,) + x.shape[2:])  # noqa: E731
+    k = eq.q.shape[1]
+    dd = gd.Design(*(jnp.repeat(f, k) for f in d))
+    rr = np.repeat(radius, k)
+    r = np.asarray(res(flat(eq.q), flat(eq.multipliers), dd, rr))
+    assert np.flatnonzero(flat(eq.stable)).size >= 16
+    assert np.max(np.abs(r[flat(eq.stable)])) < 1e-10
+    # the study's equilibria: multipliers = (contact forces, palm force, stop torques)
+    seq = s.equilibria
+    k = seq.position.shape[1]
+    dd = gd.Design(*(jnp.repeat(f, k) for f in d))
+    rr = np.repeat(radius, k)
+    ok = flat(seq.unique)
+    q = np.concatenate([flat(seq.theta), flat(seq.position)], axis=1)
+    lam = np.concatenate([flat(seq.contact_forces), flat(seq.palm_force)[:, None], flat(seq.stop_torques)], axis=1)
+    r = np.asarray(res(np.where(ok[:, None], q, 1.0), np.where(ok[:, None], lam, 0.0), dd, rr))
+    assert ok.sum() >= 10 and np.max(np.abs(r[ok])) < 1e-10
+
+
+def test_constraint_gradients_match_finite_differences_and_are_finite_at_singular_points():
+    d = normalize(gd.Design(base=8.0, rho=1.3, stop_left=0.4, stop_right=0.35))
+    r = jnp.asarray(7.6)
+    opts = C.CompleteOptions(finger_contact=True)
+    g = lambda q: C.constraints(q, d, r, opts)[0]  # noqa: E731
+    jac = jax.jit(jax.jacfwd(g))
+    q = jnp.array([0.7, 1.7, 0.6, 1.9, 0.3, 9.0])
+    h = 1e-6
+    fd = np.stack([(np.asarray(g(q + h * e)) - np.asarray(g(q - h * e))) / (2 * h) for e in np.eye(6)], axis=1)
+    np.testing.assert_allclose(np.asarray(jac(q)), fd, rtol=1e-4, atol=1e-7)
+    # the disc centre exactly on the left distal joint (zero distance to links 1 and 2) and
+    # exactly at the left fingertip (zero distance, a segment end): values and gradients finite
+    starts, ends = C.link_segments(q, d)
+    for point in (starts[1], ends[1], starts[0]):
+        qq = q.at[4:].set(point)
+        assert np.all(np.isfinite(np.asarray(jac(qq))))
+    # the finger-finger distance of crossing links, and the NaN-free segment distance at a joint
+    qq = jnp.array([1.2, 0.0, 1.2, 0.0, 0.0, 20.0])
+    assert np.all(np.isfinite(np.asarray(jac(qq))))
+
+
+@pytest.mark.slow
+def test_implicit_gradient_of_the_liftoff_grasp(batch):
+    """d(theta)/d(rho) of the polished grasp by implicit differentiation vs central differences."""
+    a, _, _, _ = batch
+    i = 1
+    q, lam, active = a.equilibria.q[i, 0], a.equilibria.multipliers[i, 0], a.equilibria.active[i, 0]
+
+    def theta(rho):
+        d = normalize(gd.Design(base=8.0, rho=rho))
+        return C.solve_from(q, lam, active, d, jnp.asarray(7.6)).theta
+
+    @jax.jit
+    def both(rho):
+        h = 1e-5
+        return jax.jacfwd(theta)(rho), (theta(rho + h) - theta(rho - h)) / (2 * h)
+
+    ad, fd = both(jnp.asarray(1.3))
+    assert np.all(np.isfinite(np.asarray(ad))) and np.max(np.abs(np.asarray(ad))) > 1e-2
+    np.testing.assert_allclose(np.asarray(ad), np.asarray(fd), rtol=1e-4, atol=1e-7)
+
+
+def test_cli_complete_json_and_errors(capsys):
+    rc = main(["analyze", "--radius", "7.6", "--base", "8", "--rho", "1.3", "--model", "complete", "--json"])
+    assert rc == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["model"] == "complete" and d["outcome"] == "other_grasp"
+    assert d["contact_mode"] == "link2 + link4 + palm" and d["tips"] == [False] * 4
+    assert d["link_forces"]["link1"] == 0 and d["link_forces"]["link2"] > 0.05
+    assert d["closing"]["status"] == "rest" and d["converged"]
+    rc = main(["analyze", "--radius", "7.6", "--base", "8", "--rho", "1.3", "--model", "complete", "--start", "0", "3"])
+    assert rc == 2 and "invalid start" in capsys.readouterr().err
+    rc = main(["analyze", "--radius", "7.6", "--base", "8", "--rho", "1.3", "--start", "0", "9"])
+    assert rc == 2 and "--start" in capsys.readouterr().err
+    # the study's JSON gains contact_mode and link_forces too
+    rc = main(["analyze", "--radius", "10", "--base", "6", "--rho", "1", "--json"])
+    d = json.loads(capsys.readouterr().out)
+    assert d["contact_mode"] == "link1 + link2 + link3 + link4" and abs(d["link_forces"]["link2"] - 0.0914) < 1e-4
+
+
+def test_sweep_complete_columns(tmp_path):
+    from gripdesign._sweep import grasp_range, sweep
+
+    df = sweep([7.6, 10.0], [8.0], [1.3], model="complete", out=tmp_path / "c.parquet", progress=False)
+    assert df["outcome"].astype(str).iloc[0] == "other_grasp" and len(df) == 2
+    assert df["contact_mode"].iloc[0] == "link2 + link4 + palm"
+    assert {"f1", "f2", "tip2", "tip4", "any_stable", "closing_status"} <= set(df.columns)
+    assert grasp_range(df)["max_radius"].iloc[0] >= 7.6
+    with pytest.raises(ValueError, match="model"):
+        sweep([7.6], [8.0], [1.3], model="nope")
+
+
+def test_validation_complete_model_agrees_on_liftoff_case():
+    pytest.importorskip("mujoco")
+    from gripdesign import _validate as val
+
+    case = dict(radius=7.6, base=8.0, rho=1.3, stop_left=None, stop_right=None)
+    model = val.model_results([case], "complete")[0]
+    assert model["outcome"] == "other_grasp" and model["contact_mode"] == "link2 + link4 + palm"
+    rec = val.compare_case(case, model)
+    assert rec["agree"], rec["explanation"]
+    assert rec["position_error"] < 2e-3 and rec["angle_error"] < 2e-3
