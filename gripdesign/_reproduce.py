@@ -8,7 +8,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from ._design import Design
+from ._design import NO_STOP, SAME_AS_LEFT, Design
 from ._plots import OKABE_ITO, draw_grasp
 from ._sweep import grasp_range, immobilized_range, parse_range, sweep
 
@@ -151,7 +151,9 @@ def study5(out: Path, chunk_size=CHUNK):
     # all drawings in one batch of the studies' chunk size (no extra compilation)
     def value(d, k):
         v = getattr(d, k)
-        return -np.inf if v is None else float(v)
+        if v is None:  # no stop; a right-finger field that is unset is "same as the left finger"
+            return NO_STOP if k in ("stop_left", "stop_right") else SAME_AS_LEFT
+        return float(v)
 
     fields = {k: np.resize(np.asarray([value(d, k) for _, _, d in DRAWINGS]), chunk_size) for k in Design._fields}
     radii = np.resize(np.asarray([r for _, r, _ in DRAWINGS]), chunk_size)

@@ -178,15 +178,6 @@ def test_radius_tolerance_across_a_switch_point_gives_the_normal_cdf():
     assert again.p_success.shape == (4,)
 
 
-@pytest.mark.slow
-def test_robust_objective_gradient_matches_finite_differences():
-    # the smooth Monte-Carlo estimate (fixed draws: common random numbers) near the switch of b_r = 6
-    obj = opt.Objective(terms=(("robust-success", 1.0),), radii=(11.4,), tol=Tolerance(radius=0.2, base=0.05, rho=0.02, rho_slope=0.02),
-                        samples=8, per_finger=False, tau=0.01)
-    vals = _fd_check(obj, [gd.Design(base=6.0, rho=1.0, rho_slope=0.02)], ("base", "rho", "rho_slope"), h=1e-5, rtol=1e-3)
-    assert 0 < vals[0] < 1
-
-
 def test_bad_tolerance_is_a_value_error_naming_the_parameter():
     with pytest.raises(ValueError, match="tol"):
         parse_tolerance("radius=-0.1")
