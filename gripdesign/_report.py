@@ -171,14 +171,8 @@ def format_complete_table(result) -> str:
     sx, sy = d["start"]
     lines = [f"outcome      {d['outcome']}  ({d['status']}; complete model, closing from ({sx:.4g}, {sy:.4g}): {d['closing']['status']}, {d['closing']['steps']} steps)"]
     if d["stable"]:
-        x, y = d["position"]
         lines.append(f"contacts     {d['contact_mode']}")
-        lines.append(f"position     x = {_fmt(x).strip()}, y = {_fmt(y).strip()}   (units of r1)")
-        lines.append("             " + "".join(f"{h:>10}" for h in ("1", "2", "3", "4")))
-        lines.append("theta [rad]  " + "".join(_fmt(v) for v in d["theta"]))
-        lines.append("force [T]    " + "".join(_fmt(v) for v in d["contact_forces"]))
-        lines.append("c [r1]       " + "".join(_fmt(v) for v in d["contact_lengths"]))
-        lines.append(f"stop torques L = {_fmt(d['stop_torques'][0]).strip()}, R = {_fmt(d['stop_torques'][1]).strip()}   palm force {_fmt(d['palm_force']).strip()}")
+        lines += _pose_lines(d)
         lines.append(f"V = {d['potential']:.6f}   stability margin {d['stability_margin']:.4g}")
         if d["fingers_collide"]:
             lines.append("note         the two fingers' links overlap in this position")
@@ -196,18 +190,25 @@ def _fmt(v, width=10):
     return f"{(0.0 if abs(v) < 5e-5 else v):{width}.4f}"
 
 
+def _pose_lines(d):
+    """The position, angle, force, contact-length and reaction rows shared by both tables."""
+    x, y = d["position"]
+    return [
+        f"position     x = {_fmt(x).strip()}, y = {_fmt(y).strip()}   (units of r1)",
+        "             " + "".join(f"{h:>10}" for h in ("1", "2", "3", "4")),
+        "theta [rad]  " + "".join(_fmt(v) for v in d["theta"]),
+        "force [T]    " + "".join(_fmt(v) for v in d["contact_forces"]),
+        "c [r1]       " + "".join(_fmt(v) for v in d["contact_lengths"]),
+        f"stop torques L = {_fmt(d['stop_torques'][0]).strip()}, R = {_fmt(d['stop_torques'][1]).strip()}   palm force {_fmt(d['palm_force']).strip()}",
+    ]
+
+
 def format_table(result: Analysis) -> str:
     """A readable multi-line summary of one unbatched result."""
     d = to_dict(result)
     lines = [f"outcome      {d['outcome']}  ({d['status']})"]
     if d["outcome"] != "failed":
-        x, y = d["position"]
-        lines.append(f"position     x = {_fmt(x).strip()}, y = {_fmt(y).strip()}   (units of r1)")
-        lines.append("             " + "".join(f"{h:>10}" for h in ("1", "2", "3", "4")))
-        lines.append("theta [rad]  " + "".join(_fmt(v) for v in d["theta"]))
-        lines.append("force [T]    " + "".join(_fmt(v) for v in d["contact_forces"]))
-        lines.append("c [r1]       " + "".join(_fmt(v) for v in d["contact_lengths"]))
-        lines.append(f"stop torques L = {_fmt(d['stop_torques'][0]).strip()}, R = {_fmt(d['stop_torques'][1]).strip()}   palm force {_fmt(d['palm_force']).strip()}")
+        lines += _pose_lines(d)
         k = d["stiffness"]
         lines.append(f"K_g          [[{k[0][0]:.5g}, {k[0][1]:.5g}], [{k[1][0]:.5g}, {k[1][1]:.5g}]]   Q_k = det K_g = {d['Q_k']:.5g}")
         if d["holding_force"] is not None:

@@ -526,19 +526,9 @@ def model_results(cases: list[dict], model: str = "study") -> list[dict]:
     if model != "study":
         raise ValueError(f"invalid model: must be 'study' or 'complete' (got {model!r})")
     from ._analyze import analyze
-    from ._design import NO_STOP, Design
     from ._equilibrium import ACTIVE_SET_NAMES, OUTCOMES
 
-    def col(key, default=None, stop=False):
-        vals = [c.get(key, default) for c in cases]
-        if stop:
-            vals = [NO_STOP if v is None else v for v in vals]
-        return np.asarray(vals, dtype=float)
-
-    fields = dict(base=col("base"), rho=col("rho"), stop_left=col("stop_left", stop=True), stop_right=col("stop_right", stop=True))
-    for k, dflt in (("l1", 12.0), ("l2", 12.0), ("thickness", 0.5), ("k_a", 0.0), ("k_b", 0.0)):
-        fields[k] = col(k, dflt)
-    a = analyze(Design(**fields), col("radius"))
+    a = analyze(*_case_design(cases))
     out = []
     a = {k: np.asarray(v) for k, v in a._asdict().items() if k != "equilibria"} | {"eq": a.equilibria}
     eq = {k: np.asarray(v) for k, v in a["eq"]._asdict().items()}

@@ -11,7 +11,7 @@ import json
 import math
 import os
 import pathlib
-from contextlib import redirect_stderr, redirect_stdout
+from contextlib import redirect_stderr
 
 import jax.numpy as jnp
 import numpy as np
@@ -21,7 +21,7 @@ import gripdesign as gd
 from gripdesign import _optimize as opt
 from gripdesign._design import normalize
 from gripdesign._robust import Tolerance, parse_tolerance, robustness
-from gripdesign.cli import build_parser
+from cli_run import run
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 # the search of tests/test_optimize.py: radius step 0.5 on [2, 17], 5 refinement rounds
@@ -193,14 +193,6 @@ def test_bad_tolerance_is_a_value_error_naming_the_parameter():
 # ----------------------------------------------------------------------------- CLI
 
 
-def _run(argv):
-    args = build_parser().parse_args(argv)
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        rc = args.func(args)
-    return rc, out.getvalue(), err.getvalue()
-
-
 @pytest.mark.parametrize(
     "argv,name",
     [
@@ -212,14 +204,14 @@ def _run(argv):
     ],
 )
 def test_bad_optimize_input_is_one_line_naming_the_parameter(argv, name):
-    rc, out, err = _run(["optimize"] + argv)
+    rc, out, err = run(["optimize"] + argv)
     assert rc == 2 and out == ""
     lines = err.strip().splitlines()
     assert len(lines) == 1 and name in lines[0], err
 
 
 def test_cli_optimize_grasp_range_json():
-    rc, out, err = _run(["optimize", "--objective", "grasp-range", "--vary", "rho,rho_slope", "--base", "9", "--starts", "4", "--steps", "1",
+    rc, out, err = run(["optimize", "--objective", "grasp-range", "--vary", "rho,rho_slope", "--base", "9", "--starts", "4", "--steps", "1",
                          "--r-range", "2", "17", "--r-step", "0.5", "--json"])
     assert rc == 0, err
     d = json.loads(out)
@@ -234,7 +226,7 @@ def test_cli_sweep_robust_columns(tmp_path):
     from gripdesign._sweep import sweep
 
     out = tmp_path / "s.parquet"
-    rc, text, err = _run(["sweep", "--radius", "8:14:2", "--base", "6", "--rho", "1.0", "--out", str(out), "--robust", "256",
+    rc, text, err = run(["sweep", "--radius", "8:14:2", "--base", "6", "--rho", "1.0", "--out", str(out), "--robust", "256",
                           "--tol", "radius=0.2", "--quiet"])
     assert rc == 0, err
     assert "p_success" in text

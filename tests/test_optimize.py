@@ -6,11 +6,9 @@ compiles once, and the notebook repeats the test's problem (same shapes), so its
 these compilations through the persistent cache that conftest.py sets up.
 """
 
-import io
 import json
 import os
 import pathlib
-from contextlib import redirect_stderr, redirect_stdout
 
 import jax.numpy as jnp
 import numpy as np
@@ -19,7 +17,7 @@ import pytest
 import gripdesign as gd
 from gripdesign import _optimize as opt
 from gripdesign._design import normalize
-from gripdesign.cli import build_parser
+from cli_run import run
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 # radius scan step 0.5 on [2, 17], then 5 refinement rounds: r* to ~1.5e-8
@@ -125,14 +123,6 @@ def test_stiffness_optimum_rho_matches_brute_force(stiffness_brute, k):
     assert res.value >= q[k].max() * (1 - 2e-3)
 
 
-def _run(argv):
-    args = build_parser().parse_args(argv)
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        rc = args.func(args)
-    return rc, out.getvalue(), err.getvalue()
-
-
 @pytest.mark.parametrize(
     "argv,name",
     [
@@ -151,7 +141,7 @@ def _run(argv):
     ],
 )
 def test_bad_input_is_one_line_naming_the_parameter(argv, name):
-    rc, out, err = _run(["optimize"] + argv)
+    rc, out, err = run(["optimize"] + argv)
     assert rc == 2 and out == ""
     lines = err.strip().splitlines()
     assert len(lines) == 1 and name in lines[0], err
@@ -167,14 +157,14 @@ def test_bad_input_in_the_python_api():
 
 
 def test_cli_json():
-    rc, out, err = _run(["optimize", "--objective", "stiffness", "--vary", "rho", "--bounds", "rho=0.5:2", "--radius", "8", "--base", "9", "--starts", "4", "--steps", "3", "--json"])
+    rc, out, err = run(["optimize", "--objective", "stiffness", "--vary", "rho", "--bounds", "rho=0.5:2", "--radius", "8", "--base", "9", "--starts", "4", "--steps", "3", "--json"])
     assert rc == 0, err
     d = json.loads(out)
     assert set(d) >= {"objective", "design", "value", "gradient", "history", "converged"}
     assert set(d["design"]) == set(gd.Design._fields) and d["design"]["base"] == 9.0
     assert len(d["history"]) == 3 and set(d["gradient"]) == {"rho"}
     assert "step" in err  # progress on stderr
-    rc, out, _ = _run(["optimize", "--objective", "stiffness", "--vary", "rho", "--radius", "8", "--base", "9", "--starts", "4", "--steps", "1"])
+    rc, out, _ = run(["optimize", "--objective", "stiffness", "--vary", "rho", "--radius", "8", "--base", "9", "--starts", "4", "--steps", "1"])
     assert rc == 0 and "value" in out and "rho" in out
 
 
