@@ -18,9 +18,14 @@ from ._equilibrium import (
     FAILED,
     INVALID,
     NOT_CONVERGED,
+    CANDIDATE_EMPTY,
+    _OUTCOME_OF_SET,
     Equilibria,
     SolverOptions,
+    _seeds,
     equilibria,
+    mark_unique,
+    polish_and_evaluate,
 )
 
 
@@ -86,7 +91,11 @@ def analyze_point(design: Design, radius, options: SolverOptions = SolverOptions
     For fingers that are not mirror images pass ``options`` with ``asymmetric=True``
     (``analyze`` does this itself for concrete designs).
     """
-    eq = equilibria(design, radius, options)
+    return _pack(equilibria(design, radius, options), radius)
+
+
+def _pack(eq: Equilibria, radius) -> Analysis:
+    """The grasp of one configuration from its candidates (see :func:`select`)."""
     idx, found = select(eq, radius)
     pick = jax.tree_util.tree_map(lambda a: a[idx], eq)
     nan = jnp.nan
@@ -124,9 +133,72 @@ def analyze_point(design: Design, radius, options: SolverOptions = SolverOptions
     )
 
 
-@functools.partial(jax.jit, static_argnames=("options",))
-def _analyze_flat(design: Design, radius, options: SolverOptions):
+def _analyze_compact(design: Design, radius, options: SolverOptions) -> Analysis:
+    r"""Batched :func:`analyze_point` that polishes and evaluates only the slots holding a seed.
+
+    Most candidate slots are empty (on random study designs 4.5 of 16 hold a seed), but under
+    ``vmap`` every slot costs a Newton polish and an evaluation. Here the seeds of the whole
+    batch are gathered into passes of as many lanes as the batch has points (as many passes as
+    the seeds need, ``lax.while_loop``; about 5 with stops), and the results are scattered back; empty
+    slots get status ``empty``, NaN values and their seed position. Per slot the results are
+    those of :func:`analyze_point` (the same kernels). Not reverse-differentiable (the loop):
+    ``analyze`` uses it for concrete inputs only.
+    """
+    n = radius.shape[0]
+    positions, codes, present = jax.vmap(_seeds, in_axes=(0, 0, None))(design, radius, options)
+    slots = codes.shape[1]
+    lanes = n * slots
+    width = n
+    pos_f, code_f, present_f = positions.reshape(lanes, 2), codes.reshape(lanes), present.reshape(lanes)
+    owner = jnp.arange(lanes) // slots
+    count = jnp.sum(present_f)
+    order = jnp.concatenate([jnp.nonzero(present_f, size=lanes, fill_value=0)[0], jnp.zeros(width, jnp.int32)])
+
+    def lane(p, code, valid, k):
+        d = jax.tree_util.tree_map(lambda f: f[k], design)
+        return polish_and_evaluate(p, code, valid, d, radius[k], options)
+
+    shapes = jax.eval_shape(lane, pos_f[0], code_f[0], present_f[0], owner[0])
+
+    def fill(sd):
+        if jnp.issubdtype(sd.dtype, jnp.floating):
+            return jnp.full((lanes,) + sd.shape, jnp.nan, sd.dtype)
+        return jnp.zeros((lanes,) + sd.shape, sd.dtype)
+
+    out = jax.tree_util.tree_map(fill, shapes)
+    out = out._replace(
+        active_set=code_f,
+        outcome=jnp.asarray(_OUTCOME_OF_SET)[code_f],
+        status=jnp.full(lanes, CANDIDATE_EMPTY, jnp.int32),
+        position=pos_f,
+        holding_force=jnp.zeros_like(out.holding_force),
+    )
+
+    def body(st):
+        i, out = st
+        take = jax.lax.dynamic_slice(order, (i * width,), (width,))
+        valid = i * width + jnp.arange(width) < count
+        eq = jax.vmap(lane)(pos_f[take], code_f[take], valid, owner[take])
+        dest = jnp.where(valid, take, lanes)  # out of range: dropped
+        out = jax.tree_util.tree_map(lambda o, v: o.at[dest].set(v, mode="drop"), out, eq)
+        return i + 1, out
+
+    _, out = jax.lax.while_loop(lambda st: st[0] * width < count, body, (jnp.int32(0), out))
+    eq = jax.tree_util.tree_map(lambda a: a.reshape((n, slots) + a.shape[1:]), out)
+    eq = jax.vmap(mark_unique)(eq, radius)
+    return jax.vmap(_pack)(eq, radius)
+
+
+@functools.partial(jax.jit, static_argnames=("options", "compact"))
+def _analyze_flat(design: Design, radius, options: SolverOptions, compact: bool = False):
+    if compact:
+        return _analyze_compact(design, radius, options)
     return jax.vmap(analyze_point, in_axes=(0, 0, None))(design, radius, options)
+
+
+def is_concrete(*trees) -> bool:
+    """No leaf is a tracer (inside ``jit``/``grad`` the compacted path cannot be used)."""
+    return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(trees))
 
 
 def broadcast_inputs(design: Design, radius, dtype=None):
@@ -201,6 +273,7 @@ def analyze(design: Design, radius, *, options: SolverOptions | None = None, dty
         dtype = radius.dtype
     d, r, shape = broadcast_inputs(design, radius, dtype)
     options = specialize(options, d.stop_left, d.stop_right)
+    compact = is_concrete(d, r)
     n = int(np.prod(shape))
     # batches beyond MAX_BATCH run in chunks of MAX_BATCH: bounded memory, one compilation,
     # and at most one partly padded chunk
@@ -212,6 +285,6 @@ def analyze(design: Design, radius, *, options: SolverOptions | None = None, dty
         take = jnp.minimum(jnp.arange(start, start + chunk), max(n - 1, 0))
         flat_d = Design(*(f[take] if n else jnp.full(chunk, 1.0, f.dtype) for f in flat_d0))
         flat_r = flat_r0[take] if n else jnp.full(chunk, 1.0, r.dtype)
-        pieces.append(_analyze_flat(*shard_batch(flat_d, flat_r), options))
+        pieces.append(_analyze_flat(*shard_batch(flat_d, flat_r), options, compact))
     flat = pieces[0] if len(pieces) == 1 else jax.tree_util.tree_map(lambda *a: jnp.concatenate(a), *pieces)
     return jax.tree_util.tree_map(lambda a: a[:n].reshape(shape + a.shape[1:]), flat)

@@ -34,7 +34,7 @@ import jax.numpy as jnp
 
 from ._design import Design, finger
 from ._geometry import hand_geometry
-from ._statics import tendon_forces
+from ._statics import resultant, tendon_forces
 
 #: Damped Newton step lengths tried per iteration along x (the best valid one is kept).
 _ALPHAS = (1.0, 0.5, 0.2)
@@ -42,7 +42,7 @@ _ALPHAS = (1.0, 0.5, 0.2)
 
 def _force(p, design, radius):
     geom = hand_geometry(p, design, radius)
-    f = tendon_forces(geom, design) @ geom.normal
+    f = resultant(tendon_forces(geom, design), geom.normal)
     return f, geom.domain_ok & jnp.all(jnp.isfinite(f))
 
 

@@ -84,6 +84,7 @@ from ._equilibrium import (
     SolverOptions,
     _tolerances,
     equilibria,
+    slot_count,
 )
 from ._geometry import _segment_distance
 from ._linalg import safe_norm
@@ -743,7 +744,7 @@ def analyze_complete(design: Design, radius, start=None, *, options: CompleteOpt
     # ``analyze`` compiles fewer candidate slots for designs without stops: pad to a fixed
     # count (empty slots), so that every kind of design shares one compilation here
     k = study.position.shape[1]
-    k_pad = max(16, -(-k // 8) * 8)
+    k_pad = max(k, slot_count(options.study._replace(stop_search=True, asymmetric=False)))
     study = jax.tree_util.tree_map(lambda a: np.concatenate([a, np.zeros((a.shape[0], k_pad - k) + a.shape[2:], a.dtype)], axis=1), study)
     study = study._replace(status=np.where(np.arange(k_pad) < k, study.status, 3).astype(study.status.dtype))
     chunk = bucket_size(n, cap=MAX_BATCH)

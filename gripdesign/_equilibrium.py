@@ -16,10 +16,11 @@ two of them    the two constraint functions (a vertex)
 
 Candidates come from sign changes of the one-dimensional reductions (the free
 set along $x = 0$, the palm along $y = O_r$, each stop along its stopped link),
-refined by Illinois regula falsi (the bracket is kept), plus the closed-form vertices; every candidate is then
-polished by safeguarded Newton iterations on $r_A$ (backtracking keeps it in the
-domain of the tangent construction). Everything is batched with ``vmap`` by the
-caller; nothing here branches in Python on traced values.
+refined by Illinois regula falsi (the bracket is kept), plus the closed-form vertices; every
+other candidate is then polished by safeguarded Newton iterations on $r_A$ (a step is kept
+only if it lowers $|r_A|$ inside the domain of the tangent construction). Everything is
+batched with ``vmap`` by the caller (``_analyze`` also compacts the slots that hold a seed);
+nothing here branches in Python on traced values.
 
 The polished position is differentiated implicitly: with $r_A(p^*, \xi) = 0$ for
 design parameters $\xi$, $\mathrm{d}p^*/\mathrm{d}\xi = -(\partial r_A/\partial p)^{-1}
@@ -36,9 +37,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._design import Design, finger, has_stop, safe_stop
-from ._geometry import HandGeometry, _left_finger, contacts_on_links, fingers_collide, hand_geometry
+from ._geometry import HandGeometry, _distal, _finger_domain, _left_finger, _mirror, contacts_on_links, fingers_collide, hand_geometry
 from ._linalg import det2, perp, safe_norm, solve2
-from ._statics import potential_of_angles, tendon_forces
+from ._geometry import _dot
+from ._statics import finger_forces, potential_of_angles, resultant, tendon_forces
 
 # Active sets, as indices into the constraint triple (palm, left stop, right stop).
 FREE, PALM, LEFT, RIGHT, LEFT_RIGHT, PALM_LEFT, PALM_RIGHT = range(7)
@@ -69,9 +71,11 @@ class SolverOptions(NamedTuple):
     """Static settings of the equilibrium search (hashable: used as a ``jit`` static argument).
 
     n_scan          samples along each scan curve (free x = 0 by proximal contact length,
-                    palm y = O_r, each stopped link; the stopped links also refine their
-                    domain edges). The default 64 gives the same outcomes as 1024 on both
-                    study grids and on 24,576 random designs (benchmarks/README.md)
+                    palm y = O_r (half of them on the half x > 0 for mirror-image fingers),
+                    each stopped link; the stopped links also refine their domain edges).
+                    The default 32 gives the same outcomes and statuses as 1024 (with 24
+                    refinement steps and 6 Newton iterations) on both study grids and on
+                    24,576 random designs (benchmarks/README.md); 24 already misses grasps
     max_roots       candidate slots kept per scan (its first sign changes)
     bisect_iters    bracket refinement steps (Illinois regula falsi) per root before Newton
     newton_iters    safeguarded Newton iterations per candidate
@@ -84,7 +88,7 @@ class SolverOptions(NamedTuple):
                     ``analyze`` turns it on for a concrete design that is not symmetric
     """
 
-    n_scan: int = 64
+    n_scan: int = 32
     max_roots: int = 3
     bisect_iters: int = 8
     newton_iters: int = 4
@@ -111,7 +115,7 @@ def _right_dir(theta):
 def residual(position, design: Design, radius, active_set):
     """r_A(p) of the table above and whether p is inside the tangent construction's domain."""
     geom = hand_geometry(position, design, radius)
-    force = tendon_forces(geom, design) @ geom.normal
+    force = resultant(tendon_forces(geom, design), geom.normal)
     th1, th3 = geom.theta[0], geom.theta[2]
     u1, _ = _left_dir(th1)
     u3, _ = _right_dir(th3)
@@ -122,8 +126,8 @@ def residual(position, design: Design, radius, active_set):
         [
             force,
             jnp.stack([force[0], g_palm]),
-            jnp.stack([g_left, force @ u1]),
-            jnp.stack([g_right, force @ u3]),
+            jnp.stack([g_left, _dot(force, u1)]),
+            jnp.stack([g_right, _dot(force, u3)]),
             jnp.stack([g_left, g_right]),
             jnp.stack([g_palm, g_left]),
             jnp.stack([g_palm, g_right]),
@@ -133,33 +137,36 @@ def residual(position, design: Design, radius, active_set):
 
 
 def _newton(fun, p0, iters):
-    """Safeguarded Newton on fun(p) -> (r, domain_ok): the best of a few damped steps, never leaving the domain.
+    """Safeguarded Newton on fun(p) -> (r, domain_ok), never leaving the domain.
 
-    A step is taken only if it lowers |r|^2 (so an iterate never gets worse); the residual
-    comes with its Jacobian from one forward-mode pass.
+    Each iteration evaluates the residual and its Jacobian once (one forward-mode pass), at
+    the trial point $q = p - \alpha J(p)^{-1} r(p)$: the trial is accepted if it lowers
+    $|r|^2$ (its Jacobian then serves the next step, and $\alpha$ returns to 1); otherwise the
+    iterate stays and $\alpha$ is quartered. So an iterate never gets worse, and a full step
+    costs one evaluation instead of one per tried step length.
     """
-    alphas = jnp.asarray([1.0, 0.5, 0.1], dtype=p0.dtype)
-
-    def merit(p):
-        r, ok = fun(p)
-        m = r @ r
-        return jnp.where(ok & jnp.isfinite(m), m, jnp.inf)
+    dtype = p0.dtype
 
     def with_residual(q):
-        r = fun(q)[0]
-        return r, r
+        r, ok = fun(q)
+        return r, (r, ok)
+
+    def linearize(q):
+        jac, (r, ok) = jax.jacfwd(with_residual, has_aux=True)(q)
+        m = _dot(r, r)
+        return r, jac, jnp.where(ok & jnp.isfinite(m), m, jnp.inf)
 
     def body(_, st):
-        p, m_p = st
-        jac, r = jax.jacfwd(with_residual, has_aux=True)(p)
-        step, ok = solve2(jac, r)
-        trials = p[None, :] - alphas[:, None] * step[None, :]
-        m = jax.vmap(merit)(trials)
-        k = jnp.argmin(m)
-        better = ok & (m[k] < m_p)
-        return jnp.where(better, trials[k], p), jnp.where(better, m[k], m_p)
+        p, r, jac, m, alpha = st
+        step, solvable = solve2(jac, r)
+        q = p - alpha * step
+        r_q, jac_q, m_q = linearize(q)
+        better = solvable & (m_q < m)
+        pick = lambda new, old: jnp.where(better, new, old)  # noqa: E731
+        return pick(q, p), pick(r_q, r), pick(jac_q, jac), pick(m_q, m), jnp.where(better, 1.0, 0.25 * alpha).astype(dtype)
 
-    return jax.lax.fori_loop(0, iters, body, (p0, merit(p0)))[0]
+    r0, jac0, m0 = linearize(p0)
+    return jax.lax.fori_loop(0, iters, body, (p0, r0, jac0, m0, jnp.ones((), dtype)))[0]
 
 
 def _sample_fractions(n, geometric, dtype):
@@ -191,7 +198,7 @@ def _brackets(s, h, ok):
     return sign_change & ok[:-1] & ok[1:] & no_pole & (s[1:] > s[:-1])
 
 
-def _bracket_scan(sample, s, k, iters, edges=0, edge_iters=20, n_edge=12):
+def _bracket_scan(sample, s, k, iters, edges=0, edge_iters=20, n_edge=12, domain=None):
     r"""First ``k`` sign changes of a scalar $h(s)$ over the samples ``s`` (n,), refined.
 
     ``sample(s) -> (h, ok)``. Brackets as in :func:`_brackets`. With ``edges`` > 0 the
@@ -201,8 +208,11 @@ def _bracket_scan(sample, s, k, iters, edges=0, edge_iters=20, n_edge=12):
     other finger's construction just becomes defined, within 1e-3 of it) has no bracket
     among the regular samples. Each bracket is refined by ``iters`` Illinois (modified
     regula falsi) steps, which keep the bracket and converge superlinearly; Newton
-    polishes afterwards. Returns (roots (k,), found (k,)).
+    polishes afterwards. ``domain(s) -> ok`` (default: ``sample``'s ``ok``) is what the
+    edge bisection evaluates; a cheaper one that gives the same ``ok`` saves most of its cost.
+    Returns (roots (k,), found (k,)).
     """
+    domain = (lambda m: sample(m)[1]) if domain is None else domain
     h, ok = jax.vmap(sample)(s)
     lo, hi, h_lo, h_hi = s[:-1], s[1:], h[:-1], h[1:]
     bracket = _brackets(s, h, ok) & (s[-1] > s[0])
@@ -218,7 +228,7 @@ def _bracket_scan(sample, s, k, iters, edges=0, edge_iters=20, n_edge=12):
             def body(_, st):
                 good, bad = st
                 m = 0.5 * (good + bad)
-                ok_m = sample(m)[1]
+                ok_m = domain(m)
                 return jnp.where(ok_m, m, good), jnp.where(ok_m, bad, m)
 
             edge = jax.lax.fori_loop(0, edge_iters, body, (inside, outside))[0]
@@ -263,16 +273,56 @@ def _bracket_scan(sample, s, k, iters, edges=0, edge_iters=20, n_edge=12):
     return roots, found
 
 
-def _line_scan(o, u, e, lo, hi, design, radius, n, k, iters, edges=0):
-    """Roots of F(o + s u).e for s in [lo, hi] (palm and stopped links): positions (k, 2), found (k,)."""
+def _line_scan(o, u, e, lo, hi, design, radius, n, k, iters):
+    """Roots of F(o + s u).e for s in [lo, hi] (the palm): positions (k, 2), found (k,)."""
 
     def sample(si):
         geom = hand_geometry(o + si * u, design, radius)
-        h = (tendon_forces(geom, design) @ geom.normal) @ e
+        h = _dot(resultant(tendon_forces(geom, design), geom.normal), e)
         return h, geom.domain_ok & jnp.isfinite(h)
 
     s = lo + (hi - lo) * _sample_fractions(n, False, radius.dtype)
-    roots, found = _bracket_scan(sample, s, k, iters, edges)
+    roots, found = _bracket_scan(sample, s, k, iters)
+    return o[None, :] + roots[:, None] * u[None, :], found
+
+
+def _stop_line_scan(stop, f_s, f_o, half, reach, n, k, iters):
+    r"""Roots of $F\cdot u$ along a stopped proximal link, in that finger's frame (mirrored for the right).
+
+    The stopped finger's proximal link is fixed ($\theta = $ ``stop``), so the disc centre
+    $p = J_1 + (O_r + t) n + c\,u$ is parametrized by the contact length $c \in (0, l_1)$ on it;
+    only the stopped finger's distal link and the other finger are constructed per sample.
+    ``f_s``, ``f_o`` are the stopped and the other finger's parameters. The domain edges are
+    refined (``_bracket_scan``'s ``edges``; a root can sit within 1e-3 of where the other
+    finger's construction becomes defined, closer than any regular sample) with a domain test
+    that builds no angles. Returns positions (k, 2) in this frame and found (k,).
+    """
+    dtype = reach.dtype
+    u, nrm = _left_dir(stop)
+    j1 = jnp.stack([-half, jnp.zeros_like(half)])
+    o = j1 + reach * nrm
+    j2 = j1 + f_s.l1 * u
+
+    def sample(c):
+        p = o + c * u
+        th2, c2, n2, _, _, ok2 = _distal(p, j1, nrm, u, f_s.l1, f_s.l2, reach)
+        th3, th4, c3, c4, n3, n4, _, _, _, ok_o = _left_finger(_mirror(p), half, f_o.l1, f_o.l2, reach)
+        ok = ok2 & ok_o
+        fa, fb = finger_forces(stop, th2, c, c2, ok, f_s)
+        fc, fd = finger_forces(th3, th4, c3, c4, ok, f_o)
+        force = fa * nrm + fb * n2 + fc * _mirror(n3) + fd * _mirror(n4)
+        h = _dot(force, u)
+        return h, ok & jnp.isfinite(h)
+
+    def domain(c):
+        p = o + c * u
+        d2 = p - j2
+        return (_dot(d2, d2) - reach**2 > 0) & _finger_domain(_mirror(p), half, f_o.l1, reach)
+
+    c_lo = jnp.maximum(1e-6 * f_s.l1, 4 * jnp.sqrt(jnp.finfo(dtype).eps) * reach)
+    c_hi = f_s.l1 * (1 - 1e-6)
+    s = c_lo + (c_hi - c_lo) * _sample_fractions(n, False, dtype)
+    roots, found = _bracket_scan(sample, s, k, iters, edges=2, domain=domain)
     return o[None, :] + roots[:, None] * u[None, :], found
 
 
@@ -300,7 +350,7 @@ def _free_axis_scan(design: Design, radius, options: SolverOptions):
         p = point(c1)
         if options.asymmetric:
             geom = hand_geometry(p, design, radius)
-            h = (tendon_forces(geom, design) @ geom.normal)[1]
+            h = resultant(tendon_forces(geom, design), geom.normal)[1]
             return h, geom.domain_ok & jnp.isfinite(h)
         th1, th2, c1_, c2, n1, n2, j1, j2, tip, ok = _left_finger(p, half, fl.l1, fl.l2, reach)
         # the right finger is the mirror image: same angles and contact lengths
@@ -321,6 +371,13 @@ def _free_axis_scan(design: Design, radius, options: SolverOptions):
     return jax.vmap(point)(roots), found & (c_hi > lo)
 
 
+def slot_count(options: SolverOptions) -> int:
+    """Number of candidate slots :func:`equilibria` returns for ``options`` (static)."""
+    k = options.max_roots
+    palm = k if options.asymmetric else 2 * (k - 1)
+    return k + palm + 1 + (2 * k + 3 if options.stop_search else 0) + (k if options.asymmetric else 0)
+
+
 def _seeds(design: Design, radius, options: SolverOptions):
     """Candidate positions (n, 2), their active sets (n,) and whether each slot holds one (n,)."""
     dtype = radius.dtype
@@ -337,13 +394,21 @@ def _seeds(design: Design, radius, options: SolverOptions):
     # palm set along y = O_r, over the x for which both proximal contacts can lie on their links
     x_lo = half - jnp.sqrt(jnp.maximum(fr.l1**2 + reach**2 - radius**2, 0.0))
     x_hi = jnp.sqrt(jnp.maximum(fl.l1**2 + reach**2 - radius**2, 0.0)) - half
-    palm_p, palm_ok = _line_scan(radius * e_y, e_x, e_x, x_lo, x_hi, design, radius, n, k, iters)
+    if options.asymmetric:
+        palm_p, palm_ok = _line_scan(radius * e_y, e_x, e_x, x_lo, x_hi, design, radius, n, k, iters)
+    else:
+        # mirror-image fingers: F_x(-x, O_r) = -F_x(x, O_r), so the half x > 0 is scanned at the
+        # same spacing and each root also gives its mirror image (k - 1 pairs; x = 0 is p_mid)
+        x0 = 1e-9 * x_hi
+        half_p, half_ok = _line_scan(radius * e_y, e_x, e_x, x0, x_hi, design, radius, max(n // 2, 8), k - 1, iters)
+        palm_p = jnp.stack([half_p * jnp.array([-1.0, 1.0], dtype), half_p], axis=1).reshape(-1, 2)
+        palm_ok = jnp.stack([half_ok, half_ok], axis=1).reshape(-1)
     # The palm centre: with mirror-image fingers F_x(0, O_r) = 0 exactly, and its valid
     # window in x can be narrower than the scan's spacing; Newton polishes it otherwise.
     p_mid = jnp.stack([zero, radius])
 
     positions = [free_p, palm_p, p_mid[None]]
-    codes = [np.full(k, FREE), np.full(k, PALM), [PALM]]
+    codes = [np.full(k, FREE), np.full(palm_p.shape[0], PALM), [PALM]]
     present = [free_ok, palm_ok, jnp.ones(1, bool)]
 
     if options.stop_search:
@@ -353,16 +418,14 @@ def _seeds(design: Design, radius, options: SolverOptions):
         j3 = jnp.stack([half, zero])
         u1, n1 = _left_dir(L)
         u3, n3 = _right_dir(R)
-        # each stop along its stopped link (contact length c in (0, l1)), F tangential to it
-        o = jnp.stack([j1 + reach * n1, j3 + reach * n3])
-        u = jnp.stack([u1, u3])
-        c_lo = jnp.maximum(1e-6 * jnp.stack([fl.l1, fr.l1]), 4 * jnp.sqrt(jnp.finfo(dtype).eps) * reach)
-        c_hi = jnp.stack([fl.l1, fr.l1]) * (1 - 1e-6)
-        # (edges: a stopped-link root can sit within 1e-3 of where the other finger's
-        # construction becomes defined, closer than any regular sample)
-        stop_p, stop_ok = jax.vmap(_line_scan, in_axes=(0, 0, 0, 0, 0, None, None, None, None, None, None))(
-            o, u, u, c_lo, c_hi, design, radius, n, k, iters, 2
+        # each stop along its stopped link (contact length c in (0, l1)), F tangential to it;
+        # the right one in its mirrored frame (the roles of the fingers swapped)
+        fingers = jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), fl, fr)
+        others = jax.tree_util.tree_map(lambda a, b: jnp.stack([b, a]), fl, fr)
+        stop_p, stop_ok = jax.vmap(_stop_line_scan, in_axes=(0, 0, 0, None, None, None, None, None))(
+            jnp.stack([L, R]), fingers, others, half, reach, n, k, iters
         )
+        stop_p = stop_p * jnp.stack([jnp.ones(2, dtype), jnp.array([-1.0, 1.0], dtype)])[:, None, :]
         stop_ok = stop_ok & jnp.stack([has_l, has_r])[:, None]
 
         # vertices: the disc tangent to two fixed lines (stopped links offset by O_r + t, the palm
@@ -581,20 +644,31 @@ def evaluate(position, design: Design, radius, active_set, present, options: Sol
     )
 
 
-def equilibria(design: Design, radius, options: SolverOptions = SolverOptions()) -> Equilibria:
-    """Search, polish and evaluate every candidate equilibrium of one configuration."""
+def polish_and_evaluate(position, active_set, present, design: Design, radius, options: SolverOptions) -> Equilibria:
+    """One candidate slot: Newton-polish the seed (the closed-form vertices need none), then :func:`evaluate`."""
     sg = jax.lax.stop_gradient
     d0, r0 = jax.tree_util.tree_map(sg, design), sg(radius)
-    positions, codes, present = _seeds(d0, r0, options)
+    p0 = sg(position)
+    polished = _newton(lambda q: residual(q, d0, r0, active_set), p0, options.newton_iters)
+    # a vertex solves its two (linear) constraints exactly: nothing to polish
+    polished = jnp.where(active_set >= LEFT_RIGHT, p0, polished)
+    return evaluate(sg(polished), design, radius, active_set, present, options)
 
-    def polish(p, code):
-        return _newton(lambda q: residual(q, d0, r0, code), p, options.newton_iters)
 
-    polished = jax.vmap(polish)(positions, codes)
-    eq = jax.vmap(evaluate, in_axes=(0, None, None, 0, 0, None))(sg(polished), design, radius, codes, present, options)
-    # a repeat of an earlier slot (same active set, same point) is not listed twice
+def mark_unique(eq: Equilibria, radius) -> Equilibria:
+    """``eq`` (one configuration's slots) with ``unique`` cleared on repeats of an earlier stable slot."""
+    sg = jax.lax.stop_gradient
     same = (eq.active_set[:, None] == eq.active_set[None, :]) & (
-        jnp.max(jnp.abs(sg(eq.position)[:, None] - sg(eq.position)[None, :]), axis=-1) < 1e-6 * (1 + r0)
+        jnp.max(jnp.abs(sg(eq.position)[:, None] - sg(eq.position)[None, :]), axis=-1) < 1e-6 * (1 + sg(radius))
     )
     earlier = jnp.tril(same & eq.stable[None, :], k=-1)
     return eq._replace(unique=eq.stable & ~jnp.any(earlier, axis=1))
+
+
+def equilibria(design: Design, radius, options: SolverOptions = SolverOptions()) -> Equilibria:
+    """Search, polish and evaluate every candidate equilibrium of one configuration."""
+    sg = jax.lax.stop_gradient
+    positions, codes, present = _seeds(jax.tree_util.tree_map(sg, design), sg(radius), options)
+    eq = jax.vmap(polish_and_evaluate, in_axes=(0, 0, 0, None, None, None))(positions, codes, present, design, radius, options)
+    # a repeat of an earlier slot (same active set, same point) is not listed twice
+    return mark_unique(eq, radius)

@@ -66,20 +66,18 @@ def _tangent(d, reach):
     return a, w, jnp.where(pos, dd, 1.0), ok
 
 
-def _left_finger(p, half_base, l1, l2, reach):
-    r"""Angles, contact lengths, normals and joints of the left finger (J1 = (-half_base, 0)).
-
-    th1 = atan2(n1_x, n1_y) and th2 = the flexion of link 2 relative to link 1, both in
-    (-pi, pi]: every physical configuration lies well inside that range (a larger angle
-    would put the contact off its link).
-    """
+def _proximal(p, half_base, reach):
+    """Normal n1, direction u1, contact length c1, joint J1 and ``ok`` of the left proximal link."""
     j1 = jnp.stack([-half_base, jnp.zeros_like(half_base)])
     d1 = p - j1
     a1, w1, dd1, ok1 = _tangent(d1, reach)
     n1 = jnp.stack([d1[0] * a1 + d1[1] * w1, d1[1] * a1 - d1[0] * w1]) / dd1
     u1 = jnp.stack([-n1[1], n1[0]])
-    th1 = jnp.arctan2(n1[0], n1[1])
-    c1 = _dot(d1, u1)
+    return n1, u1, _dot(d1, u1), j1, ok1
+
+
+def _distal(p, j1, n1, u1, l1, l2, reach):
+    """th2, c2, n2, J2, tip and ``ok`` of the distal link of a finger whose proximal link is (J1, n1, u1)."""
     j2 = j1 + l1 * u1
     d2 = p - j2
     a2, w2, dd2, ok2 = _tangent(d2, reach)
@@ -92,7 +90,27 @@ def _left_finger(p, half_base, l1, l2, reach):
     u2 = jnp.stack([-n2[1], n2[0]])
     c2 = _dot(d2, u2)
     tip = j2 + l2 * u2
+    return th2, c2, n2, j2, tip, ok2
+
+
+def _left_finger(p, half_base, l1, l2, reach):
+    r"""Angles, contact lengths, normals and joints of the left finger (J1 = (-half_base, 0)).
+
+    th1 = atan2(n1_x, n1_y) and th2 = the flexion of link 2 relative to link 1, both in
+    (-pi, pi]: every physical configuration lies well inside that range (a larger angle
+    would put the contact off its link).
+    """
+    n1, u1, c1, j1, ok1 = _proximal(p, half_base, reach)
+    th1 = jnp.arctan2(n1[0], n1[1])
+    th2, c2, n2, j2, tip, ok2 = _distal(p, j1, n1, u1, l1, l2, reach)
     return th1, th2, c1, c2, n1, n2, j1, j2, tip, ok1 & ok2
+
+
+def _finger_domain(p, half_base, l1, reach):
+    """Whether the left finger's tangent construction exists at p (``_left_finger``'s ``ok``, cheaply)."""
+    n1, u1, _, j1, ok1 = _proximal(p, half_base, reach)
+    d2 = p - (j1 + l1 * u1)
+    return ok1 & (_dot(d2, d2) - reach**2 > 0)
 
 
 def _mirror(v):

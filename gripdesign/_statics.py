@@ -35,6 +35,19 @@ def distal_potential(theta2, f: Finger):
     return theta2 * (f.rho + 0.5 * f.rho_slope * theta2)
 
 
+def finger_forces(theta1, theta2, c1, c2, ok, f: Finger):
+    """(f_a, f_b) of one finger (proximal, distal; units of T) from its angles and contact lengths.
+
+    0 where ``ok`` is False or a contact length is 0, with finite gradients.
+    """
+    ok1, ok2 = ok & (c1 > 0), ok & (c2 > 0)
+    inv_c1 = jnp.where(ok1, 1.0 / jnp.where(ok1, c1, 1.0), 0.0)
+    inv_c2 = jnp.where(ok2, 1.0 / jnp.where(ok2, c2, 1.0), 0.0)
+    fb = (torque_ratio(theta2, f) - f.k_b * theta2) * inv_c2
+    fa = (1.0 - f.k_a * theta1 - fb * (c2 + f.l1 * jnp.cos(theta2))) * inv_c1
+    return jnp.where(ok, fa, 0.0), jnp.where(ok, fb, 0.0)
+
+
 def tendon_forces(geom: HandGeometry, design: Design):
     """(4,) contact forces f_a, f_b, f_c, f_d produced by the tendon and springs (units of T).
 
@@ -43,21 +56,24 @@ def tendon_forces(geom: HandGeometry, design: Design):
     """
     th1, th2, th3, th4 = geom.theta
     c = geom.contact_length
-    ok = geom.domain_ok & (c > 0)
-    inv_c = jnp.where(ok, 1.0 / jnp.where(ok, c, 1.0), 0.0)
-    fl, fr = finger(design, 0), finger(design, 1)
-    fb = (torque_ratio(th2, fl) - fl.k_b * th2) * inv_c[1]
-    fd = (torque_ratio(th4, fr) - fr.k_b * th4) * inv_c[3]
-    fa = (1.0 - fl.k_a * th1 - fb * (c[1] + fl.l1 * jnp.cos(th2))) * inv_c[0]
-    fc = (1.0 - fr.k_a * th3 - fd * (c[3] + fr.l1 * jnp.cos(th4))) * inv_c[2]
-    return jnp.where(geom.domain_ok, jnp.stack([fa, fb, fc, fd]), 0.0)
+    fa, fb = finger_forces(th1, th2, c[0], c[1], geom.domain_ok, finger(design, 0))
+    fc, fd = finger_forces(th3, th4, c[2], c[3], geom.domain_ok, finger(design, 1))
+    return jnp.stack([fa, fb, fc, fd])
+
+
+def resultant(f, normal):
+    r"""$\sum_i f_i n_i$ (2,) for forces (4,) along normals (4, 2).
+
+    Written as a product and a sum: under ``vmap`` a ``(4,) @ (4, 2)`` becomes a batched
+    ``dot_general``, several times slower on CPU than the elementwise form.
+    """
+    return jnp.sum(f[:, None] * normal, axis=0)
 
 
 def net_force(position, design: Design, radius):
     """Net force F (2,) of the fingers on the object at ``position``, units of T."""
     geom = hand_geometry(position, design, radius)
-    f = tendon_forces(geom, design)
-    return f @ geom.normal
+    return resultant(tendon_forces(geom, design), geom.normal)
 
 
 def potential_of_angles(theta, design: Design):

@@ -171,7 +171,7 @@ def _analyze_chunk(cols, start, stop, chunk_size, options, dtype):
     d = normalize(Design(**{k: fields[k] for k in INPUT_COLUMNS if k != "radius"}), dtype)
     r = jnp.asarray(fields["radius"], dtype=d.base.dtype)
     # the same compiled function as ``analyze`` for this batch size; rows are cut on the host
-    res = _row_fields(_analyze_flat(*shard_batch(d, r), options))
+    res = _row_fields(_analyze_flat(*shard_batch(d, r), options, True))
     n = stop - start
     return {k: np.asarray(v)[:n] for k, v in res.items()}
 
