@@ -161,6 +161,40 @@ def test_jit_equals_eager():
     np.testing.assert_allclose(whole.position, eager.position, atol=1e-10)
 
 
+def test_compacted_batch_equals_per_point_kernel():
+    """``analyze`` polishes only the slots that hold a seed (passes over the batch, results
+    scattered back); the per-point kernel ``analyze_point`` under ``vmap`` polishes every slot.
+    Both must give the same candidates, grasp and status for every case."""
+    from gripdesign._analyze import broadcast_inputs, specialize
+    from gripdesign._equilibrium import CANDIDATE_EMPTY
+
+    stop = lambda d, k: -np.inf if d._asdict()[k] is None else d._asdict()[k]  # noqa: E731
+    designs = gd.Design(
+        base=np.array([c[1].base for c in CASES]),
+        rho=np.array([c[1].rho for c in CASES]),
+        stop_left=np.array([stop(c[1], "stop_left") for c in CASES]),
+        stop_right=np.array([stop(c[1], "stop_right") for c in CASES]),
+    )
+    radii = np.array([c[0] for c in CASES])
+    a = gd.analyze(designs, radii)
+    d, r, _ = broadcast_inputs(designs, radii)
+    opts = specialize(gd.SolverOptions(), d.stop_left, d.stop_right)
+    b = jax.jit(jax.vmap(gd.analyze_point, in_axes=(0, 0, None)), static_argnums=2)(d, r, opts)
+    for name in ("outcome", "status", "selected"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert [gd.OUTCOMES[int(o)] for o in a.outcome] == [c[2] for c in CASES]
+    ea, eb = a.equilibria, b.equilibria
+    np.testing.assert_array_equal(ea.status, eb.status)
+    np.testing.assert_array_equal(ea.stable, eb.stable)
+    np.testing.assert_array_equal(ea.unique, eb.unique)
+    full = np.asarray(ea.status) != CANDIDATE_EMPTY
+    assert full.any() and (~full).any()
+    for name in ("position", "theta", "contact_forces", "Q_k", "potential", "stop_torques", "palm_force"):
+        np.testing.assert_allclose(np.asarray(getattr(ea, name))[full], np.asarray(getattr(eb, name))[full], rtol=1e-9, atol=1e-12, err_msg=name)
+    for name in ("position", "Q_k", "holding_force"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-9, atol=1e-12, err_msg=name)
+
+
 def test_float32_option():
     a32 = gd.analyze(gd.Design(base=6.0, rho=1.0), 10.0, dtype=jnp.float32)
     a64 = gd.analyze(gd.Design(base=6.0, rho=1.0), 10.0)
