@@ -21,6 +21,7 @@ from ._complete import analyze_complete as analyze_complete  # noqa: E402
 from ._complete import analyze_complete_point as analyze_complete_point  # noqa: E402
 from ._complete import closing as closing  # noqa: E402
 from ._complete import contact_mode as contact_mode  # noqa: E402
+from ._complete import grasp_stiffness as grasp_stiffness  # noqa: E402
 from ._complete import kkt_residual as kkt_residual  # noqa: E402
 from ._complete import plot_acquisition as plot_acquisition  # noqa: E402
 from ._design import NO_STOP as NO_STOP  # noqa: E402

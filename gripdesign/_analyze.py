@@ -24,8 +24,10 @@ from ._equilibrium import (
     SolverOptions,
     _seeds,
     equilibria,
+    evaluate,
     mark_unique,
-    polish_and_evaluate,
+    needs_polish,
+    polish,
 )
 
 
@@ -133,30 +135,57 @@ def _pack(eq: Equilibria, radius) -> Analysis:
     )
 
 
-def _analyze_compact(design: Design, radius, options: SolverOptions) -> Analysis:
-    r"""Batched :func:`analyze_point` that polishes and evaluates only the slots holding a seed.
+def _compacted(fn, mask, width, out, lanes):
+    """Apply ``fn(take, valid) -> values`` to the lanes where ``mask`` holds, ``width`` at a time.
 
-    Most candidate slots are empty (on random study designs 4.5 of 16 hold a seed), but under
-    ``vmap`` every slot costs a Newton polish and an evaluation. Here the seeds of the whole
-    batch are gathered into passes of as many lanes as the batch has points (as many passes as
-    the seeds need, ``lax.while_loop``; about 5 with stops), and the results are scattered back; empty
-    slots get status ``empty``, NaN values and their seed position. Per slot the results are
-    those of :func:`analyze_point` (the same kernels). Not reverse-differentiable (the loop):
+    As many passes as the mask needs (``lax.while_loop``); each pass's values are scattered
+    into ``out`` (a pytree of (lanes, ...) arrays) at those lanes.
+    """
+    count = jnp.sum(mask)
+    order = jnp.concatenate([jnp.nonzero(mask, size=lanes, fill_value=0)[0], jnp.zeros(width, jnp.int32)])
+
+    def body(st):
+        i, out = st
+        take = jax.lax.dynamic_slice(order, (i * width,), (width,))
+        valid = i * width + jnp.arange(width) < count
+        vals = fn(take, valid)
+        dest = jnp.where(valid, take, lanes)  # out of range: dropped
+        return i + 1, jax.tree_util.tree_map(lambda o, v: o.at[dest].set(v, mode="drop"), out, vals)
+
+    return jax.lax.while_loop(lambda st: st[0] * width < count, body, (jnp.int32(0), out))[1]
+
+
+def _analyze_compact(design: Design, radius, options: SolverOptions) -> Analysis:
+    r"""Batched :func:`analyze_point` that works only on the slots that need it.
+
+    Most candidate slots are empty (on random study designs 4.7 of 17 hold a seed), and 98%
+    of the seeds are converged by the scans' refinement; under ``vmap`` every slot would cost a
+    Newton polish and an evaluation. Here the batch's seeds that need Newton
+    (:func:`~gripdesign._equilibrium.needs_polish`) are polished in passes of batch/8 lanes,
+    then every seed is evaluated in passes of batch lanes (``lax.while_loop``, as many passes
+    as needed), and the results are scattered back; empty slots get status ``empty``, NaN
+    values and their seed position. Per slot this computes what :func:`analyze_point` does
+    (the same kernels, the same polish rule). Not reverse-differentiable (the loops):
     ``analyze`` uses it for concrete inputs only.
     """
     n = radius.shape[0]
     positions, codes, present = jax.vmap(_seeds, in_axes=(0, 0, None))(design, radius, options)
     slots = codes.shape[1]
     lanes = n * slots
-    width = n
     pos_f, code_f, present_f = positions.reshape(lanes, 2), codes.reshape(lanes), present.reshape(lanes)
     owner = jnp.arange(lanes) // slots
-    count = jnp.sum(present_f)
-    order = jnp.concatenate([jnp.nonzero(present_f, size=lanes, fill_value=0)[0], jnp.zeros(width, jnp.int32)])
+
+    def at(k):
+        return jax.tree_util.tree_map(lambda f: f[k], design), radius[k]
+
+    need = present_f & jax.vmap(lambda p, c, k: needs_polish(p, c, *at(k)))(pos_f, code_f, owner)
+    pos_f = _compacted(
+        lambda take, valid: jax.vmap(lambda p, c, k: polish(p, c, *at(k), options))(pos_f[take], code_f[take], owner[take]),
+        need, max(1, n // 8), pos_f, lanes,
+    )
 
     def lane(p, code, valid, k):
-        d = jax.tree_util.tree_map(lambda f: f[k], design)
-        return polish_and_evaluate(p, code, valid, d, radius[k], options)
+        return evaluate(p, *at(k), code, valid, options)
 
     shapes = jax.eval_shape(lane, pos_f[0], code_f[0], present_f[0], owner[0])
 
@@ -173,17 +202,7 @@ def _analyze_compact(design: Design, radius, options: SolverOptions) -> Analysis
         position=pos_f,
         holding_force=jnp.zeros_like(out.holding_force),
     )
-
-    def body(st):
-        i, out = st
-        take = jax.lax.dynamic_slice(order, (i * width,), (width,))
-        valid = i * width + jnp.arange(width) < count
-        eq = jax.vmap(lane)(pos_f[take], code_f[take], valid, owner[take])
-        dest = jnp.where(valid, take, lanes)  # out of range: dropped
-        out = jax.tree_util.tree_map(lambda o, v: o.at[dest].set(v, mode="drop"), out, eq)
-        return i + 1, out
-
-    _, out = jax.lax.while_loop(lambda st: st[0] * width < count, body, (jnp.int32(0), out))
+    out = _compacted(lambda take, valid: jax.vmap(lane)(pos_f[take], code_f[take], valid, owner[take]), present_f, n, out, lanes)
     eq = jax.tree_util.tree_map(lambda a: a.reshape((n, slots) + a.shape[1:]), out)
     eq = jax.vmap(mark_unique)(eq, radius)
     return jax.vmap(_pack)(eq, radius)

@@ -436,6 +436,8 @@ class CompleteEquilibria(NamedTuple):
     converged         the KKT system is solved to tolerance
     unique            stable and not a repeat of an earlier slot
     stability_margin  smallest eigenvalue of the reduced Hessian of the Lagrangian (vertex: smallest multiplier)
+    stiffness         (2, 2) grasp stiffness K_g of the disc, units of T / r1 (:func:`grasp_stiffness`)
+    Q_k               det K_g (NaN where the fingers' passive stiffness is not defined)
     potential         V, units of T r1
     residual          max |KKT residual|
     fingers_collide   links of opposite fingers come closer than 2t
@@ -457,9 +459,60 @@ class CompleteEquilibria(NamedTuple):
     converged: jnp.ndarray
     unique: jnp.ndarray
     stability_margin: jnp.ndarray
+    stiffness: jnp.ndarray
+    Q_k: jnp.ndarray
     potential: jnp.ndarray
     residual: jnp.ndarray
     fingers_collide: jnp.ndarray
+
+
+def grasp_stiffness(q, multipliers, active, design: Design, radius, options: CompleteOptions = CompleteOptions()):
+    r"""Grasp stiffness $K_g$ (2, 2) of the disc at a KKT point, units of T / r1, and whether it is defined.
+
+    MODEL.md section 6 in the complete model: the Hessian of $V$ felt by the disc when the
+    fingers follow it on their active link (and finger-finger) contacts, $g_F(	heta, p) = 0$;
+    as in the study the palm and the stops are supports, not part of $K_g$ ("for a five-point
+    grasp it is still the fingers' Hessian"). The link forces that balance the tendon alone
+    solve $A_	heta^T 	ilde\lambda = 
+abla_	heta V$ ($A = \partial g_F/\partial q$); with
+    $H = 
+abla^2 V - \sum_j 	ilde\lambda_j 
+abla^2 g_j$ the fingers settle in the least
+    energy for a disc displacement:
+    $$egin{pmatrix} H_{	heta	heta} & A_	heta^T \ A_	heta & 0 \end{pmatrix}
+      egin{pmatrix} X \ M \end{pmatrix} = -egin{pmatrix} H_{	heta p} \ A_p \end{pmatrix},\qquad
+      K_g = egin{pmatrix} X \ I \end{pmatrix}^T H egin{pmatrix} X \ I \end{pmatrix}.$$
+    With all four links in contact $X = \partial	heta/\partial p$ of the tangent construction,
+    $	ilde\lambda$ are the tendon forces and $K_g$ is exactly the study's Hessian of
+    $V(	heta(p))$, stops and palm included (tested). Not defined (``ok`` False, NaN) where the
+    link contacts alone cannot balance the tendon (a stop holds a finger that touches the
+    disc with fewer than two links) or the system is singular (a free finger direction of
+    zero curvature).
+    """
+    dtype = q.dtype
+    m = _n_constraints(options)
+    gfun = lambda w: constraints(w, design, radius, options)[0]  # noqa: E731
+    idx = jnp.arange(m)
+    follow = active & ((idx < 4) | (idx >= 7))
+    jac = jax.jacfwd(gfun)(q) * follow[:, None]
+    a_th, a_p = jac[:, :4], jac[:, 4:]
+    dv = jax.grad(potential_q)(q, design)[:4]
+    off = jnp.diag(jnp.where(follow, 0.0, 1.0).astype(dtype))
+    lam = jnp.linalg.solve(a_th @ a_th.T + off, a_th @ dv)
+    balance = jnp.max(jnp.abs(a_th.T @ lam - dv))
+    h = jax.hessian(potential_q)(q, design) - jax.hessian(lambda w: lam @ gfun(w))(q)
+    h = 0.5 * (h + h.T)
+    kkt = jnp.block([[h[:4, :4], a_th.T], [a_th, off]])
+    rhs = -jnp.concatenate([h[:4, 4:], a_p])
+    sol = jnp.linalg.solve(kkt, rhs)
+    # a singular system gives non-finite values or a solution that does not solve it
+    err = jnp.max(jnp.abs(kkt @ sol - rhs))
+    scale = 1.0 + jnp.max(jnp.abs(rhs))
+    ok = jnp.all(jnp.isfinite(sol)) & (err < 1e-8 * scale) & (balance < 1e-8 * (1.0 + jnp.max(jnp.abs(dv))))
+    sol = jnp.where(ok, sol, 0.0)
+    proj = jnp.concatenate([sol[:4], jnp.eye(2, dtype=dtype)])
+    k = proj.T @ h @ proj
+    return jnp.where(ok, 0.5 * (k + k.T), jnp.nan), ok
 
 
 def reduced_hessian_margin(q, multipliers, active, design, radius, options: CompleteOptions = CompleteOptions()):
@@ -505,6 +558,8 @@ def _evaluate(z, active, present_slot, design, radius, options):
     feasible = inactive_ok & active_ok & ~(options.reject_collisions & collide)
     margin = reduced_hessian_margin(q, lam, active, design, radius, options)
     stable = converged & feasible & (margin > 1e-10) & jnp.any(active)
+    k_g, k_ok = grasp_stiffness(q, lam, active, design, radius, options)
+    q_k = jnp.where(k_ok, k_g[0, 0] * k_g[1, 1] - k_g[0, 1] * k_g[1, 0], jnp.nan)
     links_on = active[:4]
     study_like = jnp.all(links_on) & jnp.all(end_code == INSIDE)
     if m > 7:
@@ -533,6 +588,8 @@ def _evaluate(z, active, present_slot, design, radius, options):
         converged=converged,
         unique=stable,
         stability_margin=margin,
+        stiffness=k_g,
+        Q_k=q_k,
         potential=potential_q(q, design),
         residual=res,
         fingers_collide=collide,
@@ -584,6 +641,7 @@ class CompleteAnalysis(NamedTuple):
     contact_lengths  (4,) closest point of each link to the disc centre, from its joint
     ends             (4,) INSIDE / NEAR_END / FAR_END per link (a fingertip contact is FAR_END of link 2 or 4)
     potential        V (T r1); stability_margin; fingers_collide
+    stiffness, Q_k   (2, 2) grasp stiffness K_g (T / r1) and det K_g (:func:`grasp_stiffness`)
     best             index in ``equilibria`` of the lowest-V stable equilibrium found (-1: none)
     any_stable       a stable equilibrium exists among those found
     equilibria       :class:`CompleteEquilibria`, slot 0 = the closing's end, then one per study candidate
@@ -607,6 +665,8 @@ class CompleteAnalysis(NamedTuple):
     potential: jnp.ndarray
     stability_margin: jnp.ndarray
     fingers_collide: jnp.ndarray
+    stiffness: jnp.ndarray
+    Q_k: jnp.ndarray
     best: jnp.ndarray
     any_stable: jnp.ndarray
     equilibria: CompleteEquilibria
@@ -685,6 +745,8 @@ def analyze_complete_point(design: Design, radius, start, options: CompleteOptio
         potential=keep(first.potential),
         stability_margin=first.stability_margin,
         fingers_collide=held & first.fingers_collide,
+        stiffness=keep(first.stiffness),
+        Q_k=keep(first.Q_k),
         best=jnp.where(any_stable, best, -1).astype(jnp.int32),
         any_stable=any_stable,
         equilibria=eq,

@@ -644,15 +644,33 @@ def evaluate(position, design: Design, radius, active_set, present, options: Sol
     )
 
 
-def polish_and_evaluate(position, active_set, present, design: Design, radius, options: SolverOptions) -> Equilibria:
-    """One candidate slot: Newton-polish the seed (the closed-form vertices need none), then :func:`evaluate`."""
+def needs_polish(position, active_set, design: Design, radius):
+    """Whether a seed still needs Newton: its residual is above 1e-3 of the convergence tolerance.
+
+    The scans' Illinois refinement leaves about 97% of the seeds that converged already (the
+    constraint row of a line is exact, the scanned one refined; 1e-3 keeps their accuracy at
+    Newton's), and the closed-form vertices need none.
+    """
+    residual_tol, _ = _tolerances(radius.dtype)
+    r, ok = residual(position, design, radius, active_set)
+    done = ok & jnp.all(jnp.abs(r) < 1e-3 * residual_tol * (1 + radius))
+    return ~done & (active_set < LEFT_RIGHT)
+
+
+def polish(position, active_set, design: Design, radius, options: SolverOptions):
+    """Newton-polished seed (no gradient flows: the result is differentiated implicitly in ``evaluate``)."""
     sg = jax.lax.stop_gradient
     d0, r0 = jax.tree_util.tree_map(sg, design), sg(radius)
+    return _newton(lambda q: residual(q, d0, r0, active_set), sg(position), options.newton_iters)
+
+
+def polish_and_evaluate(position, active_set, present, design: Design, radius, options: SolverOptions) -> Equilibria:
+    """One candidate slot: Newton-polish the seed where :func:`needs_polish`, then :func:`evaluate`."""
+    sg = jax.lax.stop_gradient
     p0 = sg(position)
-    polished = _newton(lambda q: residual(q, d0, r0, active_set), p0, options.newton_iters)
-    # a vertex solves its two (linear) constraints exactly: nothing to polish
-    polished = jnp.where(active_set >= LEFT_RIGHT, p0, polished)
-    return evaluate(sg(polished), design, radius, active_set, present, options)
+    need = needs_polish(p0, active_set, jax.tree_util.tree_map(sg, design), sg(radius))
+    polished = jnp.where(need, polish(p0, active_set, design, radius, options), p0)
+    return evaluate(polished, design, radius, active_set, present, options)
 
 
 def mark_unique(eq: Equilibria, radius) -> Equilibria:

@@ -91,6 +91,9 @@ from ._robust import Tolerance, draws, parse_tolerance, perturb
 VARIABLES = ("base", "rho", "stop_left", "stop_right", "l1", "l2", "thickness", "k_a", "k_b", "rho_slope") + RIGHT_FIELDS
 #: Objective names.
 OBJECTIVES = ("max-radius", "stiffness", "holding", "immobilized-range", "grasp-range", "mean-log-qk", "robust-success", "robust-immobilized")
+#: Grasp models (``--model``) and the objectives each supports.
+MODELS = ("study", "complete")
+COMPLETE_OBJECTIVES = ("stiffness",)
 
 #: Default box of each variable (the study's box for base and rho).
 DEFAULT_BOUNDS = {
@@ -468,6 +471,8 @@ class Objective(NamedTuple):
     samples   Monte-Carlo samples of the robust objectives (fixed draws from ``seed``)
     seed      their seed
     per_finger  independent errors per finger (see :func:`gripdesign._robust.perturb`)
+    model       "study" (MODEL.md sections 2-6) or "complete" (section 9: the grasp is the end of
+                the closing from :func:`gripdesign._complete.default_start`; ``stiffness`` only)
     """
 
     terms: tuple = (("max-radius", 1.0),)
@@ -484,6 +489,7 @@ class Objective(NamedTuple):
     samples: int = 16
     seed: int = 0
     per_finger: bool = True
+    model: str = "study"
 
 
 def parse_objective(spec: str) -> tuple:
@@ -529,13 +535,58 @@ def _range_objective_fn(options: SolverOptions, tau: float):
     return jax.jit(jax.vmap(jax.value_and_grad(lambda d, rr: _range_value(d, rr, options, tau)), in_axes=(0, None)))
 
 
+def _complete_point_value(design, radius, options: SolverOptions, log: bool, log_floor: float):
+    r"""``stiffness`` of the complete model at one radius: Q_k = det K_g of the grasp the closing reaches.
+
+    The closing starts at :func:`~gripdesign._complete.default_start` (as ``gripdesign validate``);
+    K_g is :func:`~gripdesign._complete.grasp_stiffness`, differentiated implicitly through the
+    KKT point (the closing itself only picks the point). A radius the closing does not hold,
+    or where K_g is not defined, scores 0 (``log``: the floor), with no gradient: the complete
+    model has no smooth grasp margin across changes of the contact mode.
+    """
+    from ._complete import FAILED as COMPLETE_FAILED
+    from ._complete import CompleteOptions, analyze_complete_point, default_start
+
+    sg = jax.lax.stop_gradient
+    start = default_start(jax.tree_util.tree_map(sg, design), sg(radius))
+    a = analyze_complete_point(design, radius, start, CompleteOptions(study=options))
+    q = a.Q_k
+    held = (a.outcome != COMPLETE_FAILED) & jnp.isfinite(q)
+    if log:
+        pos = held & (q > 0)
+        return jnp.where(pos, jnp.maximum(jnp.log(jnp.where(pos, q, 1.0)), log_floor), log_floor)
+    return jnp.where(held, jnp.where(held, q, 0.0), 0.0)
+
+
+@functools.lru_cache(maxsize=None)
+def _complete_objective_fn(options: SolverOptions, log: bool, log_floor: float):
+    """jit: complete-model ``stiffness`` (S,) and gradient for designs (S,) and radii (n,) (reverse mode)."""
+    f = lambda d, rr: jnp.mean(jax.vmap(lambda r: _complete_point_value(d, r, options, log, log_floor))(rr))  # noqa: E731
+    return jax.jit(jax.vmap(jax.value_and_grad(f), in_axes=(0, None)))
+
+
+def check_model(model: str, terms) -> str:
+    """``model`` if every objective term supports it; else ``ValueError`` naming ``model``."""
+    if model not in MODELS:
+        raise ValueError(f"invalid model: must be study or complete (got {model!r})")
+    if model == "complete":
+        bad = [n for n, _ in terms if n not in COMPLETE_OBJECTIVES]
+        if bad:
+            raise ValueError(f"invalid model: complete supports the objectives {', '.join(COMPLETE_OBJECTIVES)} (got {', '.join(bad)})")
+    return model
+
+
 def evaluate(designs: Design, objective: Objective):
     """Objective (S,) and its gradient (a Design of (S,) arrays) at a batch of normalized designs (fields (S,))."""
     designs = jax.tree_util.tree_map(lambda x: jnp.atleast_1d(jnp.asarray(x, jnp.float64)), designs)
     total = jnp.zeros_like(designs.base)
     grad = jax.tree_util.tree_map(jnp.zeros_like, designs)
     for name, w in objective.terms:
-        if name == "max-radius":
+        if objective.model == "complete":  # check_model: stiffness only
+            rr = jnp.asarray(objective.radii, jnp.float64)
+            fn = _complete_objective_fn(objective.options, bool(objective.log), float(objective.log_floor))
+            v, g = _chunked(lambda d, fn=fn, rr=rr: fn(d, rr), designs)
+        elif name == "max-radius":
             v, g, _ = max_radius(designs, objective.search, objective.options)
         elif name == "grasp-range":
             res = grasp_interval(designs, objective.search, objective.options)
@@ -579,6 +630,7 @@ class OptimizeResult(NamedTuple):
     starts      (starts, n_vars) initial points; ``final`` the last iterates
     converged   every start met the convergence test before the step limit
     steps       number of steps taken
+    model       the grasp model ("study" or "complete")
     """
 
     objective: str
@@ -592,6 +644,7 @@ class OptimizeResult(NamedTuple):
     final: np.ndarray
     converged: bool
     steps: int
+    model: str = "study"
 
 
 def parse_bounds(items, vary) -> dict:
@@ -738,6 +791,7 @@ def optimize(
     samples: int = 16,
     robust_seed: int = 0,
     per_finger: bool = True,
+    model: str = "study",
     seed: int = 0,
     init=None,
     gtol: float = 1e-4,
@@ -761,6 +815,8 @@ def optimize(
     backtrack   undo a step whose objective drops by more than ``drop`` (relative) and halve
                 that start's step (cliffs of max-radius); the step recovers by 1.25x per good step
     progress    callable(step, best, grad_norm) called after every step (the CLI prints to stderr)
+    model       "study" or "complete" (MODEL.md section 9; objective ``stiffness`` only, see
+                :func:`_complete_point_value`)
     dist, log_floor     radius distribution (a, b, n) and log Q_k floor of ``mean-log-qk``
     tol, samples, robust_seed, per_finger   tolerances (:class:`~gripdesign._robust.Tolerance` or
                 ``"radius=0.2,base=0.05"``), Monte-Carlo samples, their seed and per-finger errors
@@ -773,6 +829,7 @@ def optimize(
     """
     terms = parse_objective(objective) if isinstance(objective, str) else tuple(objective)
     vary = parse_vary(vary)
+    model = check_model(model, terms)
     if isinstance(bounds, dict):
         items = [f"{k}={lo}:{hi}" for k, (lo, hi) in bounds.items()]
     else:
@@ -827,6 +884,7 @@ def optimize(
         samples=int(samples),
         seed=int(robust_seed),
         per_finger=bool(per_finger),
+        model=model,
     )
     opt, update = _update_fn(optimizer, float(learning_rate), int(steps), float(decay))
     lo, hi = np.asarray(lo), np.asarray(hi)
@@ -887,6 +945,7 @@ def optimize(
         out[name] = None if val is None else float(val)
     name = ",".join(f"{a}:{b:g}" if len(terms) > 1 or b != 1 else a for a, b in terms)
     return OptimizeResult(
+        model=model,
         objective=name,
         design=out,
         value=float(v_best),
@@ -935,7 +994,7 @@ def add_optimize_command(subparsers) -> None:
     p.add_argument("--robust-seed", type=int, default=0, help="robust-*: seed of the Monte-Carlo draws (default 0)")
     p.add_argument("--same-errors", action="store_true", help="robust-*: both fingers get the same errors (default: independent per finger)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--model", default="study", help="study (default); complete (MODEL.md section 9) is not available for any objective yet")
+    p.add_argument("--model", default="study", help="study (default) or complete (MODEL.md section 9: the grasp the closing reaches; objective stiffness only)")
     p.set_defaults(func=handler)
 
 
@@ -943,10 +1002,6 @@ def handler(args) -> int:
     """Run ``gripdesign optimize``; 0 on success, 2 (one line on stderr) on bad input."""
     try:
         model = getattr(args, "model", "study")
-        if model == "complete":
-            raise ValueError(f"invalid model: no objective supports --model complete yet (objectives {', '.join(OBJECTIVES)} use --model study)")
-        if model != "study":
-            raise ValueError(f"invalid model: must be study or complete (got {model!r})")
         left, right = args.stops if args.stops else (None, None)
         design = Design(
             base=args.base,
@@ -961,6 +1016,7 @@ def handler(args) -> int:
             rho_slope=args.rho_slope,
         )
         terms = parse_objective(args.objective)
+        check_model(model, terms)
         vary = parse_vary(args.vary)
         _check_profile_box(design, parse_bounds(args.bounds, vary))
         _check_positive_int("starts", args.starts)
@@ -1010,6 +1066,7 @@ def handler(args) -> int:
             samples=args.samples,
             robust_seed=args.robust_seed,
             per_finger=not args.same_errors,
+            model=model,
         )
     except ValueError as exc:
         print(f"gripdesign: error: {exc}", file=sys.stderr)
@@ -1035,11 +1092,12 @@ def result_to_dict(res: OptimizeResult) -> dict:
         "grad_norm": [_finite(v) for v in res.grad_norm],
         "converged": bool(res.converged),
         "steps": res.steps,
+        "model": res.model,
     }
 
 
 def format_result(res: OptimizeResult) -> str:
-    lines = [f"objective    {res.objective}", f"value        {res.value:.6g}"]
+    lines = [f"objective    {res.objective} ({res.model} model)", f"value        {res.value:.6g}"]
     lines.append("design       " + ", ".join(f"{k} = {'none' if v is None else f'{v:.4f}'}" for k, v in res.design.items()))
     lines.append("gradient     " + ", ".join(f"d/d{k} = {v:.4g}" for k, v in res.gradient.items()))
     lines.append(f"steps        {res.steps} ({'converged' if res.converged else 'step limit reached'})")

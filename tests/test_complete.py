@@ -66,9 +66,76 @@ def test_reproduces_study_equilibria(batch):
             np.testing.assert_allclose(eq.palm_force[i, k], seq.palm_force[i, j], atol=1e-10)
             np.testing.assert_allclose(eq.stop_torques[i, k], seq.stop_torques[i, j], atol=1e-10)
             np.testing.assert_allclose(eq.contact_lengths[i, k], seq.contact_lengths[i, j], rtol=1e-9)
+            # K_g: the reduced Hessian with the fingers following their link contacts is the
+            # study's Hessian of V(p), for every outcome (palm and stops are supports in both)
+            np.testing.assert_allclose(eq.stiffness[i, k], seq.stiffness[i, j], rtol=1e-7, atol=1e-9)
             assert np.all(eq.ends[i, k] == C.INSIDE)
             compared.add(outcome)
     assert {"four_point", "five_point", "immobilized"} <= compared
+
+
+def test_liftoff_grasp_stiffness_matches_finite_differences(batch):
+    """K_g of the link2 + link4 + palm grasp against -dF/dp by central differences, where F(p) is
+    the force on a disc held at p by fingers that keep only their distal contacts and settle
+    (an independent Newton solve of min V(theta) s.t. g_2 = g_4 = 0, theta free)."""
+    a, _, _, _ = batch
+    i = 1
+    d = normalize(gd.Design(base=8.0, rho=1.3))
+    r = jnp.asarray(7.6)
+    links = np.array([1, 3])
+    th0, p0 = jnp.asarray(a.theta[i]), jnp.asarray(a.position[i])
+    lam0 = jnp.asarray(a.link_forces[i][links])
+
+    def g(th, p):
+        return C.constraints(jnp.concatenate([th, p]), d, r)[0][links]
+
+    @jax.jit
+    def force(p):
+        def res(z):
+            th, lam = z[:4], z[4:]
+            dv = jax.grad(lambda t: C.potential_q(jnp.concatenate([t, p]), d))(th)
+            return jnp.concatenate([dv - jax.jacfwd(g, 0)(th, p).T @ lam, g(th, p)])
+
+        z = jax.lax.fori_loop(0, 30, lambda _, z: z - jnp.linalg.solve(jax.jacfwd(res)(z), res(z)), jnp.concatenate([th0, lam0]))
+        return jax.jacfwd(g, 1)(z[:4], p).T @ z[4:]
+
+    h = 1e-5
+    k_fd = -np.stack([(np.asarray(force(p0 + h * e)) - np.asarray(force(p0 - h * e))) / (2 * h) for e in np.eye(2)], axis=1)
+    assert np.all(np.isfinite(a.stiffness[i])) and abs(a.Q_k[i] - np.linalg.det(a.stiffness[i])) < 1e-12
+    np.testing.assert_allclose(a.stiffness[i], k_fd, rtol=1e-5, atol=1e-7)
+
+
+def test_acquisition_region_consistent_with_single_starts_and_mirror_symmetric():
+    """The region's closing (one start per cell) ends where ``analyze_complete`` from that start
+    ends; mirror-image starts end in mirror-image grasps; starts inside the palm are flagged."""
+    d, r = gd.Design(base=8.0, rho=1.3), 7.6
+    xs, ys = np.array([-3.0, 0.0, 3.0]), np.array([7.0, 8.5, 10.0])
+    reg = C.acquisition_region(d, r, xs, ys)
+    assert reg["outcome"].shape == (3, 3) and reg["mode"].shape == (3, 3)
+    assert np.all(reg["outcome"][0] == -1) and not reg["held"][0].any()  # y0 < O_r: overlaps the palm
+    starts = np.array([(x, y) for y in ys[1:] for x in xs])
+    single = C.analyze_complete(gd.Design(base=np.full(6, 8.0), rho=1.3), np.full(6, r), starts)
+    np.testing.assert_array_equal(reg["outcome"][1:].ravel(), np.asarray(single.outcome))
+    held = reg["held"][1:].ravel()
+    assert held.any()
+    np.testing.assert_allclose(reg["x"][1:].ravel()[held], np.asarray(single.position)[held, 0], atol=1e-9)
+    np.testing.assert_allclose(reg["y"][1:].ravel()[held], np.asarray(single.position)[held, 1], atol=1e-9)
+    np.testing.assert_array_equal(reg["outcome"][:, 0], reg["outcome"][:, 2])
+    ok = reg["held"][:, 0]
+    np.testing.assert_allclose(reg["x"][ok, 0], -reg["x"][ok, 2], atol=1e-7)
+    np.testing.assert_allclose(reg["y"][ok, 0], reg["y"][ok, 2], atol=1e-7)
+
+
+def test_float32_option():
+    """float32 on request: the same grasps as float64 (calibration and lift-off cases), positions to 1e-4."""
+    design, radius = gd.Design(base=np.array([6.0, 8.0]), rho=np.array([1.0, 1.3])), np.array([10.0, 7.6])
+    a64 = C.analyze_complete(design, radius)
+    a32 = C.analyze_complete(design, radius, dtype=jnp.float32)
+    assert a32.position.dtype == jnp.float32
+    np.testing.assert_array_equal(a32.outcome, a64.outcome)
+    assert [C.COMPLETE_OUTCOMES[int(o)] for o in a32.outcome] == ["four_point", "other_grasp"]
+    np.testing.assert_allclose(a32.position, a64.position, atol=1e-4)
+    np.testing.assert_allclose(a32.link_forces, a64.link_forces, atol=1e-4)
 
 
 def test_closing_reaches_the_study_grasp(batch):
@@ -200,6 +267,22 @@ def test_implicit_gradient_of_the_liftoff_grasp(batch):
     ad, fd = both(jnp.asarray(1.3))
     assert np.all(np.isfinite(np.asarray(ad))) and np.max(np.abs(np.asarray(ad))) > 1e-2
     np.testing.assert_allclose(np.asarray(ad), np.asarray(fd), rtol=1e-4, atol=1e-7)
+
+
+@pytest.mark.slow
+def test_optimize_complete_stiffness_value_and_gradient(capsys):
+    """``optimize --model complete``: the objective is the closing's grasp Q_k (as ``analyze_complete``
+    reports it) and its implicit gradient matches central differences of that Q_k."""
+    from gripdesign._optimize import optimize
+
+    res = optimize("stiffness", ("rho",), {"rho": (1.0, 1.6)}, design=gd.Design(base=8.0), radii=(7.6,), init=[[1.3]], steps=0, model="complete")
+    q_k = lambda rho: float(C.analyze_complete(gd.Design(base=8.0, rho=rho), 7.6).Q_k)  # noqa: E731
+    assert res.model == "complete"
+    np.testing.assert_allclose(res.value, q_k(1.3), rtol=1e-9)
+    h = 1e-4
+    np.testing.assert_allclose(res.gradient["rho"], (q_k(1.3 + h) - q_k(1.3 - h)) / (2 * h), rtol=1e-4)
+    rc = main(["optimize", "--objective", "max-radius", "--vary", "rho", "--model", "complete"])
+    assert rc == 2 and "invalid model" in capsys.readouterr().err
 
 
 def test_cli_complete_json_and_errors(capsys):
