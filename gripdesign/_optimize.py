@@ -560,9 +560,21 @@ def _complete_point_value(design, radius, options: SolverOptions, log: bool, log
 
 @functools.lru_cache(maxsize=None)
 def _complete_objective_fn(options: SolverOptions, log: bool, log_floor: float):
-    """jit: complete-model ``stiffness`` (S,) and gradient for designs (S,) and radii (n,) (reverse mode)."""
-    f = lambda d, rr: jnp.mean(jax.vmap(lambda r: _complete_point_value(d, r, options, log, log_floor))(rr))  # noqa: E731
-    return jax.jit(jax.vmap(jax.value_and_grad(f), in_axes=(0, None)))
+    """jit: complete-model ``stiffness`` (S,) and gradient for designs (S,) and radii (n,).
+
+    Forward mode (one tangent per design field): reverse mode cannot transpose the closing's
+    loops, although no derivative flows through them.
+    """
+
+    def value_and_grad(d, rr):
+        def f(d_):
+            v = jnp.mean(jax.vmap(lambda r: _complete_point_value(d_, r, options, log, log_floor))(rr))
+            return v, v
+
+        g, v = jax.jacfwd(f, has_aux=True)(d)
+        return v, g
+
+    return jax.jit(jax.vmap(value_and_grad, in_axes=(0, None)))
 
 
 def check_model(model: str, terms) -> str:
