@@ -466,6 +466,27 @@ class CompleteEquilibria(NamedTuple):
     fingers_collide: jnp.ndarray
 
 
+def _gauss_solve(m, b):
+    """m x = b by Gaussian elimination with partial pivoting, written out (m small, static size).
+
+    Used instead of ``jnp.linalg.solve`` inside the complete model's batched evaluation: with
+    LAPACK's LU there, batches of 256 points and more hung XLA's CPU runtime (every thread
+    idle, the result never ready; JAX 0.10.2, 2 cores). A singular m gives non-finite values.
+    """
+    n = m.shape[0]
+    a = jnp.concatenate([m, b.reshape(n, -1)], axis=1)
+    rows = jnp.arange(n)
+    for j in range(n):
+        piv = jnp.argmax(jnp.where(rows >= j, jnp.abs(a[:, j]), -1.0))
+        swap = rows.at[j].set(piv).at[piv].set(j)
+        a = a[swap]
+        a = a - jnp.where(rows[:, None] > j, a[:, j : j + 1] / a[j, j], 0.0) * a[j][None, :]
+    x = jnp.zeros_like(a[:, n:])
+    for j in reversed(range(n)):
+        x = x.at[j].set((a[j, n:] - a[j, :n] @ x) / a[j, j])
+    return x.reshape(b.shape)
+
+
 def grasp_stiffness(q, multipliers, active, design: Design, radius, options: CompleteOptions = CompleteOptions()):
     r"""Grasp stiffness $K_g$ (2, 2) of the disc at a KKT point, units of T / r1, and whether it is defined.
 
@@ -498,17 +519,24 @@ abla^2 g_j$ the fingers settle in the least
     a_th, a_p = jac[:, :4], jac[:, 4:]
     dv = jax.grad(potential_q)(q, design)[:4]
     off = jnp.diag(jnp.where(follow, 0.0, 1.0).astype(dtype))
-    lam = jnp.linalg.solve(a_th @ a_th.T + off, a_th @ dv)
+    finite = jnp.all(jnp.isfinite(jac)) & jnp.all(jnp.isfinite(dv))
+
+    def solve(m, b, ok):
+        eye = jnp.eye(m.shape[0], dtype=dtype)
+        return _gauss_solve(jnp.where(ok, m, eye), jnp.where(ok, b, 0.0))
+
+    lam = solve(a_th @ a_th.T + off, a_th @ dv, finite)
     balance = jnp.max(jnp.abs(a_th.T @ lam - dv))
     h = jax.hessian(potential_q)(q, design) - jax.hessian(lambda w: lam @ gfun(w))(q)
     h = 0.5 * (h + h.T)
     kkt = jnp.block([[h[:4, :4], a_th.T], [a_th, off]])
     rhs = -jnp.concatenate([h[:4, 4:], a_p])
-    sol = jnp.linalg.solve(kkt, rhs)
+    finite = finite & jnp.all(jnp.isfinite(kkt)) & jnp.all(jnp.isfinite(rhs))
+    sol = solve(kkt, rhs, finite)
     # a singular system gives non-finite values or a solution that does not solve it
     err = jnp.max(jnp.abs(kkt @ sol - rhs))
     scale = 1.0 + jnp.max(jnp.abs(rhs))
-    ok = jnp.all(jnp.isfinite(sol)) & (err < 1e-8 * scale) & (balance < 1e-8 * (1.0 + jnp.max(jnp.abs(dv))))
+    ok = finite & jnp.all(jnp.isfinite(sol)) & (err < 1e-8 * scale) & (balance < 1e-8 * (1.0 + jnp.max(jnp.abs(dv))))
     sol = jnp.where(ok, sol, 0.0)
     proj = jnp.concatenate([sol[:4], jnp.eye(2, dtype=dtype)])
     k = proj.T @ h @ proj
@@ -854,6 +882,7 @@ def study_contact_mode(active_set: int) -> str:
 # ----------------------------------------------------------------------------- acquisition region
 
 
+@functools.partial(jax.jit, static_argnames=("options",))
 @functools.partial(jax.jit, static_argnames=("options",))
 def _acquisition_flat(design, radius, starts, options):
     def one(s):
