@@ -87,7 +87,7 @@ from ._equilibrium import (
     slot_count,
 )
 from ._geometry import _segment_distance
-from ._linalg import safe_norm
+from ._linalg import det2, safe_norm
 from ._statics import potential_of_angles
 
 try:  # per-finger parameters (issue 8) where the design has them
@@ -491,21 +491,18 @@ def grasp_stiffness(q, multipliers, active, design: Design, radius, options: Com
     r"""Grasp stiffness $K_g$ (2, 2) of the disc at a KKT point, units of T / r1, and whether it is defined.
 
     MODEL.md section 6 in the complete model: the Hessian of $V$ felt by the disc when the
-    fingers follow it on their active link (and finger-finger) contacts, $g_F(	heta, p) = 0$;
+    fingers follow it on their active link (and finger-finger) contacts, $g_F(\theta, p) = 0$;
     as in the study the palm and the stops are supports, not part of $K_g$ ("for a five-point
     grasp it is still the fingers' Hessian"). The link forces that balance the tendon alone
-    solve $A_	heta^T 	ilde\lambda = 
-abla_	heta V$ ($A = \partial g_F/\partial q$); with
-    $H = 
-abla^2 V - \sum_j 	ilde\lambda_j 
-abla^2 g_j$ the fingers settle in the least
+    solve $A_\theta^T \tilde\lambda = \nabla_\theta V$ ($A = \partial g_F/\partial q$); with
+    $H = \nabla^2 V - \sum_j \tilde\lambda_j \nabla^2 g_j$ the fingers settle in the least
     energy for a disc displacement:
-    $$egin{pmatrix} H_{	heta	heta} & A_	heta^T \ A_	heta & 0 \end{pmatrix}
-      egin{pmatrix} X \ M \end{pmatrix} = -egin{pmatrix} H_{	heta p} \ A_p \end{pmatrix},\qquad
-      K_g = egin{pmatrix} X \ I \end{pmatrix}^T H egin{pmatrix} X \ I \end{pmatrix}.$$
-    With all four links in contact $X = \partial	heta/\partial p$ of the tangent construction,
-    $	ilde\lambda$ are the tendon forces and $K_g$ is exactly the study's Hessian of
-    $V(	heta(p))$, stops and palm included (tested). Not defined (``ok`` False, NaN) where the
+    $$\begin{pmatrix} H_{\theta\theta} & A_\theta^T \\ A_\theta & 0 \end{pmatrix}
+      \begin{pmatrix} X \\ M \end{pmatrix} = -\begin{pmatrix} H_{\theta p} \\ A_p \end{pmatrix},\qquad
+      K_g = \begin{pmatrix} X \\ I \end{pmatrix}^T H \begin{pmatrix} X \\ I \end{pmatrix}.$$
+    With all four links in contact $X = \partial\theta/\partial p$ of the tangent construction,
+    $\tilde\lambda$ are the tendon forces and $K_g$ is exactly the study's Hessian of
+    $V(\theta(p))$, stops and palm included (tested). Not defined (``ok`` False, NaN) where the
     link contacts alone cannot balance the tendon (a stop holds a finger that touches the
     disc with fewer than two links) or the system is singular (a free finger direction of
     zero curvature).
@@ -587,7 +584,7 @@ def _evaluate(z, active, present_slot, design, radius, options):
     margin = reduced_hessian_margin(q, lam, active, design, radius, options)
     stable = converged & feasible & (margin > 1e-10) & jnp.any(active)
     k_g, k_ok = grasp_stiffness(q, lam, active, design, radius, options)
-    q_k = jnp.where(k_ok, k_g[0, 0] * k_g[1, 1] - k_g[0, 1] * k_g[1, 0], jnp.nan)
+    q_k = jnp.where(k_ok, det2(k_g), jnp.nan)
     links_on = active[:4]
     study_like = jnp.all(links_on) & jnp.all(end_code == INSIDE)
     if m > 7:
@@ -882,7 +879,6 @@ def study_contact_mode(active_set: int) -> str:
 # ----------------------------------------------------------------------------- acquisition region
 
 
-@functools.partial(jax.jit, static_argnames=("options",))
 @functools.partial(jax.jit, static_argnames=("options",))
 def _acquisition_flat(design, radius, starts, options):
     def one(s):

@@ -37,9 +37,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._design import Design, finger, has_stop, safe_stop
-from ._geometry import HandGeometry, _distal, _finger_domain, _left_finger, _mirror, contacts_on_links, fingers_collide, hand_geometry
+from ._geometry import HandGeometry, _distal, _dot, _finger_domain, _left_finger, _mirror, contacts_on_links, fingers_collide, hand_geometry
 from ._linalg import det2, perp, safe_norm, solve2
-from ._geometry import _dot
 from ._statics import finger_forces, potential_of_angles, resultant, tendon_forces
 
 # Active sets, as indices into the constraint triple (palm, left stop, right stop).

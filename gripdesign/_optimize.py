@@ -1028,7 +1028,6 @@ def handler(args) -> int:
             rho_slope=args.rho_slope,
         )
         terms = parse_objective(args.objective)
-        check_model(model, terms)
         vary = parse_vary(args.vary)
         _check_profile_box(design, parse_bounds(args.bounds, vary))
         _check_positive_int("starts", args.starts)
