@@ -1028,6 +1028,7 @@ def handler(args) -> int:
             rho_slope=args.rho_slope,
         )
         terms = parse_objective(args.objective)
+        check_model(model, terms)  # before the progress line (optimize checks it too)
         vary = parse_vary(args.vary)
         _check_profile_box(design, parse_bounds(args.bounds, vary))
         _check_positive_int("starts", args.starts)
