@@ -158,7 +158,7 @@ def _compacted(fn, mask, width, out, lanes):
 def _analyze_compact(design: Design, radius, options: SolverOptions) -> Analysis:
     r"""Batched :func:`analyze_point` that works only on the slots that need it.
 
-    Most candidate slots are empty (on random study designs 4.7 of 17 hold a seed), and 97%
+    Most candidate slots are empty (on 4096 random study designs with stops 0.40/0.35, 3.8 of 17 hold a seed), and 97%
     of the seeds are converged by the scans' refinement; under ``vmap`` every slot would cost a
     Newton polish and an evaluation. Here the batch's seeds that need Newton
     (:func:`~gripdesign._equilibrium.needs_polish`) are polished in passes of batch/8 lanes,
