@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._design import Design, is_symmetric, normalize, validate
+from ._geometry import link_lengths
 from ._equilibrium import (
     CANDIDATE_NOT_CONVERGED,
     CANDIDATE_OK,
@@ -31,6 +32,25 @@ from ._equilibrium import (
 )
 
 
+#: Contact margin (units of r1) below which a held grasp is ``fragile``: a contact this close to
+#: an end of its link sits in the pole window of MODEL.md section 10 (f ~ 1/c, Q_k 10^2-10^5
+#: times the ordinary value, a radius window of ~1e-3). The value is chosen from the evidence
+#: of ``benchmarks/fragile_evidence.py`` (MuJoCo acquisition and P(grasp) under a 0.05 radius
+#: tolerance by margin bin; ``docs/findings.md``, "Fragile grasps").
+FRAGILE_MARGIN = 0.25
+
+
+def link_end_distances(contact_lengths, design: Design):
+    """(..., 4, 2) distance of each contact to the two ends of its link: (c_i, l_i - c_i), units of r1."""
+    c = contact_lengths
+    return jnp.stack([c, link_lengths(design) - c], axis=-1)
+
+
+def is_fragile(contact_margin, held, threshold=FRAGILE_MARGIN):
+    """A held grasp whose contact margin is below ``threshold`` (units of r1); never True where not held."""
+    return held & (jnp.nan_to_num(contact_margin, nan=-1.0) < threshold)
+
+
 class Analysis(NamedTuple):
     """Grasp of one (design, radius), or a batch of them (leading axes = the broadcast input shape).
 
@@ -48,6 +68,11 @@ class Analysis(NamedTuple):
     holding_force    (4,) holding force for +x, -x, +y and min over directions (0 unless immobilized)
     potential        V of the grasp, units of T r1
     fingers_collide  the two fingers' links overlap in the grasp
+    link_end_distances  (4, 2) distance of each contact to the two ends of its link,
+                     (c_i, l_i - c_i), units of r1
+    contact_margin   the grasp's contact margin: the smallest of ``link_end_distances``
+    fragile          the grasp is held, but within :data:`FRAGILE_MARGIN` of a link end
+                     (see :func:`is_fragile`; NaN-free, False when failed)
     selected         index of the chosen candidate in ``equilibria``
     equilibria       every candidate (see :class:`Equilibria`); ``equilibria.unique`` marks
                      the distinct stable ones
@@ -67,6 +92,9 @@ class Analysis(NamedTuple):
     holding_force: jnp.ndarray
     potential: jnp.ndarray
     fingers_collide: jnp.ndarray
+    link_end_distances: jnp.ndarray
+    contact_margin: jnp.ndarray
+    fragile: jnp.ndarray
     selected: jnp.ndarray
     equilibria: Equilibria
 
@@ -93,10 +121,10 @@ def analyze_point(design: Design, radius, options: SolverOptions = SolverOptions
     For fingers that are not mirror images pass ``options`` with ``asymmetric=True``
     (``analyze`` does this itself for concrete designs).
     """
-    return _pack(equilibria(design, radius, options), radius)
+    return _pack(equilibria(design, radius, options), radius, design)
 
 
-def _pack(eq: Equilibria, radius) -> Analysis:
+def _pack(eq: Equilibria, radius, design: Design) -> Analysis:
     """The grasp of one configuration from its candidates (see :func:`select`)."""
     idx, found = select(eq, radius)
     pick = jax.tree_util.tree_map(lambda a: a[idx], eq)
@@ -115,6 +143,8 @@ def _pack(eq: Equilibria, radius) -> Analysis:
         jnp.where(any_unconverged, NOT_CONVERGED, jnp.where(any_converged, CONVERGED, INVALID)),
     ).astype(jnp.int32)
     outcome = jnp.where(found, pick.outcome, FAILED).astype(jnp.int32)
+    ends = keep(link_end_distances(pick.contact_lengths, design))
+    margin = jnp.min(ends)
     return Analysis(
         outcome=outcome,
         status=status,
@@ -130,6 +160,9 @@ def _pack(eq: Equilibria, radius) -> Analysis:
         holding_force=jnp.where(found, pick.holding_force, 0.0),
         potential=keep(pick.potential),
         fingers_collide=found & pick.fingers_collide,
+        link_end_distances=ends,
+        contact_margin=margin,
+        fragile=is_fragile(margin, found),
         selected=jnp.where(found, idx, -1).astype(jnp.int32),
         equilibria=eq,
     )
@@ -205,7 +238,7 @@ def _analyze_compact(design: Design, radius, options: SolverOptions) -> Analysis
     out = _compacted(lambda take, valid: jax.vmap(lane)(pos_f[take], code_f[take], valid, owner[take]), present_f, n, out, lanes)
     eq = jax.tree_util.tree_map(lambda a: a.reshape((n, slots) + a.shape[1:]), out)
     eq = jax.vmap(mark_unique)(eq, radius)
-    return jax.vmap(_pack)(eq, radius)
+    return jax.vmap(_pack)(eq, radius, design)
 
 
 @functools.partial(jax.jit, static_argnames=("options", "compact"))

@@ -4,19 +4,27 @@ Objectives (all maximized, all differentiable through the implicit differentiati
 of the equilibria in :mod:`gripdesign._equilibrium`):
 
 ``max-radius``
-    the largest graspable object radius $r^*(\xi)$ of a design $\xi$. A grasp margin
+    the top $r^*(\xi)$ of the contiguous range of object radii held from the smallest radius of
+    interest $r_{min}$ (``--r-range MIN MAX``, default 4 17): every radius in $[r_{min}, r^*]$ is
+    grasped, so an island of grasps above a gap does not count. A grasp margin
     $m(r;\xi)$ (:func:`grasp_margin`) is positive exactly where a stable equilibrium
     exists: per candidate equilibrium it is the smallest of the real contact forces,
-    the contact-length slacks $c_i/l_i$ and $1-c_i/l_i$, the multipliers of the
+    the contact-length slacks $(c_i - e)/l_i$ and $(l_i - c_i - e)/l_i$, the multipliers of the
     active constraints, the slacks of the inactive ones and the stability margin
     (smallest curvature of the Lagrangian on the free directions; it vanishes at the
-    fold of the equilibrium branch), and $m$ is the largest over the candidates.
-    $r^*$ is found by a scan over radius (the graspable set need not be an interval:
-    the *largest* grasped radius is kept) followed by bisection on the sign of $m$,
-    and differentiated implicitly, $\mathrm{d}r^*/\mathrm{d}\xi = -m_\xi/m_r$, with the
-    candidate that defines $r^*$ held fixed. At a fold $m \sim \sqrt{r^* - r}$, so the
+    fold of the equilibrium branch), and $m$ is the largest over the candidates. $e$ is the
+    end margin: ``FRAGILE_MARGIN`` by default, so that a *fragile* grasp (a contact within
+    $e$ of a link end, the pole window of MODEL.md section 10) counts as a failure; 0 with
+    ``include_fragile``. $r^*$ is the first sign change of $m$ above $r_{min}$ on a radius scan,
+    refined by bracketing, and differentiated implicitly, $\mathrm{d}r^*/\mathrm{d}\xi = -m_\xi/m_r$,
+    with the candidate that defines $r^*$ held fixed. At a fold $m \sim \sqrt{r^* - r}$, so the
     ratio is evaluated at $r^*-\delta$ and $r^*-4\delta$ and extrapolated in
-    $\sqrt\delta$ (exact to first order for both folds and linear crossings).
+    $\sqrt\delta$ (exact to first order for both folds and linear crossings). A gap narrower
+    than the scan step is invisible to the scan: :func:`optimize` checks every start's best
+    design on a 0.01 radius grid and reports the verified value.
+``max-radius-any``
+    the largest radius grasped anywhere in the window (islands above gaps included; the
+    ``max-radius`` of gripdesign before issue #13), same margin, scan and derivative.
 ``stiffness``
     $Q_k = \det K_g$ of the selected grasp, averaged over one or more radii
     (``log=True``: $\log Q_k$).
@@ -50,7 +58,9 @@ of the equilibria in :mod:`gripdesign._equilibrium`):
 A weighted sum of objectives is accepted everywhere an objective is (``"max-radius:1,
 stiffness:10"``). Where a design does not grasp, ``stiffness`` and ``holding`` are
 replaced by ``penalty * m`` (negative, with the margin's gradient pointing back to the
-feasible set).
+feasible set). Every objective treats a fragile grasp as a failure unless ``include_fragile``
+(``--include-fragile``): without that, ``stiffness`` would climb into the pole windows, where
+Q_k is 10^2-10^5 times the ordinary value.
 
 The optimizer (:func:`optimize`) works on the box-normalized variables
 $u = (x - lo)/(hi - lo) \in [0, 1]$, runs an optax optimizer (Adam by default) on
@@ -73,24 +83,27 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._analyze import analyze_point
+from ._analyze import FRAGILE_MARGIN, analyze, analyze_point, is_fragile
 from ._design import PROFILE_RANGE, RIGHT_FIELDS, Design, normalize, validate
 from ._equilibrium import (
     _ACTIVE,
     _N_ACTIVE,
     CANDIDATE_EMPTY,
     CANDIDATE_OK,
+    FAILED,
+    IMMOBILIZED,
     SolverOptions,
     _tolerances,
     equilibria,
 )
 from ._geometry import link_lengths
+from ._metrics import VERIFY_STEP, longest_run_length, verification_to_dict, verify_many
 from ._robust import Tolerance, draws, parse_tolerance, perturb
 
 #: Design fields that may be varied.
 VARIABLES = ("base", "rho", "stop_left", "stop_right", "l1", "l2", "thickness", "k_a", "k_b", "rho_slope") + RIGHT_FIELDS
 #: Objective names.
-OBJECTIVES = ("max-radius", "stiffness", "holding", "immobilized-range", "grasp-range", "mean-log-qk", "robust-success", "robust-immobilized")
+OBJECTIVES = ("max-radius", "max-radius-any", "stiffness", "holding", "immobilized-range", "grasp-range", "mean-log-qk", "robust-success", "robust-immobilized")
 #: Grasp models (``--model``) and the objectives each supports.
 MODELS = ("study", "complete")
 COMPLETE_OBJECTIVES = ("stiffness",)
@@ -135,12 +148,14 @@ def _chunked(fn, designs: Design, *args):
 # ----------------------------------------------------------------------------- margins
 
 
-def candidate_margins(eq, design: Design, radius):
+def candidate_margins(eq, design: Design, radius, end_margin=0.0):
     """Grasp margin of every candidate (n,): > 0 exactly where the candidate is a stable equilibrium.
 
-    The smallest of: real contact forces, c_i / l_i, 1 - c_i / l_i, the multipliers of the
-    active constraints, the slacks of the inactive (existing) constraints, the stability
-    margin. Candidates that did not converge get ``-1`` (no gradient).
+    The smallest of: real contact forces, (c_i - e) / l_i, (l_i - c_i - e) / l_i, the multipliers
+    of the active constraints, the slacks of the inactive (existing) constraints, the stability
+    margin. ``e = end_margin`` (units of r1): 0 counts every grasp; ``FRAGILE_MARGIN`` makes the
+    margin positive only where the grasp is also not ``fragile`` (every contact at least ``e`` from
+    both ends of its link). Candidates that did not converge get ``-1`` (no gradient).
     """
     residual_tol, _ = _tolerances(radius.dtype)
     # a converged, feasible candidate of the search (status ok) counts as converged even where its residual sits
@@ -148,7 +163,9 @@ def candidate_margins(eq, design: Design, radius):
     conv = (eq.status == CANDIDATE_OK) | (
         (eq.status != CANDIDATE_EMPTY) & (eq.residual < residual_tol * (1 + radius)) & jnp.isfinite(eq.residual)
     )
-    c = eq.contact_lengths / link_lengths(design)
+    lengths = link_lengths(design)
+    c = (eq.contact_lengths - end_margin) / lengths
+    c_far = (lengths - eq.contact_lengths - end_margin) / lengths
     active = jnp.asarray(_ACTIVE)[eq.active_set]  # (n, 3): palm, left, right
     lam = jnp.concatenate([eq.palm_force[:, None], eq.stop_torques], axis=1)
     g = jnp.stack(
@@ -163,7 +180,7 @@ def candidate_margins(eq, design: Design, radius):
     big = jnp.asarray(1e3, radius.dtype)
     con = jnp.where(active, lam, jnp.where(has[None, :], g, big))
     parts = jnp.concatenate(
-        [eq.contact_forces, c, 1 - c, con, eq.stability_margin[:, None]],
+        [eq.contact_forces, c, c_far, con, eq.stability_margin[:, None]],
         axis=1,
     )
     parts = jnp.where(jnp.isfinite(parts), parts, -big)
@@ -171,19 +188,19 @@ def candidate_margins(eq, design: Design, radius):
     return jnp.where(conv, m, _NO_GRASP)
 
 
-def grasp_margin(design: Design, radius, options: SolverOptions = SolverOptions(), vertex_only=False):
-    """(m, index): the largest candidate margin and the candidate that attains it (one point)."""
+def grasp_margin(design: Design, radius, options: SolverOptions = SolverOptions(), vertex_only=False, end_margin=0.0):
+    """(m, index): the largest candidate margin and the candidate that attains it (one point); see :func:`candidate_margins`."""
     eq = equilibria(design, radius, options)
-    m = candidate_margins(eq, design, radius)
+    m = candidate_margins(eq, design, radius, end_margin)
     if vertex_only:
         m = jnp.where(jnp.asarray(_N_ACTIVE)[eq.active_set] == 2, m, _NO_GRASP)
     k = jnp.argmax(jax.lax.stop_gradient(m))
     return m[k], k
 
 
-def _margin_of(design, radius, k, options, vertex_only=False):
+def _margin_of(design, radius, k, options, vertex_only=False, end_margin=0.0):
     eq = equilibria(design, radius, options)
-    m = candidate_margins(eq, design, radius)
+    m = candidate_margins(eq, design, radius, end_margin)
     if vertex_only:
         m = jnp.where(jnp.asarray(_N_ACTIVE)[eq.active_set] == 2, m, _NO_GRASP)
     return m[k]
@@ -200,30 +217,31 @@ class RadiusSearch(NamedTuple):
     ``rounds`` rounds shrink it by ``(n_scan + 1) ** rounds``.
     """
 
-    r_min: float = 2.0
+    r_min: float = 4.0  # the smallest radius of interest (the study's): max-radius is the top of the range held from here
     r_max: float = 17.0
-    n_scan: int = 61  # step 0.25 on [2, 17]
+    n_scan: int = 53  # step 0.25 on [4, 17]
     rounds: int = 4  # 0.25 / 62**4: r* to ~2e-8
     delta: float = 1e-6  # relative offset below r* at which the implicit derivative is taken
+    end_margin: float = 0.0  # contact margin a grasp must keep (FRAGILE_MARGIN: fragile grasps count as failed)
 
 
 @functools.lru_cache(maxsize=None)
-def _margin_batch_fn(options: SolverOptions):
+def _margin_batch_fn(options: SolverOptions, end_margin: float = 0.0):
     """jit: margins (S, n) of designs (S,) at radii (S, n)."""
-    one = lambda d, r: grasp_margin(d, r, options)[0]  # noqa: E731
+    one = lambda d, r: grasp_margin(d, r, options, end_margin=end_margin)[0]  # noqa: E731
     return jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, 0)))
 
 
 @functools.lru_cache(maxsize=None)
-def _margin_ratio_fn(options: SolverOptions):
+def _margin_ratio_fn(options: SolverOptions, end_margin: float = 0.0):
     """jit: for designs (S,) and radii (S, 2): margins (S, 2) and -dm/d(design) / (dm/dr) (Design of (S, 2))."""
 
     def one(d, r):
-        m, k = grasp_margin(d, r, options)
+        m, k = grasp_margin(d, r, options, end_margin=end_margin)
         k = jax.lax.stop_gradient(k)
 
         def f(d_, r_):
-            return _margin_of(d_, r_, k, options)
+            return _margin_of(d_, r_, k, options, end_margin=end_margin)
 
         # forward mode: one jvp per design field and one for the radius
         leaves, tree = jax.tree_util.tree_flatten(d)
@@ -246,17 +264,18 @@ def _margin_ratio_fn(options: SolverOptions):
     return jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, 0)))
 
 
-def max_radius(designs: Design, search: RadiusSearch = RadiusSearch(), options: SolverOptions = SolverOptions()):
-    """Largest grasped radius r* of a batch of normalized designs (fields of shape (S,)) and d r*/d design.
+def max_radius_any(designs: Design, search: RadiusSearch = RadiusSearch(), options: SolverOptions = SolverOptions()):
+    """Largest radius r* grasped anywhere in the window (``max-radius-any``), and d r*/d design.
 
-    Returns (r* (S,), gradient (a Design of (S,) arrays), found (S,)). Where no scanned radius
-    is grasped, r* = r_min and the gradient is 0; where the largest scanned radius grasps,
-    r* = r_max (gradient 0).
+    The graspable set need not be an interval: this is its supremum, islands above a gap
+    included. Returns (r* (S,), gradient (a Design of (S,) arrays), found (S,)) for a batch of
+    normalized designs (fields of shape (S,)). Where no scanned radius is grasped, r* = r_min
+    and the gradient is 0; where the largest scanned radius grasps, r* = r_max (gradient 0).
     """
     designs = jax.tree_util.tree_map(lambda x: jnp.atleast_1d(jnp.asarray(x, jnp.float64)), designs)
     s = int(designs.base.shape[0])
     n = search.n_scan
-    margins = _margin_batch_fn(options)
+    margins = _margin_batch_fn(options, search.end_margin)
     radii = np.linspace(search.r_min, search.r_max, n)
     m = _chunked(margins, designs, np.ascontiguousarray(np.broadcast_to(radii, (s, n))))
     ok = m > 0
@@ -278,7 +297,7 @@ def max_radius(designs: Design, search: RadiusSearch = RadiusSearch(), options: 
     scale = np.maximum(root, 1.0)
     r12 = np.stack([root - search.delta * scale, root - 4 * search.delta * scale], axis=1)
     # reuse the (S, n) compiled shape of nothing else: a separate (S, 2) function
-    _, ratio, good = _chunked(_margin_ratio_fn(options), designs, r12)
+    _, ratio, good = _chunked(_margin_ratio_fn(options, search.end_margin), designs, r12)
     good = np.asarray(good)
     use = found & ~at_top
 
@@ -305,10 +324,20 @@ def _extrapolated(ratio, good):
     return jax.tree_util.tree_map(combine, ratio)
 
 
-def _longest_run(ok):
-    """Per row of ``ok`` (S, n): first and last index of the longest run of True (the first such run); -1 where none."""
+def _longest_run(ok, run: str = "longest"):
+    """Per row of ``ok`` (S, n): first and last index of a run of True; -1 where none.
+
+    ``run="longest"``: the longest run (the first such run); ``run="first"``: the run that starts
+    at index 0 (none where ``ok[:, 0]`` is False).
+    """
     s, n = ok.shape
     first, last = np.full(s, -1), np.full(s, -1)
+    if run == "first":
+        for k in range(s):
+            if ok[k, 0]:
+                fails = np.flatnonzero(~ok[k])
+                first[k], last[k] = 0, (fails[0] - 1 if fails.size else n - 1)
+        return first, last
     for k in range(s):
         best, start = 0, None
         for i in range(n + 1):
@@ -337,7 +366,7 @@ class GraspInterval(NamedTuple):
     found: np.ndarray
 
 
-def grasp_interval(designs: Design, search: RadiusSearch = RadiusSearch(), options: SolverOptions = SolverOptions()) -> GraspInterval:
+def grasp_interval(designs: Design, search: RadiusSearch = RadiusSearch(), options: SolverOptions = SolverOptions(), run: str = "longest") -> GraspInterval:
     r"""Longest interval $[r_{lo}, r_{hi}]$ of grasped radii in $[r_{min}, r_{max}]$ and d(r_hi - r_lo)/d design.
 
     The radius scan of :func:`max_radius` marks the grasped scan points; the longest run of
@@ -347,14 +376,15 @@ def grasp_interval(designs: Design, search: RadiusSearch = RadiusSearch(), optio
     batch for both ends of every design, in the compiled shape of the scan). Its derivative
     is $-m_\xi/m_r$ on the grasped side of the root, extrapolated in $\sqrt\delta$ like $r^*$.
     Radii in units of r1. ``designs`` may be one design (scalar fields, None allowed) or a batch.
+    ``run="first"``: the interval that starts at r_min instead of the longest (see :func:`max_radius`).
     """
     designs = jax.tree_util.tree_map(lambda x: jnp.atleast_1d(jnp.asarray(x, jnp.float64)), normalize(designs, jnp.float64))
     s = int(designs.base.shape[0])
     n = search.n_scan
-    margins = _margin_batch_fn(options)
+    margins = _margin_batch_fn(options, search.end_margin)
     radii = np.linspace(search.r_min, search.r_max, n)
     ok = _chunked(margins, designs, np.ascontiguousarray(np.broadcast_to(radii, (s, n)))) > 0
-    first, last = _longest_run(ok)
+    first, last = _longest_run(ok, run)
     found = first >= 0
     lower_in = found & (first > 0)  # the run starts inside the window: r_lo is a root
     upper_in = found & (last < n - 1)
@@ -384,7 +414,7 @@ def grasp_interval(designs: Design, search: RadiusSearch = RadiusSearch(), optio
     step = search.delta * np.maximum(root, 1.0)
     sign = np.where(upper, -1.0, 1.0)  # the derivative is taken on the grasped side of each root
     r12 = np.stack([root + sign * step, root + 4 * sign * step], axis=1)
-    _, ratio, good = _chunked(_margin_ratio_fn(options), both, r12)
+    _, ratio, good = _chunked(_margin_ratio_fn(options, search.end_margin), both, r12)
     use = np.concatenate([lower_in, upper_in])
     g = jax.tree_util.tree_map(lambda x: np.where(use, x, 0.0), _extrapolated(ratio, good))
     grad = jax.tree_util.tree_map(lambda x: jnp.asarray(x[s:] - x[:s]), g)
@@ -394,14 +424,33 @@ def grasp_interval(designs: Design, search: RadiusSearch = RadiusSearch(), optio
     return GraspInterval(length=length, r_lo=r_lo, r_hi=r_hi, gradient=grad, found=found)
 
 
+def max_radius(designs: Design, search: RadiusSearch = RadiusSearch(), options: SolverOptions = SolverOptions()):
+    r"""Top r* of the contiguous graspable range that starts at ``search.r_min`` (``max-radius``), and d r*/d design.
+
+    Every radius in [r_min, r*] is grasped on the scan, and r* is the first failure above r_min,
+    refined and differentiated like the upper end of :func:`grasp_interval` (``run="first"``):
+    an island above a gap does not count (that is :func:`max_radius_any`). With
+    ``search.end_margin = FRAGILE_MARGIN`` (the default of the objectives) fragile grasps count as
+    failures. Returns (r* (S,), gradient (a Design of (S,) arrays), found (S,)); where r_min
+    itself is not grasped, r* = r_min, gradient 0, found False.
+    """
+    res = grasp_interval(designs, search, options, run="first")
+    value = np.where(res.found, res.r_hi, search.r_min)
+    return jnp.asarray(value), res.gradient, res.found
+
+
 # ----------------------------------------------------------------------------- point objectives
 
 
-def _point_values(design, radius, options, penalty, log, log_floor):
-    """(stiffness, holding, log-Q_k) scores of one design at one radius, from one analysis."""
+def _point_values(design, radius, options, penalty, log, log_floor, end_margin=0.0):
+    """(stiffness, holding, log-Q_k) scores of one design at one radius, from one analysis.
+
+    With ``end_margin`` > 0 a grasp whose contact margin is below it counts as failed (the
+    margin penalty of the end-margin-shifted :func:`candidate_margins` points back to it).
+    """
     a = analyze_point(design, radius, options)
-    found = a.outcome != 4
-    m0 = jnp.max(candidate_margins(a.equilibria, design, radius))
+    found = (a.outcome != FAILED) & ~is_fragile(a.contact_margin, a.outcome != FAILED, end_margin)
+    m0 = jnp.max(candidate_margins(a.equilibria, design, radius, end_margin))
     q = a.Q_k
     pos = found & (q > 0)
     log_q = jnp.log(jnp.where(pos, q, 1.0))
@@ -411,8 +460,8 @@ def _point_values(design, radius, options, penalty, log, log_floor):
     stiff = jnp.where(good, jnp.where(good, qs, 0.0), penalty * jnp.minimum(m0, 0.0))
     # holding
     h = a.holding_force[3]
-    good_h = found & (a.outcome == 3) & jnp.isfinite(h)
-    m_h = jnp.where(found & (a.outcome != 3), jnp.minimum(m0, 0.0) - 1e-3, m0)
+    good_h = found & (a.outcome == IMMOBILIZED) & jnp.isfinite(h)
+    m_h = jnp.where(found & (a.outcome != IMMOBILIZED), jnp.minimum(m0, 0.0) - 1e-3, m0)
     hold = jnp.where(good_h, jnp.where(good_h, h, 0.0), penalty * jnp.minimum(m_h, 0.0))
     # log Q_k, floored; a failure scores the floor plus the margin penalty
     good_l = pos & jnp.isfinite(log_q)
@@ -420,9 +469,9 @@ def _point_values(design, radius, options, penalty, log, log_floor):
     return jnp.stack([stiff, hold, logq])
 
 
-def _range_value(design, radii, options, tau):
+def _range_value(design, radii, options, tau, end_margin=0.0):
     def one(r):
-        m, _ = grasp_margin(design, r, options, vertex_only=True)
+        m, _ = grasp_margin(design, r, options, vertex_only=True, end_margin=end_margin)
         return jax.nn.sigmoid(m / tau)
 
     s = jax.vmap(one)(radii)
@@ -430,21 +479,21 @@ def _range_value(design, radii, options, tau):
     return jnp.sum(s) * dr
 
 
-def _robust_value(design, radii, z, tol, per_finger, options, tau, vertex_only):
+def _robust_value(design, radii, z, tol, per_finger, options, tau, vertex_only, end_margin=0.0):
     r"""Mean over radii and fixed draws z (M, k) of sigma(m(perturbed design, perturbed radius) / tau)."""
 
     def one(r, zi):
         d, rr = perturb(design, r, tol, zi, per_finger)
-        m, _ = grasp_margin(d, rr, options, vertex_only=vertex_only)
+        m, _ = grasp_margin(d, rr, options, vertex_only=vertex_only, end_margin=end_margin)
         return jax.nn.sigmoid(m / tau)
 
     return jnp.mean(jax.vmap(lambda r: jax.vmap(lambda zi: one(r, zi))(z))(radii))
 
 
 @functools.lru_cache(maxsize=None)
-def _robust_objective_fn(options: SolverOptions, tol: Tolerance, per_finger: bool, tau: float, vertex_only: bool):
+def _robust_objective_fn(options: SolverOptions, tol: Tolerance, per_finger: bool, tau: float, vertex_only: bool, end_margin: float = 0.0):
     """jit: robust-success (robust-immobilized) value (S,) and gradient for designs (S,), radii (n,), draws (M, k)."""
-    f = lambda d, rr, z: _robust_value(d, rr, z, tol, per_finger, options, tau, vertex_only)  # noqa: E731
+    f = lambda d, rr, z: _robust_value(d, rr, z, tol, per_finger, options, tau, vertex_only, end_margin)  # noqa: E731
     return jax.jit(jax.vmap(jax.value_and_grad(f), in_axes=(0, None, None)))
 
 
@@ -473,6 +522,8 @@ class Objective(NamedTuple):
     per_finger  independent errors per finger (see :func:`gripdesign._robust.perturb`)
     model       "study" (MODEL.md sections 2-6) or "complete" (section 9: the grasp is the end of
                 the closing from :func:`gripdesign._complete.default_start`; ``stiffness`` only)
+    include_fragile  count ``fragile`` grasps (a contact within ``FRAGILE_MARGIN`` of a link end)
+                as grasped; default False: every objective treats them as failures
     """
 
     terms: tuple = (("max-radius", 1.0),)
@@ -490,6 +541,12 @@ class Objective(NamedTuple):
     seed: int = 0
     per_finger: bool = True
     model: str = "study"
+    include_fragile: bool = False
+
+    @property
+    def end_margin(self) -> float:
+        """Contact margin a grasp must keep to count (0 with ``include_fragile``)."""
+        return 0.0 if self.include_fragile else float(FRAGILE_MARGIN)
 
 
 def parse_objective(spec: str) -> tuple:
@@ -513,7 +570,7 @@ def parse_objective(spec: str) -> tuple:
 
 
 @functools.lru_cache(maxsize=None)
-def _point_objective_fn(options: SolverOptions, penalty: float, log: bool, log_floor: float):
+def _point_objective_fn(options: SolverOptions, penalty: float, log: bool, log_floor: float, end_margin: float = 0.0):
     """jit: (stiffness, holding, mean-log-qk) values (S, 3) and gradients (Design of (S, 3)) for designs (S,) and radii (n,).
 
     The point objectives come out of one compiled function (XLA compiles of the equilibrium
@@ -521,7 +578,7 @@ def _point_objective_fn(options: SolverOptions, penalty: float, log: bool, log_f
     """
 
     def f(d, rr):
-        return jnp.mean(jax.vmap(lambda r: _point_values(d, r, options, penalty, log, log_floor))(rr), axis=0)
+        return jnp.mean(jax.vmap(lambda r: _point_values(d, r, options, penalty, log, log_floor, end_margin))(rr), axis=0)
 
     def value_and_jac(d, rr):
         return f(d, rr), jax.jacrev(f)(d, rr)
@@ -530,9 +587,9 @@ def _point_objective_fn(options: SolverOptions, penalty: float, log: bool, log_f
 
 
 @functools.lru_cache(maxsize=None)
-def _range_objective_fn(options: SolverOptions, tau: float):
+def _range_objective_fn(options: SolverOptions, tau: float, end_margin: float = 0.0):
     """jit: ``immobilized-range`` value (S,) and gradient for designs (S,) and a radius grid (n,)."""
-    return jax.jit(jax.vmap(jax.value_and_grad(lambda d, rr: _range_value(d, rr, options, tau)), in_axes=(0, None)))
+    return jax.jit(jax.vmap(jax.value_and_grad(lambda d, rr: _range_value(d, rr, options, tau, end_margin)), in_axes=(0, None)))
 
 
 def _complete_point_value(design, radius, options: SolverOptions, log: bool, log_floor: float):
@@ -593,31 +650,35 @@ def evaluate(designs: Design, objective: Objective):
     designs = jax.tree_util.tree_map(lambda x: jnp.atleast_1d(jnp.asarray(x, jnp.float64)), designs)
     total = jnp.zeros_like(designs.base)
     grad = jax.tree_util.tree_map(jnp.zeros_like, designs)
+    end = objective.end_margin
+    search = objective.search._replace(end_margin=end)
     for name, w in objective.terms:
         if objective.model == "complete":  # check_model: stiffness only
             rr = jnp.asarray(objective.radii, jnp.float64)
             fn = _complete_objective_fn(objective.options, bool(objective.log), float(objective.log_floor))
             v, g = _chunked(lambda d, fn=fn, rr=rr: fn(d, rr), designs)
         elif name == "max-radius":
-            v, g, _ = max_radius(designs, objective.search, objective.options)
+            v, g, _ = max_radius(designs, search, objective.options)
+        elif name == "max-radius-any":
+            v, g, _ = max_radius_any(designs, search, objective.options)
         elif name == "grasp-range":
-            res = grasp_interval(designs, objective.search, objective.options)
+            res = grasp_interval(designs, search, objective.options)
             v, g = jnp.asarray(res.length), res.gradient
         elif name in ("robust-success", "robust-immobilized"):
             rr = jnp.asarray(objective.radii, jnp.float64)
             z = draws(jax.random.PRNGKey(int(objective.seed)), (int(objective.samples),), objective.per_finger)
-            fn = _robust_objective_fn(objective.options, objective.tol, bool(objective.per_finger), float(objective.tau), name == "robust-immobilized")
+            fn = _robust_objective_fn(objective.options, objective.tol, bool(objective.per_finger), float(objective.tau), name == "robust-immobilized", end)
             v, g = _chunked(lambda d, fn=fn, rr=rr, z=z: fn(d, rr, z), designs)
         else:
             if name == "immobilized-range":
                 a, b, n = objective.range_radii
                 rr = jnp.linspace(a, b, int(n))
-                fn = _range_objective_fn(objective.options, objective.tau)
+                fn = _range_objective_fn(objective.options, objective.tau, end)
                 v, g = _chunked(lambda d, fn=fn, rr=rr: fn(d, rr), designs)
             else:
                 nodes = dist_nodes(objective.dist) if name == "mean-log-qk" else objective.radii
                 rr = jnp.asarray(nodes, jnp.float64)
-                fn = _point_objective_fn(objective.options, objective.penalty, objective.log, float(objective.log_floor))
+                fn = _point_objective_fn(objective.options, objective.penalty, objective.log, float(objective.log_floor), end)
                 col = ("stiffness", "holding", "mean-log-qk").index(name)
                 v, g = _chunked(lambda d, fn=fn, rr=rr: fn(d, rr), designs)
                 v = v[:, col]
@@ -643,6 +704,8 @@ class OptimizeResult(NamedTuple):
     converged   every start met the convergence test before the step limit
     steps       number of steps taken
     model       the grasp model ("study" or "complete")
+    verification  dense radius check of the design (:func:`gripdesign._metrics.verification_to_dict`,
+                plus ``verified_value`` for the radius objectives), None if not run
     """
 
     objective: str
@@ -657,6 +720,7 @@ class OptimizeResult(NamedTuple):
     converged: bool
     steps: int
     model: str = "study"
+    verification: dict | None = None
 
 
 def parse_bounds(items, vary) -> dict:
@@ -804,6 +868,8 @@ def optimize(
     robust_seed: int = 0,
     per_finger: bool = True,
     model: str = "study",
+    include_fragile: bool = False,
+    verify_step: float = VERIFY_STEP,
     seed: int = 0,
     init=None,
     gtol: float = 1e-4,
@@ -827,6 +893,12 @@ def optimize(
     backtrack   undo a step whose objective drops by more than ``drop`` (relative) and halve
                 that start's step (cliffs of max-radius); the step recovers by 1.25x per good step
     progress    callable(step, best, grad_norm) called after every step (the CLI prints to stderr)
+    include_fragile  count grasps within ``FRAGILE_MARGIN`` of a link end (default: they fail)
+    verify_step every start's best design is checked on a dense radius grid of this step over the
+                search window (:func:`gripdesign._metrics.verify_many`; 0: no check). For the radius
+                objectives (``max-radius``, ``max-radius-any``, ``grasp-range`` alone) the design
+                reported is the start whose *verified* value is best, so a gap narrower than the
+                scan step cannot make an optimum
     model       "study" or "complete" (MODEL.md section 9; objective ``stiffness`` only, see
                 :func:`_complete_point_value`)
     dist, log_floor     radius distribution (a, b, n) and log Q_k floor of ``mean-log-qk``
@@ -897,13 +969,17 @@ def optimize(
         seed=int(robust_seed),
         per_finger=bool(per_finger),
         model=model,
+        include_fragile=bool(include_fragile),
     )
+    if not (isinstance(verify_step, (int, float)) and math.isfinite(verify_step) and verify_step >= 0):
+        raise ValueError(f"invalid verify-step: must be a finite number >= 0 (got {verify_step!r})")
     opt, update = _update_fn(optimizer, float(learning_rate), int(steps), float(decay))
     lo, hi = np.asarray(lo), np.asarray(hi)
     u = jnp.asarray(u0, dtype=jnp.float64)
     state = jax.vmap(opt.init)(u)
     n = u.shape[0]
     best_v, best_u, best_g = -np.inf, np.asarray(u[0]), np.zeros(len(vary))
+    start_v, start_u, start_g = np.full(n, -np.inf), np.asarray(u).copy(), np.zeros((n, len(vary)))
     history, grad_norm, values = [], [], []
     calm = np.zeros(n, dtype=int)
     scale = np.ones(n)
@@ -931,6 +1007,10 @@ def optimize(
         i = int(np.argmax(v))
         if v[i] > best_v:
             best_v, best_u, best_g = float(v[i]), u_now[i], gu[i]
+        better = v > start_v
+        start_v = np.where(better, v, start_v)
+        start_u = np.where(better[:, None], u_now, start_u)
+        start_g = np.where(better[:, None], gu, start_g)
         if k == steps:  # the last iterate is scored, not updated
             break
         values.append(v)
@@ -948,6 +1028,11 @@ def optimize(
             break
         keep_u, keep_state, keep_v, keep_g = u_now, state, v, gu
         u, state = update(u, state, jnp.asarray(gu), jnp.asarray(scale)[:, None])
+    verification = None
+    if verify_step > 0 and model == "study":
+        best_v, best_u, best_g, verification = _verified_best(
+            obj, design, vary, lo, hi, start_v, start_u, start_g, (best_v, best_u, best_g), float(verify_step)
+        )
     v_best, g_best = best_v, best_g[None]
     x_best = np.asarray(lo) + best_u * np.asarray(hi - lo)
     g_x = np.asarray(g_best)[0] / np.asarray(hi - lo)
@@ -969,7 +1054,41 @@ def optimize(
         final=np.asarray(lo) + np.asarray(u) * np.asarray(hi - lo),
         converged=converged,
         steps=done,
+        verification=verification,
     )
+
+
+#: Objectives whose value a dense radius check measures directly: (verified value of a Verification).
+_VERIFIED = {
+    "max-radius": lambda v, frag: v.contiguous_max_radius if frag else v.contiguous_max_radius_robust,
+    "max-radius-any": lambda v, frag: v.max_radius_any if frag else float(np.max(v.radii[v.held & ~v.fragile], initial=np.nan)),
+    "grasp-range": lambda v, frag: longest_run_length(v, frag),
+}
+
+
+def _verified_best(obj: Objective, design, vary, lo, hi, start_v, start_u, start_g, best, step):
+    """Dense-check every start's best design; for a radius objective keep the one whose checked value is best.
+
+    Returns (value, u, gradient, verification dict of the kept design).
+    """
+    keep = np.flatnonzero(np.isfinite(start_v))
+    if keep.size == 0:
+        return (*best, None)
+    xs = lo + start_u[keep] * (hi - lo)
+    designs = [design._replace(**{nm: float(x[j]) for j, nm in enumerate(vary)}) for x in xs]
+    r_lo, r_hi = obj.search.r_min, obj.search.r_max
+    checks = verify_many(designs, r_lo, r_hi, step, options=obj.options)
+    name = obj.terms[0][0] if len(obj.terms) == 1 else None
+    if name in _VERIFIED:
+        scores = np.array([_VERIFIED[name](c, obj.include_fragile) for c in checks], dtype=float)
+        scores = np.where(np.isfinite(scores), scores, -np.inf)
+        k = int(np.argmax(scores))
+        d = verification_to_dict(checks[k])
+        d["verified_value"] = float(scores[k]) if np.isfinite(scores[k]) else None
+        d["verified_values"] = [float(x) if np.isfinite(x) else None for x in scores]
+        return float(start_v[keep[k]]), start_u[keep[k]], start_g[keep[k]], d
+    k = int(np.argmax(start_v[keep]))
+    return float(start_v[keep[k]]), start_u[keep[k]], start_g[keep[k]], verification_to_dict(checks[k])
 
 
 # ----------------------------------------------------------------------------- CLI
@@ -997,7 +1116,7 @@ def add_optimize_command(subparsers) -> None:
     p.add_argument("--ka", type=float, default=0.0)
     p.add_argument("--kb", type=float, default=0.0)
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
-    p.add_argument("--r-range", type=float, nargs=2, default=[2.0, 17.0], metavar=("MIN", "MAX"), help="radius range scanned by max-radius (default 2 17)")
+    p.add_argument("--r-range", type=float, nargs=2, default=[4.0, 17.0], metavar=("MIN", "MAX"), help="radius window of max-radius, max-radius-any and grasp-range, and of the dense check; max-radius is the top of the range held from MIN (default 4 17)")
     p.add_argument("--r-step", type=float, default=0.25, help="radius scan step of max-radius and grasp-range (default 0.25)")
     p.add_argument("--r-dist", type=float, nargs=3, default=[6.0, 10.0, 8], metavar=("LO", "HI", "N"), help="mean-log-qk: radius uniform on [LO, HI], N midpoint nodes (default 6 10 8)")
     p.add_argument("--log-floor", type=float, default=math.log(1e-4), help="mean-log-qk: floor of log Q_k, the score of a failed radius (default log 1e-4)")
@@ -1006,6 +1125,8 @@ def add_optimize_command(subparsers) -> None:
     p.add_argument("--robust-seed", type=int, default=0, help="robust-*: seed of the Monte-Carlo draws (default 0)")
     p.add_argument("--same-errors", action="store_true", help="robust-*: both fingers get the same errors (default: independent per finger)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--include-fragile", action="store_true", help="count fragile grasps (a contact within FRAGILE_MARGIN of a link end) as grasped")
+    p.add_argument("--verify-step", type=float, default=VERIFY_STEP, help="radius step of the dense check of every start's best design over --r-range (default 0.01; 0: off)")
     p.add_argument("--model", default="study", help="study (default) or complete (MODEL.md section 9: the grasp the closing reaches; objective stiffness only)")
     p.set_defaults(func=handler)
 
@@ -1046,6 +1167,8 @@ def handler(args) -> int:
         _make_optimizer(args.optimizer, 1.0)
         if not (math.isfinite(args.lr) and args.lr > 0):
             raise ValueError(f"invalid lr: must be a finite number > 0 (got {args.lr})")
+        if not (math.isfinite(args.verify_step) and args.verify_step >= 0):
+            raise ValueError(f"invalid verify-step: must be a finite number >= 0 (got {args.verify_step})")
         r_lo, r_hi = args.r_range
         if not (math.isfinite(r_lo) and math.isfinite(r_hi) and 0 < r_lo < r_hi):
             raise ValueError(f"invalid r-range: need 0 < MIN < MAX (got {r_lo} {r_hi})")
@@ -1079,6 +1202,8 @@ def handler(args) -> int:
             robust_seed=args.robust_seed,
             per_finger=not args.same_errors,
             model=model,
+            include_fragile=args.include_fragile,
+            verify_step=args.verify_step,
         )
     except ValueError as exc:
         print(f"gripdesign: error: {exc}", file=sys.stderr)
@@ -1105,6 +1230,7 @@ def result_to_dict(res: OptimizeResult) -> dict:
         "converged": bool(res.converged),
         "steps": res.steps,
         "model": res.model,
+        "verification": res.verification,
     }
 
 
@@ -1115,4 +1241,17 @@ def format_result(res: OptimizeResult) -> str:
     lines.append(f"steps        {res.steps} ({'converged' if res.converged else 'step limit reached'})")
     if res.history:
         lines.append(f"history      first {res.history[0]:.6g} -> last {res.history[-1]:.6g}")
+    v = res.verification
+    if v is not None:
+        head = f"verified     radius {v['r_min']:g} .. {v['r_max']:g} step {v['step']:g}"
+        if v.get("verified_value") is not None:
+            head += f": verified value {v['verified_value']:.4g}"
+        lines.append(head + f"; contiguous top {_fmt_r(v['contiguous_max_radius'])} (without fragile {_fmt_r(v['contiguous_max_radius_robust'])}), largest held {_fmt_r(v['max_radius_any'])}")
+        for iv in v["intervals"]:
+            m = "" if iv["min_margin"] is None else f"  min margin {iv['min_margin']:.3f}"
+            lines.append(f"             [{iv['lo']:6.2f}, {iv['hi']:6.2f}]  {iv['kind']}{m}")
     return "\n".join(lines)
+
+
+def _fmt_r(x):
+    return "none" if x is None else f"{x:.2f}"

@@ -44,7 +44,9 @@ def to_dict(result: Analysis) -> dict:
     Keys: outcome, position, theta, contact_forces, contact_lengths, stop_torques,
     palm_force, stiffness, Q_k, holding_force (null unless immobilized; an unbounded
     direction is null too), equilibria (the distinct stable equilibria, same keys),
-    converged; plus status, potential, fingers_collide, model ("study"), contact_mode
+    converged; plus status, potential, fingers_collide, link_end_distances ((c_i, l_i - c_i)
+    per contact), contact_margin (their smallest), fragile (held within
+    ``FRAGILE_MARGIN`` of a link end), model ("study"), contact_mode
     (e.g. "link1 + link2 + link3 + link4 + palm", null when failed), link_forces
     {link1..link4} and, per equilibrium, active_set, potential, contact_mode, link_forces.
     """
@@ -94,6 +96,9 @@ def to_dict(result: Analysis) -> dict:
     out["status"] = STATUSES[int(result.status)]
     out["potential"] = _clean(result.potential)
     out["fingers_collide"] = bool(result.fingers_collide)
+    out["link_end_distances"] = _clean(result.link_end_distances)
+    out["contact_margin"] = _clean(result.contact_margin)
+    out["fragile"] = bool(result.fragile)
     return out
 
 
@@ -174,6 +179,8 @@ def format_complete_table(result) -> str:
         lines.append(f"contacts     {d['contact_mode']}")
         lines += _pose_lines(d)
         lines.append(f"V = {d['potential']:.6f}   stability margin {d['stability_margin']:.4g}")
+        lines.append(f"margin       {d['contact_margin']:.4f}  (smallest distance of a contact to a link end, r1)"
+                     + ("   FRAGILE: a contact sits at a link end (pole window)" if d["fragile"] else ""))
         if d["fingers_collide"]:
             lines.append("note         the two fingers' links overlap in this position")
     lines.append(f"stable equilibria found: {len(d['equilibria'])}")
@@ -214,6 +221,8 @@ def format_table(result: Analysis) -> str:
         if d["holding_force"] is not None:
             h = d["holding_force"]
             lines.append("holding [T]  " + ", ".join(f"{k} {'unbounded' if v is None else f'{v:.4f}'}" for k, v in h.items()))
+        lines.append(f"margin       {d['contact_margin']:.4f}  (smallest distance of a contact to a link end, r1)"
+                     + ("   FRAGILE: a contact sits at a link end (pole window)" if d["fragile"] else ""))
         if d["fingers_collide"]:
             lines.append("note         the two fingers' links overlap in this position")
     n = len(d["equilibria"])

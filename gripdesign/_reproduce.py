@@ -50,29 +50,44 @@ def _plt():
 
 
 def study1(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None):
+    """Study 1: max(O_r) over (rho, b_r), no stops; left every grasp, right fragile grasps hidden."""
     plt = _plt()
     df = sweep(grids.radii, grids.bases, grids.rhos, chunk_size=chunk_size, progress=progress, exact_chunks=True)
-    gr = grasp_range(df)[["base", "rho", "max_radius", "n_graspable", "graspable_radii"]]
-    gr = gr.assign(graspable_radii=[" ".join(f"{r:g}" for r in v) for v in gr.graspable_radii])
+    gr = grasp_range(df)[["base", "rho", "max_radius", "n_graspable", "graspable_radii", "contiguous_max_radius", "n_fragile"]]
+    robust = grasp_range(df, include_fragile=False)
+    gr = gr.assign(
+        max_radius_robust=robust["max_radius"].to_numpy(),
+        contiguous_max_radius_robust=robust["contiguous_max_radius"].to_numpy(),
+        graspable_radii=[" ".join(f"{r:g}" for r in v) for v in gr.graspable_radii],
+    )
     gr.to_csv(out / "study1_max_radius.csv", index=False)
     bases, rhos = parse_range(grids.bases, "base"), parse_range(grids.rhos, "rho")
-    m = gr.pivot(index="base", columns="rho", values="max_radius").reindex(index=bases, columns=rhos).to_numpy()
-    fig, ax = plt.subplots(figsize=(7, 5), dpi=150)
-    mesh = ax.pcolormesh(rhos, bases, np.ma.masked_invalid(m), cmap="viridis", shading="nearest")
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5), dpi=150)
+    for ax, col, what in zip(axes, ("max_radius", "max_radius_robust"), ("every grasp", "fragile grasps hidden")):
+        m = gr.pivot(index="base", columns="rho", values=col).reindex(index=bases, columns=rhos).to_numpy()
+        mesh = _max_radius_panel(ax, rhos, bases, m)
+        ax.set_title(f"Study 1: largest object grasped, {what} (no stops; $O_r$ grid {grids.radii})", fontsize=9)
+    nf = gr.pivot(index="base", columns="rho", values="n_fragile").reindex(index=bases, columns=rhos).to_numpy()
+    ib, ir = np.nonzero(nf > 0)
+    axes[0].plot(rhos[ir], bases[ib], "x", color=OKABE_ITO[5], ms=4, label=f"has fragile grasps ({len(ib)} designs)")
+    axes[0].legend(loc="upper right", fontsize=7)
+    fig.colorbar(mesh, ax=axes, label="largest graspable radius max($O_r$) [$r_1$]")
+    fig.savefig(out / "study1_max_radius.png")
+    plt.close(fig)
+    return [out / "study1_max_radius.png", out / "study1_max_radius.csv"], df
+
+
+def _max_radius_panel(ax, rhos, bases, m):
+    mesh = ax.pcolormesh(rhos, bases, np.ma.masked_invalid(m), cmap="viridis", shading="nearest", vmin=4, vmax=12)
     cs = ax.contour(rhos, bases, np.nan_to_num(m, nan=0.0), levels=np.arange(5, 12.1, 1), colors="white", linewidths=0.7)
     ax.clabel(cs, fmt="%g", fontsize=7)
     best = np.nanmax(m)
     ib, ir = np.argwhere(m == best).T
     ax.plot(rhos[ir], bases[ib], "*", color=OKABE_ITO[6], ms=12, mec="white", label=f"max(O_r) = {best:g} ({len(ib)} design{'s' if len(ib) > 1 else ''})")
-    fig.colorbar(mesh, ax=ax, label="largest graspable radius max($O_r$) [$r_1$]")
     ax.set_xlabel(r"torque ratio $\rho = r_2/r_1$")
     ax.set_ylabel("palm width $b_r$ [$r_1$]")
-    ax.set_title(f"Study 1: largest object grasped (no stops; $O_r$ grid {grids.radii})", fontsize=10)
-    ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "study1_max_radius.png")
-    plt.close(fig)
-    return [out / "study1_max_radius.png", out / "study1_max_radius.csv"], df
+    ax.legend(loc="upper right", fontsize=7)
+    return mesh
 
 
 def study2(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None):

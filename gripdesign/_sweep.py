@@ -127,6 +127,7 @@ RESULT_COLUMNS = (
     + tuple(f"c{i}" for i in range(1, 5))
     + ("stop_torque_left", "stop_torque_right", "palm_force", "K_xx", "K_xy", "K_yy", "Q_k")
     + ("H_+x", "H_-x", "H_+y", "H_min", "potential", "fingers_collide", "n_stable")
+    + ("contact_margin", "fragile")
 )
 
 
@@ -156,6 +157,8 @@ def _row_fields(a) -> dict:
         "H_min": a.holding_force[:, 3],
         "fingers_collide": a.fingers_collide,
         "n_stable": np.sum(eq.unique, axis=1),
+        "contact_margin": a.contact_margin,
+        "fragile": a.fragile,
     }
     for i in range(4):
         out[f"theta{i + 1}"] = a.theta[:, i]
@@ -356,16 +359,43 @@ def _design_groups(df):
     return df.groupby(keys, dropna=False, sort=True, observed=True), keys
 
 
-def grasp_range(df):
-    """Per design: the largest graspable radius (NaN if none), and every graspable radius."""
+def _contiguous_top(radii, ok):
+    """Top of the run of held radii that starts at the smallest radius (NaN if that one fails)."""
+    if not ok.size or not ok[0]:
+        return np.nan
+    fails = np.flatnonzero(~ok)
+    return radii[fails[0] - 1] if fails.size else radii[-1]
+
+
+def grasp_range(df, include_fragile: bool = True):
+    """Per design: the largest graspable radius (NaN if none), and every graspable radius.
+
+    Columns: ``max_radius`` (largest radius held anywhere), ``n_graspable``, ``graspable_radii``,
+    ``contiguous_max_radius`` (top of the run of held radii that starts at the design's smallest
+    swept radius: no failed radius of the sweep below it), ``n_fragile`` (held but ``fragile``).
+    ``include_fragile=False`` counts fragile grasps as failed (a map without pole-window grasps).
+    """
     import pandas as pd
 
     groups, keys = _design_groups(df)
     rows = []
     for key, g in groups:
-        ok = g["outcome"].astype(str) != "failed"
-        radii = np.sort(g.loc[ok, "radius"].to_numpy())
-        rows.append(dict(zip(keys, key if isinstance(key, tuple) else (key,)), max_radius=radii.max() if radii.size else np.nan, n_graspable=int(radii.size), graspable_radii=radii.tolist()))
+        g = g.sort_values("radius")
+        held = (g["outcome"].astype(str) != "failed").to_numpy()
+        fragile = g["fragile"].to_numpy(bool) if "fragile" in g.columns else np.zeros(len(g), bool)
+        ok = held & ~fragile if not include_fragile else held
+        all_r = g["radius"].to_numpy()
+        radii = all_r[ok]
+        rows.append(
+            dict(
+                zip(keys, key if isinstance(key, tuple) else (key,)),
+                max_radius=radii.max() if radii.size else np.nan,
+                n_graspable=int(radii.size),
+                graspable_radii=radii.tolist(),
+                contiguous_max_radius=_contiguous_top(all_r, ok),
+                n_fragile=int(np.sum(held & fragile)),
+            )
+        )
     return pd.DataFrame(rows)
 
 

@@ -216,9 +216,9 @@ def test_cli_optimize_grasp_range_json():
     assert rc == 0, err
     d = json.loads(out)
     assert set(d["gradient"]) == {"rho", "rho_slope"} and d["design"]["base"] == 9.0
-    # the reported value is the grasp range of the reported design
+    # the reported value is the grasp range of the reported design (fragile grasps counted as failures, as in the objective)
     design = gd.Design(**{k: v for k, v in d["design"].items()})
-    iv = opt.grasp_interval(design, SEARCH)
+    iv = opt.grasp_interval(design, SEARCH._replace(end_margin=gd.FRAGILE_MARGIN))
     assert d["value"] == pytest.approx(float(iv.length[0]), abs=1e-6)
 
 

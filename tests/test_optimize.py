@@ -20,8 +20,9 @@ from gripdesign._design import normalize
 from cli_run import run
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-# radius scan step 0.5 on [2, 17], then 5 refinement rounds: r* to ~1.5e-8
-SEARCH = opt.RadiusSearch(r_min=2.0, r_max=17.0, n_scan=31, rounds=5)
+# radius scan step 0.5 on [4, 17], then 5 refinement rounds: r* to ~1.5e-8
+SEARCH = opt.RadiusSearch(r_min=4.0, r_max=17.0, n_scan=27, rounds=5)
+FAILED = gd.OUTCOMES.index("failed")
 S1 = dict(stop_left=0.40, stop_right=0.35)
 
 
@@ -53,11 +54,38 @@ def _fd_check(objective, designs, names, h, rtol=1e-3):
     return worst
 
 
-def test_max_radius_gradient_matches_finite_differences():
+@pytest.mark.parametrize("name,fragile", [("max-radius", False), ("max-radius", True), ("max-radius-any", True)])
+def test_max_radius_gradient_matches_finite_differences(name, fragile):
     # one fold / contact-force crossing each; these terminate by a margin that crosses smoothly
     designs = [gd.Design(base=9.0, rho=1.0), gd.Design(base=6.0, rho=1.5), gd.Design(base=12.0, rho=0.55, l1=11.5)]
-    obj = opt.Objective(terms=(("max-radius", 1.0),), search=SEARCH)
+    obj = opt.Objective(terms=((name, 1.0),), search=SEARCH, include_fragile=fragile)
     _fd_check(obj, designs, ("base", "rho", "l1"), h=1e-4)
+
+
+def _dense_contiguous_top(design, radii, include_fragile=False):
+    """Brute force: analyze every radius, the last one before the first failure (fragile = failure unless included)."""
+    a = gd.analyze(design, radii)
+    ok = np.asarray(a.outcome) != FAILED
+    if not include_fragile:
+        ok &= ~np.asarray(a.fragile)
+    fails = np.flatnonzero(~ok)
+    return radii[fails[0] - 1] if fails.size else radii[-1], ok
+
+
+@pytest.mark.parametrize("include_fragile", [False, True])
+def test_max_radius_is_the_top_of_the_range_held_from_r_min(include_fragile):
+    # b_r = 7.81, rho = 0.777 holds [4, 13.58] and an island [14.75, 14.93] (fragile contacts, 0.4 from a joint):
+    # max-radius is the contiguous top, max-radius-any the island's top
+    d = gd.Design(base=7.81, rho=0.777)
+    radii = np.round(np.arange(4.0, 15.5001, 0.01), 6)
+    top, ok = _dense_contiguous_top(d, radii, include_fragile)
+    obj = opt.Objective(terms=(("max-radius", 1.0),), search=SEARCH, include_fragile=include_fragile)
+    v, _ = opt.evaluate(_batch([d]), obj)
+    assert top <= float(v[0]) <= top + 0.01 + 1e-6, (float(v[0]), top)
+    v_any, _ = opt.evaluate(_batch([d]), obj._replace(terms=(("max-radius-any", 1.0),), include_fragile=True))
+    held = np.asarray(gd.analyze(d, radii).outcome) != FAILED
+    assert radii[held][-1] <= float(v_any[0]) <= radii[held][-1] + 0.01 + 1e-6
+    assert float(v_any[0]) > float(v[0]) + 1.0  # the island is above a gap of more than one r1
 
 
 def test_point_objective_gradients_match_finite_differences():
@@ -76,29 +104,35 @@ def test_failed_design_is_penalized_towards_the_feasible_set():
 
 
 def _brute_max_radius(bases, rhos, radii):
+    """Contiguous top of the non-fragile range held from radii[0], per (base, rho), by brute force."""
     bb, pp, rr = np.meshgrid(bases, rhos, radii, indexing="ij")
-    ok = np.asarray(gd.analyze(gd.Design(base=bb, rho=pp), rr).outcome) != gd.OUTCOMES.index("failed")
-    return np.where(ok.any(-1), np.max(np.where(ok, rr, -np.inf), axis=-1), -np.inf), ok
+    a = gd.analyze(gd.Design(base=bb, rho=pp), rr)
+    ok = (np.asarray(a.outcome) != FAILED) & ~np.asarray(a.fragile)
+    run = np.cumprod(ok, axis=-1).astype(bool)  # held at every radius from radii[0] up to here
+    return np.where(run.any(-1), np.max(np.where(run, rr, -np.inf), axis=-1), -np.inf), ok
 
 
 def test_max_radius_optimizer_matches_brute_force_on_a_reduced_grid():
     box = {"base": (6.5, 9.0), "rho": (0.7, 0.9)}
-    bases, rhos, radii = np.arange(6.5, 9.001, 0.25), np.arange(0.7, 0.901, 0.05), np.arange(13.0, 15.601, 0.05)
+    bases, rhos, radii = np.arange(6.5, 9.001, 0.25), np.arange(0.7, 0.901, 0.05), np.round(np.arange(4.0, 15.601, 0.05), 6)
     brute, ok = _brute_max_radius(bases, rhos, radii)
     assert not ok[..., -1].any()  # the scan's top radius is above every design's range
     i, j = np.unravel_index(np.argmax(brute), brute.shape)
     best_bf = brute[i, j]
     init = [[6.8, 0.72], [7.3, 0.85], [8.2, 0.75], [8.8, 0.71]]
-    res = opt.optimize("max-radius", ("base", "rho"), box, init=init, steps=20, learning_rate=0.05, search=SEARCH)
+    res = opt.optimize("max-radius", ("base", "rho"), box, init=init, steps=20, learning_rate=0.05, search=SEARCH, verify_step=0.05)
     # "within the grid's resolution": the optimum sits on a cliff edge (MODEL.md section 10), where
     # one grid step changes r* by up to `cell`; the optimizer's r* is continuous, the grid's is
     # rounded down to the radius step
     nb = [brute[a, b] for a, b in ((i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1)) if 0 <= a < len(bases) and 0 <= b < len(rhos)]
     cell = best_bf - max(x for x in nb if np.isfinite(x))
     assert best_bf - cell <= res.value <= best_bf + cell + 0.05, (res.value, best_bf, cell, bases[i], rhos[j])
-    # its design grasps at (the grid value below) its r*
-    a = gd.analyze(gd.Design(base=res.design["base"], rho=res.design["rho"]), res.value - 1e-3)
-    assert gd.OUTCOMES[int(a.outcome)] != "failed"
+    # its design holds every radius from 4 to (the grid value below) its r*, none of them fragile
+    top, _ = _dense_contiguous_top(gd.Design(base=res.design["base"], rho=res.design["rho"]), np.round(np.arange(4.0, res.value - 1e-3, 0.05), 6))
+    assert top >= res.value - 0.05 - 1e-3
+    v = res.verification
+    assert v is not None and v["step"] == 0.05 and v["r_min"] == 4.0
+    assert abs(v["verified_value"] - res.value) <= 0.05 + 1e-6 and v["verified_value"] == v["contiguous_max_radius_robust"]
     assert len(res.history) == res.steps and np.all(np.diff(np.maximum.accumulate(res.history)) >= 0)
 
 
@@ -107,7 +141,8 @@ def stiffness_brute():
     rhos = np.round(np.arange(0.5, 2.0001, 0.01), 6)
     radii = np.array([6.0, 8.0, 10.0])
     a = gd.analyze(gd.Design(base=9.0, rho=rhos[None, :]), radii[:, None])
-    q = np.where(np.asarray(a.outcome) != gd.OUTCOMES.index("failed"), np.asarray(a.Q_k), -np.inf)
+    # fragile grasps (a contact within FRAGILE_MARGIN of a link end) do not count, as in the objective
+    q = np.where((np.asarray(a.outcome) != FAILED) & ~np.asarray(a.fragile), np.asarray(a.Q_k), -np.inf)
     return rhos, radii, q
 
 
@@ -138,6 +173,8 @@ def test_stiffness_optimum_rho_matches_brute_force(stiffness_brute, k):
         (["--objective", "max-radius", "--vary", "base", "--starts", "0"], "starts"),
         (["--objective", "max-radius", "--vary", "rho", "--bounds", "rho=-1:2"], "rho"),
         (["--objective", "stiffness", "--vary", "rho", "--radius", "-3"], "radius"),
+        (["--objective", "max-radius", "--vary", "rho", "--verify-step", "-1"], "verify-step"),
+        (["--objective", "max-radius", "--vary", "rho", "--verify-step", "nan"], "verify-step"),
     ],
 )
 def test_bad_input_is_one_line_naming_the_parameter(argv, name):
@@ -160,7 +197,8 @@ def test_cli_json():
     rc, out, err = run(["optimize", "--objective", "stiffness", "--vary", "rho", "--bounds", "rho=0.5:2", "--radius", "8", "--base", "9", "--starts", "4", "--steps", "3", "--json"])
     assert rc == 0, err
     d = json.loads(out)
-    assert set(d) >= {"objective", "design", "value", "gradient", "history", "converged"}
+    assert set(d) >= {"objective", "design", "value", "gradient", "history", "converged", "verification"}
+    assert d["verification"]["step"] == 0.01 and d["verification"]["intervals"][0]["lo"] == 4.0
     assert set(d["design"]) == set(gd.Design._fields) and d["design"]["base"] == 9.0
     assert len(d["history"]) == 3 and set(d["gradient"]) == {"rho"}
     assert "step" in err  # progress on stderr
