@@ -226,22 +226,22 @@ class RadiusSearch(NamedTuple):
 
 
 @functools.lru_cache(maxsize=None)
-def _margin_batch_fn(options: SolverOptions, end_margin: float = 0.0):
-    """jit: margins (S, n) of designs (S,) at radii (S, n)."""
-    one = lambda d, r: grasp_margin(d, r, options, end_margin=end_margin)[0]  # noqa: E731
-    return jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, 0)))
+def _margin_batch_fn(options: SolverOptions):
+    """jit: margins (S, n) of designs (S,) at radii (S, n), end margins (S,) (traced: one compilation for every value)."""
+    one = lambda d, r, e: grasp_margin(d, r, options, end_margin=e)[0]  # noqa: E731
+    return jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0, None)), in_axes=(0, 0, 0)))
 
 
 @functools.lru_cache(maxsize=None)
-def _margin_ratio_fn(options: SolverOptions, end_margin: float = 0.0):
-    """jit: for designs (S,) and radii (S, 2): margins (S, 2) and -dm/d(design) / (dm/dr) (Design of (S, 2))."""
+def _margin_ratio_fn(options: SolverOptions):
+    """jit: for designs (S,), radii (S, 2) and end margins (S,): margins (S, 2) and -dm/d(design) / (dm/dr) (Design of (S, 2))."""
 
-    def one(d, r):
-        m, k = grasp_margin(d, r, options, end_margin=end_margin)
+    def one(d, r, e):
+        m, k = grasp_margin(d, r, options, end_margin=e)
         k = jax.lax.stop_gradient(k)
 
         def f(d_, r_):
-            return _margin_of(d_, r_, k, options, end_margin=end_margin)
+            return _margin_of(d_, r_, k, options, end_margin=e)
 
         # forward mode: one jvp per design field and one for the radius
         leaves, tree = jax.tree_util.tree_flatten(d)
@@ -261,7 +261,7 @@ def _margin_ratio_fn(options: SolverOptions, end_margin: float = 0.0):
         ratio = jnp.where(jnp.isfinite(ratio), ratio, 0.0)
         return m, jax.tree_util.tree_unflatten(tree, list(ratio)), good
 
-    return jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, 0)))
+    return jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0, None)), in_axes=(0, 0, 0)))
 
 
 def max_radius_any(designs: Design, search: RadiusSearch = RadiusSearch(), options: SolverOptions = SolverOptions()):
@@ -275,9 +275,10 @@ def max_radius_any(designs: Design, search: RadiusSearch = RadiusSearch(), optio
     designs = jax.tree_util.tree_map(lambda x: jnp.atleast_1d(jnp.asarray(x, jnp.float64)), designs)
     s = int(designs.base.shape[0])
     n = search.n_scan
-    margins = _margin_batch_fn(options, search.end_margin)
+    margins = _margin_batch_fn(options)
+    ends = np.full(s, float(search.end_margin))
     radii = np.linspace(search.r_min, search.r_max, n)
-    m = _chunked(margins, designs, np.ascontiguousarray(np.broadcast_to(radii, (s, n))))
+    m = _chunked(margins, designs, np.ascontiguousarray(np.broadcast_to(radii, (s, n))), ends)
     ok = m > 0
     found = ok.any(axis=1)
     last = np.where(found, np.max(np.where(ok, np.arange(n), -1), axis=1), 0)
@@ -287,7 +288,7 @@ def max_radius_any(designs: Design, search: RadiusSearch = RadiusSearch(), optio
     frac = np.arange(1, n + 1) / (n + 1)
     for _ in range(search.rounds):
         pts = lo[:, None] + (hi - lo)[:, None] * frac[None, :]
-        good = _chunked(margins, designs, pts) > 0
+        good = _chunked(margins, designs, pts, ends) > 0
         # the largest grasped point in the bracket; the bracket's upper end does not grasp
         j = np.max(np.where(good, np.arange(n), -1), axis=1)
         new_lo = np.where(j >= 0, pts[np.arange(s), np.maximum(j, 0)], lo)
@@ -297,7 +298,7 @@ def max_radius_any(designs: Design, search: RadiusSearch = RadiusSearch(), optio
     scale = np.maximum(root, 1.0)
     r12 = np.stack([root - search.delta * scale, root - 4 * search.delta * scale], axis=1)
     # reuse the (S, n) compiled shape of nothing else: a separate (S, 2) function
-    _, ratio, good = _chunked(_margin_ratio_fn(options, search.end_margin), designs, r12)
+    _, ratio, good = _chunked(_margin_ratio_fn(options), designs, r12, ends)
     good = np.asarray(good)
     use = found & ~at_top
 
@@ -381,9 +382,10 @@ def grasp_interval(designs: Design, search: RadiusSearch = RadiusSearch(), optio
     designs = jax.tree_util.tree_map(lambda x: jnp.atleast_1d(jnp.asarray(x, jnp.float64)), normalize(designs, jnp.float64))
     s = int(designs.base.shape[0])
     n = search.n_scan
-    margins = _margin_batch_fn(options, search.end_margin)
+    margins = _margin_batch_fn(options)
     radii = np.linspace(search.r_min, search.r_max, n)
-    ok = _chunked(margins, designs, np.ascontiguousarray(np.broadcast_to(radii, (s, n)))) > 0
+    ends = np.full(s, float(search.end_margin))
+    ok = _chunked(margins, designs, np.ascontiguousarray(np.broadcast_to(radii, (s, n))), ends) > 0
     first, last = _longest_run(ok, run)
     found = first >= 0
     lower_in = found & (first > 0)  # the run starts inside the window: r_lo is a root
@@ -399,7 +401,7 @@ def grasp_interval(designs: Design, search: RadiusSearch = RadiusSearch(), optio
     rows = np.arange(2 * s)
     for _ in range(search.rounds):
         pts = a[:, None] + (b - a)[:, None] * frac[None, :]
-        bad = ~(_chunked(margins, both, pts) > 0)
+        bad = ~(_chunked(margins, both, pts, np.concatenate([ends, ends])) > 0)
         any_bad = bad.any(axis=1)
         # upper end: the first failure going up from the grasped end a
         j_up = np.where(any_bad, np.argmax(bad, axis=1), n)
@@ -414,7 +416,7 @@ def grasp_interval(designs: Design, search: RadiusSearch = RadiusSearch(), optio
     step = search.delta * np.maximum(root, 1.0)
     sign = np.where(upper, -1.0, 1.0)  # the derivative is taken on the grasped side of each root
     r12 = np.stack([root + sign * step, root + 4 * sign * step], axis=1)
-    _, ratio, good = _chunked(_margin_ratio_fn(options, search.end_margin), both, r12)
+    _, ratio, good = _chunked(_margin_ratio_fn(options), both, r12, np.concatenate([ends, ends]))
     use = np.concatenate([lower_in, upper_in])
     g = jax.tree_util.tree_map(lambda x: np.where(use, x, 0.0), _extrapolated(ratio, good))
     grad = jax.tree_util.tree_map(lambda x: jnp.asarray(x[s:] - x[:s]), g)

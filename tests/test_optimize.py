@@ -82,7 +82,11 @@ def test_max_radius_is_the_top_of_the_range_held_from_r_min(include_fragile):
     obj = opt.Objective(terms=(("max-radius", 1.0),), search=SEARCH, include_fragile=include_fragile)
     v, _ = opt.evaluate(_batch([d]), obj)
     assert top <= float(v[0]) <= top + 0.01 + 1e-6, (float(v[0]), top)
-    v_any, _ = opt.evaluate(_batch([d]), obj._replace(terms=(("max-radius-any", 1.0),), include_fragile=True))
+    # the island is 0.18 wide: a scan of step 0.5 from 4 jumps over it, one of step 0.515 (r_max 17.4,
+    # the same compiled shape) lands in it -- the blindness that the dense check of optimize guards against
+    blind, _ = opt.evaluate(_batch([d]), obj._replace(terms=(("max-radius-any", 1.0),), include_fragile=True))
+    assert float(blind[0]) < 14.0
+    v_any, _ = opt.evaluate(_batch([d]), obj._replace(terms=(("max-radius-any", 1.0),), include_fragile=True, search=SEARCH._replace(r_max=17.4)))
     held = np.asarray(gd.analyze(d, radii).outcome) != FAILED
     assert radii[held][-1] <= float(v_any[0]) <= radii[held][-1] + 0.01 + 1e-6
     assert float(v_any[0]) > float(v[0]) + 1.0  # the island is above a gap of more than one r1

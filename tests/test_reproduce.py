@@ -31,7 +31,9 @@ def test_every_figure_and_table_written(figures):
 def test_csv_shapes(figures):
     out, _ = figures
     s1 = pd.read_csv(out / "study1_max_radius.csv")
-    assert len(s1) == 2 * 3 and {"base", "rho", "max_radius", "n_graspable"} <= set(s1.columns)
+    assert len(s1) == 2 * 3 and {"base", "rho", "max_radius", "n_graspable", "max_radius_robust", "contiguous_max_radius", "n_fragile"} <= set(s1.columns)
+    # hiding fragile grasps can only lower a design's largest radius
+    assert (s1.max_radius_robust.fillna(0) <= s1.max_radius.fillna(0)).all()
     s2 = pd.read_csv(out / "study2_qk.csv")
     assert len(s2) == 2 * 3 and {"radius", "rho", "Q_k", "outcome"} <= set(s2.columns)
     s3 = pd.read_csv(out / "study3_immobilized.csv")
