@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _aot
 from ._design import Design, is_symmetric, normalize, validate
 from ._geometry import link_lengths
 from ._equilibrium import (
@@ -97,6 +98,10 @@ class Analysis(NamedTuple):
     fragile: jnp.ndarray
     selected: jnp.ndarray
     equilibria: Equilibria
+
+
+# the exported kernels' inputs and outputs (gripdesign._aot serializes their structure)
+_aot.register_pytrees(Design, Analysis, Equilibria)
 
 
 def select(eq: Equilibria, radius) -> tuple[jnp.ndarray, jnp.ndarray]:
@@ -248,6 +253,23 @@ def _analyze_flat(design: Design, radius, options: SolverOptions, compact: bool 
     return jax.vmap(analyze_point, in_axes=(0, 0, None))(design, radius, options)
 
 
+@functools.lru_cache(maxsize=None)
+def _flat_kernel(options: SolverOptions, compact: bool):
+    """The jitted batched kernel for one static configuration (what :mod:`gripdesign._aot` exports)."""
+    return jax.jit(functools.partial(_analyze_flat, options=options, compact=compact))
+
+
+def analyze_flat(design: Design, radius, options: SolverOptions, compact: bool):
+    """:func:`analyze_point` over a flat batch (fields of shape (n,)); the one entry of ``analyze`` and ``sweep``.
+
+    Concrete inputs on one device go through an exported kernel (:func:`gripdesign._aot.call`:
+    a warm process skips tracing); traced inputs or several devices use the jitted function directly.
+    """
+    if compact and jax.device_count() == 1:
+        return _aot.call("analyze_flat", _flat_kernel(options, True), (options, True), design, radius)
+    return _analyze_flat(*shard_batch(design, radius), options, compact)
+
+
 def is_concrete(*trees) -> bool:
     """No leaf is a tracer (inside ``jit``/``grad`` the compacted path cannot be used)."""
     return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(trees))
@@ -323,20 +345,36 @@ def analyze(design: Design, radius, *, options: SolverOptions | None = None, dty
         options = options._replace(asymmetric=True)
     if dtype is None and hasattr(radius, "dtype") and jnp.issubdtype(radius.dtype, jnp.floating):
         dtype = radius.dtype
+    if is_concrete(design, radius):
+        return _analyze_concrete(design, radius, options, dtype)
     d, r, shape = broadcast_inputs(design, radius, dtype)
     options = specialize(options, d.stop_left, d.stop_right)
-    compact = is_concrete(d, r)
     n = int(np.prod(shape))
-    # batches beyond MAX_BATCH run in chunks of MAX_BATCH: bounded memory, one compilation,
-    # and at most one partly padded chunk
+    flat = jax.vmap(analyze_point, in_axes=(0, 0, None))(Design(*(f.reshape(n) for f in d)), r.reshape(n), options)
+    return jax.tree_util.tree_map(lambda a: a.reshape(shape + a.shape[1:]), flat)
+
+
+def _analyze_concrete(design: Design, radius, options: SolverOptions, dtype) -> Analysis:
+    """:func:`analyze` of concrete inputs: padded, bucketed batches through :func:`analyze_flat`.
+
+    Batches beyond MAX_BATCH run in chunks of MAX_BATCH (bounded memory, one compilation, at most
+    one partly padded chunk). Broadcasting, padding and cutting are done in numpy: a jnp op on
+    the host side costs a (cached) XLA program of its own, ~15 ms each, which is most of a
+    warm single-point call otherwise.
+    """
+    d = jax.tree_util.tree_map(np.asarray, normalize(design, dtype))
+    r = np.asarray(radius, dtype=d.base.dtype)
+    shape = np.broadcast_shapes(r.shape, *(f.shape for f in d))
+    options = specialize(options, d.stop_left, d.stop_right)
+    n = int(np.prod(shape))
     chunk = bucket_size(n, cap=MAX_BATCH)
-    flat_d0 = Design(*(f.reshape(n) for f in d))
-    flat_r0 = r.reshape(n)
+    flat_d0 = Design(*(np.broadcast_to(f, shape).reshape(n) for f in d))
+    flat_r0 = np.broadcast_to(r, shape).reshape(n)
     pieces = []
     for start in range(0, max(n, 1), chunk):
-        take = jnp.minimum(jnp.arange(start, start + chunk), max(n - 1, 0))
-        flat_d = Design(*(f[take] if n else jnp.full(chunk, 1.0, f.dtype) for f in flat_d0))
-        flat_r = flat_r0[take] if n else jnp.full(chunk, 1.0, r.dtype)
-        pieces.append(_analyze_flat(*shard_batch(flat_d, flat_r), options, compact))
-    flat = pieces[0] if len(pieces) == 1 else jax.tree_util.tree_map(lambda *a: jnp.concatenate(a), *pieces)
-    return jax.tree_util.tree_map(lambda a: a[:n].reshape(shape + a.shape[1:]), flat)
+        take = np.minimum(np.arange(start, start + chunk), max(n - 1, 0))
+        flat_d = Design(*(f[take] if n else np.full(chunk, 1.0, f.dtype) for f in flat_d0))
+        flat_r = flat_r0[take] if n else np.full(chunk, 1.0, r.dtype)
+        pieces.append(jax.device_get(analyze_flat(flat_d, flat_r, options, True)))
+    flat = pieces[0] if len(pieces) == 1 else jax.tree_util.tree_map(lambda *a: np.concatenate(a), *pieces)
+    return jax.tree_util.tree_map(lambda a: jnp.asarray(a[:n].reshape(shape + a.shape[1:])), flat)

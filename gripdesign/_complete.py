@@ -81,6 +81,7 @@ from ._equilibrium import (
     IMMOBILIZED,
     ON_STOP,
     OUTCOMES,
+    Equilibria,
     SolverOptions,
     _tolerances,
     equilibria,
@@ -788,6 +789,23 @@ def _complete_flat(design: Design, radius, start, study, options: CompleteOption
     return jax.vmap(one)(design, radius, start, study)
 
 
+@functools.lru_cache(maxsize=None)
+def _complete_kernel(options: CompleteOptions):
+    """The jitted batch of one static configuration (what :mod:`gripdesign._aot` exports)."""
+    return jax.jit(functools.partial(_complete_flat, options=options))
+
+
+def _complete_batch(args, options: CompleteOptions):
+    """One padded batch; concrete inputs on one device through the exported kernel (a warm process skips tracing)."""
+    from . import _aot
+    from ._analyze import shard_batch
+
+    if jax.device_count() == 1:
+        _aot.register_pytrees(Design, Equilibria, CompleteEquilibria, CompleteAnalysis)
+        return _aot.call("complete_flat", _complete_kernel(options), options, *args)
+    return _complete_flat(*shard_batch(*args), options)
+
+
 def _check_options(options: CompleteOptions):
     if options.closing not in ("conform", "free"):
         raise ValueError(f"invalid closing: must be 'conform' or 'free' (got {options.closing!r})")
@@ -804,7 +822,7 @@ def analyze_complete(design: Design, radius, start=None, *, options: CompleteOpt
     ``jit``/``vmap``/``grad`` use the kernel :func:`analyze_complete_point`, whose gradients come
     from implicit differentiation of the KKT system.
     """
-    from ._analyze import MAX_BATCH, analyze, broadcast_inputs, bucket_size, shard_batch
+    from ._analyze import MAX_BATCH, analyze, broadcast_inputs, bucket_size
 
     options = CompleteOptions() if options is None else options
     _check_options(options)
@@ -839,8 +857,8 @@ def analyze_complete(design: Design, radius, start=None, *, options: CompleteOpt
     for lo in range(0, max(n, 1), chunk):
         take = np.minimum(np.arange(lo, lo + chunk), max(n - 1, 0))
         args = (Design(*(f[take] for f in flat_d0)), flat_r0[take], flat_s0[take].astype(r.dtype), jax.tree_util.tree_map(lambda a, t=take: a[t], study))
-        pieces.append(_complete_flat(*shard_batch(*args), options))
-    flat = pieces[0] if len(pieces) == 1 else jax.tree_util.tree_map(lambda *a: jnp.concatenate(a), *pieces)
+        pieces.append(jax.device_get(_complete_batch(args, options)))
+    flat = pieces[0] if len(pieces) == 1 else jax.tree_util.tree_map(lambda *a: np.concatenate(a), *pieces)
     if given:
         bad = np.flatnonzero(np.asarray(flat.closing_status)[:n] == INVALID_START)
         if bad.size:
@@ -848,7 +866,7 @@ def analyze_complete(design: Design, radius, start=None, *, options: CompleteOpt
             raise ValueError(
                 f"invalid start: the disc at ({x0:g}, {y0:g}) must clear the palm (y0 >= O_r) and the open fingers (distance >= O_r + t)"
             )
-    return jax.tree_util.tree_map(lambda a: a[:n].reshape(shape + a.shape[1:]), flat)
+    return jax.tree_util.tree_map(lambda a: jnp.asarray(a[:n].reshape(shape + a.shape[1:])), flat)
 
 
 # ----------------------------------------------------------------------------- naming

@@ -122,6 +122,18 @@ def is_symmetric(design: Design) -> bool:
     return True
 
 
+def _finger_value(design: Design, name: str, side: int):
+    """One finger's concrete value of ``name`` as a float array (numpy: no XLA work for validation)."""
+    left = np.asarray(getattr(design, name), dtype=float)
+    if side == 0:
+        return left
+    right = getattr(design, f"{name}_right")
+    if right is None:
+        return left
+    right = np.asarray(right, dtype=float)
+    return np.where(np.isnan(right), left, right)
+
+
 def _is_concrete(x) -> bool:
     return not isinstance(x, jax.core.Tracer)
 
@@ -177,15 +189,14 @@ def validate(design: Design, radius=None) -> None:
         ok = {"rho_slope": np.isfinite(a), "k_a": np.isfinite(a) & (a >= 0), "k_b": np.isfinite(a) & (a >= 0)}.get(left, np.isfinite(a) & (a > 0))
         _check(name, v, np.isnan(a) | ok, rule + " (or None for the left finger's value)")
     for side, suffix in ((0, ""), (1, "_right")):
-        f = finger(design, side)
-        if not (_is_concrete(f.rho) and _is_concrete(f.rho_slope)):
+        if not all(_is_concrete(getattr(design, k)) for k in ("rho", "rho_slope", "rho_right", "rho_slope_right")):
             continue
-        rho, slope = np.asarray(f.rho, dtype=float), np.asarray(f.rho_slope, dtype=float)
+        rho, slope = (_finger_value(design, k, side) for k in ("rho", "rho_slope"))
         # rho(th2) is linear, so it is positive on [0, pi] iff it is at both ends
         end = rho + slope * PROFILE_RANGE[1]
         _check(
             "rho_slope" + suffix,
-            f.rho_slope,
+            slope,
             end > 0,
             f"> -rho{suffix}/pi, so that the torque ratio rho{suffix} + rho_slope{suffix}*th2 stays > 0 for th2 in [0, pi]",
         )

@@ -83,6 +83,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _aot
 from ._analyze import FRAGILE_MARGIN, analyze, analyze_point, is_fragile
 from ._design import PROFILE_RANGE, RIGHT_FIELDS, Design, normalize, validate
 from ._equilibrium import (
@@ -225,14 +226,14 @@ class RadiusSearch(NamedTuple):
     end_margin: float = 0.0  # contact margin a grasp must keep (FRAGILE_MARGIN: fragile grasps count as failed)
 
 
-@functools.lru_cache(maxsize=None)
+@_aot.kernel_factory
 def _margin_batch_fn(options: SolverOptions):
     """jit: margins (S, n) of designs (S,) at radii (S, n), end margins (S,) (traced: one compilation for every value)."""
     one = lambda d, r, e: grasp_margin(d, r, options, end_margin=e)[0]  # noqa: E731
     return jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0, None)), in_axes=(0, 0, 0)))
 
 
-@functools.lru_cache(maxsize=None)
+@_aot.kernel_factory
 def _margin_ratio_fn(options: SolverOptions):
     """jit: for designs (S,), radii (S, 2) and end margins (S,): margins (S, 2) and -dm/d(design) / (dm/dr) (Design of (S, 2))."""
 
@@ -492,7 +493,7 @@ def _robust_value(design, radii, z, tol, per_finger, options, tau, vertex_only, 
     return jnp.mean(jax.vmap(lambda r: jax.vmap(lambda zi: one(r, zi))(z))(radii))
 
 
-@functools.lru_cache(maxsize=None)
+@_aot.kernel_factory
 def _robust_objective_fn(options: SolverOptions, tol: Tolerance, per_finger: bool, tau: float, vertex_only: bool, end_margin: float = 0.0):
     """jit: robust-success (robust-immobilized) value (S,) and gradient for designs (S,), radii (n,), draws (M, k)."""
     f = lambda d, rr, z: _robust_value(d, rr, z, tol, per_finger, options, tau, vertex_only, end_margin)  # noqa: E731
@@ -571,7 +572,7 @@ def parse_objective(spec: str) -> tuple:
     return tuple(terms)
 
 
-@functools.lru_cache(maxsize=None)
+@_aot.kernel_factory
 def _point_objective_fn(options: SolverOptions, penalty: float, log: bool, log_floor: float, end_margin: float = 0.0):
     """jit: (stiffness, holding, mean-log-qk) values (S, 3) and gradients (Design of (S, 3)) for designs (S,) and radii (n,).
 
@@ -588,7 +589,7 @@ def _point_objective_fn(options: SolverOptions, penalty: float, log: bool, log_f
     return jax.jit(jax.vmap(value_and_jac, in_axes=(0, None)))
 
 
-@functools.lru_cache(maxsize=None)
+@_aot.kernel_factory
 def _range_objective_fn(options: SolverOptions, tau: float, end_margin: float = 0.0):
     """jit: ``immobilized-range`` value (S,) and gradient for designs (S,) and a radius grid (n,)."""
     return jax.jit(jax.vmap(jax.value_and_grad(lambda d, rr: _range_value(d, rr, options, tau, end_margin)), in_axes=(0, None)))
@@ -617,7 +618,7 @@ def _complete_point_value(design, radius, options: SolverOptions, log: bool, log
     return jnp.where(held, jnp.where(held, q, 0.0), 0.0)
 
 
-@functools.lru_cache(maxsize=None)
+@_aot.kernel_factory
 def _complete_objective_fn(options: SolverOptions, log: bool, log_floor: float):
     """jit: complete-model ``stiffness`` (S,) and gradient for designs (S,) and radii (n,).
 

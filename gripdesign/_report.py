@@ -179,8 +179,6 @@ def format_complete_table(result) -> str:
         lines.append(f"contacts     {d['contact_mode']}")
         lines += _pose_lines(d)
         lines.append(f"V = {d['potential']:.6f}   stability margin {d['stability_margin']:.4g}")
-        lines.append(f"margin       {d['contact_margin']:.4f}  (smallest distance of a contact to a link end, r1)"
-                     + ("   FRAGILE: a contact sits at a link end (pole window)" if d["fragile"] else ""))
         if d["fingers_collide"]:
             lines.append("note         the two fingers' links overlap in this position")
     lines.append(f"stable equilibria found: {len(d['equilibria'])}")

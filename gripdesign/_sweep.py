@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._analyze import _analyze_flat, bucket_size, shard_batch, specialize
+from ._analyze import analyze_flat, bucket_size, specialize
 from ._design import NO_STOP, RIGHT_FIELDS, Design, is_symmetric, normalize, validate
 from ._equilibrium import ACTIVE_SET_NAMES, OUTCOMES, STATUSES, SolverOptions
 
@@ -174,7 +174,7 @@ def _analyze_chunk(cols, start, stop, chunk_size, options, dtype):
     d = normalize(Design(**{k: fields[k] for k in INPUT_COLUMNS if k != "radius"}), dtype)
     r = jnp.asarray(fields["radius"], dtype=d.base.dtype)
     # the same compiled function as ``analyze`` for this batch size; rows are cut on the host
-    res = _row_fields(_analyze_flat(*shard_batch(d, r), options, True))
+    res = _row_fields(analyze_flat(d, r, options, True))
     n = stop - start
     return {k: np.asarray(v)[:n] for k, v in res.items()}
 

@@ -5,6 +5,7 @@ import subprocess
 import sys
 import textwrap
 
+import jax
 import numpy as np
 import pandas as pd
 import pytest
@@ -156,11 +157,20 @@ def test_parse_range_inclusive():
 
 
 def test_no_recompiles_between_chunks(table):
-    """After the first chunk of a shape, further chunks (and further sweeps) reuse the compiled kernel."""
-    from gripdesign._analyze import _analyze_flat
+    """After the first chunk of a shape, further chunks (and further sweeps) compile nothing."""
+    import logging
 
-    before = _analyze_flat._cache_size()
-    # the fixture compiled the 16-point chunk; a different 3-chunk sweep of that shape adds no variant
-    df = sweep(radius="5:9.6:0.2", base=[5.0, 7.0], rho=1.2, stops=(0.40, 0.35), chunk_size=16, exact_chunks=True, progress=False)
+    records = []
+    handler = logging.Handler()
+    handler.emit = records.append
+    logger = logging.getLogger("jax")
+    logger.addHandler(handler)
+    try:
+        with jax.log_compiles(True):
+            # the fixture compiled the 16-point chunk; a different 3-chunk sweep of that shape adds no variant
+            df = sweep(radius="5:9.6:0.2", base=[5.0, 7.0], rho=1.2, stops=(0.40, 0.35), chunk_size=16, exact_chunks=True, progress=False)
+    finally:
+        logger.removeHandler(handler)
     assert len(df) == 24 * 2 and df["converged"].all()
-    assert before >= 1 and _analyze_flat._cache_size() == before
+    compiles = [r.getMessage() for r in records if "ompil" in r.getMessage()]
+    assert not compiles, compiles[:3]
