@@ -8,9 +8,26 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
+from ._cache import enable_compilation_cache as _enable_compilation_cache  # noqa: E402
+
+_enable_compilation_cache()  # persistent XLA cache, before anything compiles (GRIPDESIGN_CACHE=0: off)
+
 from ._analyze import Analysis as Analysis  # noqa: E402
 from ._analyze import analyze as analyze  # noqa: E402
 from ._analyze import analyze_point as analyze_point  # noqa: E402
+from ._analyze import FRAGILE_MARGIN as FRAGILE_MARGIN  # noqa: E402
+from ._analyze import is_fragile as is_fragile  # noqa: E402
+from ._analyze import link_end_distances as link_end_distances  # noqa: E402
+from ._metrics import FRAGILE_WINDOW as FRAGILE_WINDOW  # noqa: E402
+from ._metrics import Verification as Verification  # noqa: E402
+from ._metrics import verify_many as verify_many  # noqa: E402
+from ._metrics import verify_radii as verify_radii  # noqa: E402
+from ._optimize import RadiusSearch as RadiusSearch  # noqa: E402
+from ._optimize import optimize as optimize  # noqa: E402
+from ._plots import draw_grasp as draw_grasp  # noqa: E402
+from ._sweep import grasp_range as grasp_range  # noqa: E402
+from ._sweep import immobilized_range as immobilized_range  # noqa: E402
+from ._sweep import sweep as sweep  # noqa: E402
 from ._complete import COMPLETE_OUTCOMES as COMPLETE_OUTCOMES  # noqa: E402
 from ._complete import CONSTRAINT_NAMES as CONSTRAINT_NAMES  # noqa: E402
 from ._complete import CompleteAnalysis as CompleteAnalysis  # noqa: E402

@@ -86,6 +86,28 @@ def _cmd_analyze(args) -> int:
     return 0
 
 
+def check_out(path, directory: bool = False) -> None:
+    """``ValueError`` naming ``out`` unless ``path`` can be written: its folder exists or is made here, and takes a file.
+
+    Checked before any work starts, so that a sweep or a drawing never ends in a traceback after
+    computing. The folder (``path`` itself with ``directory``) is created if missing, and a probe
+    file is written and removed: the only test that holds for root and on read-only mounts alike.
+    """
+    import tempfile
+    from pathlib import Path
+
+    target = Path(path).expanduser()
+    folder = target if directory else target.parent
+    if not directory and target.is_dir():
+        raise ValueError(f"invalid --out: {str(path)!r} is a folder, not a file")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise ValueError(f"invalid --out: cannot write into folder {str(folder)!r} ({exc.strerror or exc})") from None
+
+
 def _cmd_sweep(args) -> int:
     from ._equilibrium import SolverOptions
     from ._sweep import sweep
@@ -93,6 +115,7 @@ def _cmd_sweep(args) -> int:
     out = args.out
     if not str(out).endswith(".parquet"):
         raise ValueError(f"invalid --out: must end in .parquet (got {out!r})")
+    check_out(out)
     if args.chunk_size < 1:
         raise ValueError(f"invalid --chunk-size: must be an integer >= 1 (got {args.chunk_size})")
     fixed = dict(l1=args.l1, l2=args.l2, thickness=args.thickness, k_a=args.ka, k_b=args.kb, **finger_fields(args))
@@ -115,6 +138,7 @@ def _cmd_sweep(args) -> int:
 def _cmd_reproduce(args) -> int:
     from ._reproduce import reproduce
 
+    check_out(args.out, directory=True)
     reproduce(args.out, progress=None if not args.quiet else False)
     print(f"all figures and tables are in {args.out}")
     return 0
@@ -126,6 +150,7 @@ def _cmd_draw(args) -> int:
 
     if not str(args.out).lower().endswith(".png"):
         raise ValueError(f"invalid --out: must end in .png (got {args.out!r})")
+    check_out(args.out)
     design = design_from_args(args)
     validate(design, args.radius)
     draw_figure(design, args.radius, args.out)

@@ -1,15 +1,23 @@
 import os
 from pathlib import Path
 
-# A persistent XLA cache shared by the test process, the notebook kernels and the 4-device
-# subprocess saves compiles on repeated local runs, but is opt-in (GRIPDESIGN_TEST_CACHE=1):
-# on a cold cache, writing one large executable (test_profile's implicit-gradient kernel)
-# aborted the whole pytest process inside jax's compilation_cache.put_executable_and_time
-# (JAX 0.10.2, fresh-ci of 2026-12-13), which a clean CI run cannot afford.
-if os.environ.get("GRIPDESIGN_TEST_CACHE") == "1":
-    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".jax_cache"))
-    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
+# The persistent XLA cache is on in tests, as for every user (gripdesign/_cache.py, issue #19):
+# one repository-local folder (.jax_cache/, git-ignored; delete it at any time) shared by both
+# pytest-xdist workers, the CLI subprocesses, the notebook kernels and the 4-device subprocess,
+# all of which inherit this environment.  It used to be opt-in (GRIPDESIGN_TEST_CACHE=1) because
+# a cold-cache write aborted the then single-process pytest run inside jax's
+# compilation_cache.put_executable_and_time (JAX 0.10.2, fresh-ci of 2026-12-13).  It did not
+# reproduce (a cold single-process run of test_profile.py with the cache wrote that kernel fine);
+# JAX turns every Python-level cache failure into a warning, so it was native, most likely the
+# resource exhaustion of one process holding every kernel of the suite that crashed XLA without
+# any cache too and was fixed by the two workers (commit 55201ed).  gripdesign's cache also
+# writes entries atomically and takes no eviction lock; the _cache.py docstring has the analysis.
+# GRIPDESIGN_CACHE=0 runs the suite uncached, GRIPDESIGN_CACHE_DIR moves the folder (e.g. a fresh
+# temporary one for a cold-cache run).
+os.environ.setdefault("GRIPDESIGN_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".jax_cache"))
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
+
+import gripdesign  # noqa: E402,F401  (turns the cache on before any test compiles)

@@ -91,3 +91,30 @@ def test_table_output(capsys):
     assert main(["analyze", "--radius", "10", "--base", "6", "--rho", "1"]) == 0
     text = capsys.readouterr().out
     assert "four_point" in text and "0.0412" in text and "Q_k" in text
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["sweep", "--radius", "8", "--base", "6", "--rho", "1", "--out", "{file}/sub/x.parquet"],
+        ["draw", "--radius", "7", "--base", "4", "--rho", "1.6", "--out", "{file}/x.png"],
+        ["draw", "--radius", "7", "--base", "4", "--rho", "1.6", "--out", "{dir}"],
+        ["reproduce", "--out", "{file}"],
+    ],
+    ids=["sweep-under-a-file", "draw-under-a-file", "draw-to-a-folder", "reproduce-into-a-file"],
+)
+def test_unwritable_out_is_one_line_naming_out_before_any_work(argv, tmp_path, capsys):
+    # a regular file where a folder is needed: no OS lets us create a folder under it
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    argv = [a.format(file=blocker, dir=tmp_path) for a in argv]
+    rc = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "out" in err[0], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]  # nothing was written
+
+
+def test_draw_makes_a_missing_folder(tmp_path, capsys):
+    out = tmp_path / "new" / "deeper" / "g.png"
+    assert main(["draw", "--radius", "10", "--base", "6", "--rho", "1", "--out", str(out)]) == 0
+    assert out.read_bytes()[:4] == b"\x89PNG"

@@ -214,7 +214,7 @@ def test_notebook_executes():
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")
     nb = nbformat.read(ROOT / "notebooks" / "optimize.ipynb", as_version=4)
-    # the small problem: the kernel inherits JAX_COMPILATION_CACHE_DIR (compiles shared with this process)
+    # the small problem: the kernel inherits GRIPDESIGN_CACHE_DIR (compiled and exported kernels shared with this process)
     os.environ["GRIPDESIGN_NOTEBOOK_SMALL"] = "1"
     client = nbclient.NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "notebooks")}})
     client.execute()

@@ -1,0 +1,169 @@
+"""Wall-clock latency of one ``gripdesign`` command, each run as a new process (issue #19).
+
+For every command: ``no cache`` (``GRIPDESIGN_CACHE=0``: what every call cost before the
+persistent cache), ``cold`` (a fresh, empty ``GRIPDESIGN_CACHE_DIR``), ``warm`` (the same
+command again on that folder; the fastest of ``--repeat`` runs) and ``warm, other design``
+(another design/radius on the same folder: it must not recompile).  The two baselines,
+``python -c "import jax; ..."`` and ``python -c "import gripdesign"``, are timed the same way.
+
+    python benchmarks/latency.py [--quick] [--commands analyze,draw] [--repeat 2] [--json PATH]
+
+``--quick`` skips ``optimize`` and ``analyze --model complete``.  Writes JSON (default
+``benchmarks/latest_latency.json``) and prints a markdown table.  Commands run as
+``python -m gripdesign ...`` with this interpreter (no console-script shim in the timing).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+PY = sys.executable
+GD = [PY, "-m", "gripdesign"]
+DRAW_OUT = os.path.join(tempfile.gettempdir(), "gripdesign_latency_x.png")
+
+#: name -> (label, argv, argv of another design with the same compiled shapes)
+COMMANDS = {
+    "import-jax": ('python -c "import jax; jax.numpy.zeros(1).block_until_ready()"',
+                   [PY, "-c", "import jax; jax.numpy.zeros(1).block_until_ready()"], None),
+    "import-gripdesign": ('python -c "import gripdesign"', [PY, "-c", "import gripdesign"], None),
+    "analyze": ("gripdesign analyze --radius 10 --base 6 --rho 1",
+                GD + ["analyze", "--radius", "10", "--base", "6", "--rho", "1"],
+                GD + ["analyze", "--radius", "9", "--base", "5", "--rho", "1.2"]),
+    "analyze-stops": ("gripdesign analyze --radius 7 --base 4 --rho 1.6 --stops 0.40 0.35",
+                      GD + ["analyze", "--radius", "7", "--base", "4", "--rho", "1.6", "--stops", "0.40", "0.35"],
+                      GD + ["analyze", "--radius", "7.2", "--base", "5", "--rho", "1.4", "--stops", "0.45", "0.40"]),
+    # --json: the same computation; the table printer (_report.format_complete_table) raised
+    # KeyError 'contact_margin' when this benchmark was written
+    "analyze-complete": ("gripdesign analyze --radius 7.6 --base 8 --rho 1.3 --model complete --json",
+                         GD + ["analyze", "--radius", "7.6", "--base", "8", "--rho", "1.3", "--model", "complete", "--json"],
+                         GD + ["analyze", "--radius", "7", "--base", "7", "--rho", "1.2", "--model", "complete", "--json"]),
+    "draw": ("gripdesign draw --radius 7 --base 4 --rho 1.6 --stops 0.40 0.35 --out x.png",
+             GD + ["draw", "--radius", "7", "--base", "4", "--rho", "1.6", "--stops", "0.40", "0.35", "--out", DRAW_OUT],
+             GD + ["draw", "--radius", "7.2", "--base", "5", "--rho", "1.4", "--stops", "0.45", "0.40", "--out", DRAW_OUT]),
+    "optimize": ("gripdesign optimize --objective max-radius --vary base,rho --starts 16 --steps 5",
+                 GD + ["optimize", "--objective", "max-radius", "--vary", "base,rho", "--starts", "16", "--steps", "5"],
+                 GD + ["optimize", "--objective", "max-radius", "--vary", "base,rho", "--starts", "16", "--steps", "5", "--seed", "1"]),
+}
+SLOW = ("analyze-complete", "optimize")
+BASELINES = ("import-jax", "import-gripdesign")
+
+
+def _env(cache_dir: str | None) -> dict:
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION_CACHE", "JAX_PERSISTENT_CACHE", "GRIPDESIGN_CACHE"))}
+    if cache_dir is None:
+        env["GRIPDESIGN_CACHE"] = "0"
+    else:
+        env["GRIPDESIGN_CACHE_DIR"] = cache_dir
+    return env
+
+
+def _time(argv, cache_dir) -> dict:
+    t = time.perf_counter()
+    proc = subprocess.run(argv, capture_output=True, text=True, env=_env(cache_dir), cwd=tempfile.gettempdir())
+    wall = time.perf_counter() - t
+    row = {"seconds": round(wall, 3), "rc": proc.returncode}
+    if proc.returncode:
+        row["stderr_tail"] = proc.stderr[-2000:]
+        print(f"    rc {proc.returncode}: {proc.stderr[-500:]}", file=sys.stderr)
+    return row
+
+
+def _entries(folder: str) -> int:
+    return sum(len(files) for _, _, files in os.walk(folder))
+
+
+def measure(name: str, repeat: int) -> dict:
+    label, argv, other = COMMANDS[name]
+    root = tempfile.mkdtemp(prefix="gripdesign-latency-")
+    try:
+        res = {"command": label}
+        print(f"{name}: no cache", file=sys.stderr, flush=True)
+        res["no_cache"] = _time(argv, None)
+        print(f"{name}: cold", file=sys.stderr, flush=True)
+        res["cold"] = _time(argv, root)
+        res["entries_after_cold"] = _entries(root)
+        warm = []
+        for i in range(repeat):
+            print(f"{name}: warm {i + 1}/{repeat}", file=sys.stderr, flush=True)
+            warm.append(_time(argv, root))
+        res["warm_runs"] = [w["seconds"] for w in warm]
+        res["warm"] = min(warm, key=lambda w: (w["rc"] != 0, w["seconds"]))
+        if other is not None:
+            before = _entries(root)
+            print(f"{name}: warm, other design", file=sys.stderr, flush=True)
+            res["warm_other"] = _time(other, root)
+            res["new_entries_other"] = _entries(root) - before
+        res["cache_bytes"] = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(root) for f in fs)
+        return res
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+
+
+def _cell(res, key):
+    row = res.get(key)
+    if row is None:
+        return "-"
+    return f"{row['seconds']:.2f}" + ("" if row["rc"] == 0 else f" (rc {row['rc']})")
+
+
+def table(results: dict) -> str:
+    base = results.get("import-gripdesign", {}).get("warm", {}).get("seconds")
+    lines = [
+        "| command | no cache [s] | cold [s] | warm [s] | warm, other design [s] | warm - import gripdesign [s] |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for name, res in results.items():
+        extra = "-"
+        if base is not None and name not in BASELINES and res["warm"]["rc"] == 0:
+            extra = f"{res['warm']['seconds'] - base:+.2f}"
+        other = _cell(res, "warm_other")
+        if res.get("new_entries_other"):
+            other += f" ({res['new_entries_other']} new entries)"
+        lines.append(f"| `{res['command']}` | {_cell(res, 'no_cache')} | {_cell(res, 'cold')} | {_cell(res, 'warm')} | {other} | {extra} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--json", default=str(Path(__file__).with_name("latest_latency.json")), metavar="PATH", help="output JSON (default benchmarks/latest_latency.json)")
+    p.add_argument("--quick", action="store_true", help="skip optimize and analyze --model complete")
+    p.add_argument("--commands", help=f"comma-separated subset of {', '.join(COMMANDS)}")
+    p.add_argument("--repeat", type=int, default=2, help="warm runs per command; the fastest is reported (default 2)")
+    args = p.parse_args(argv)
+    names = list(COMMANDS) if not args.commands else [c.strip() for c in args.commands.split(",") if c.strip()]
+    unknown = [n for n in names if n not in COMMANDS]
+    if unknown:
+        p.error(f"unknown command(s) {', '.join(unknown)}; choose from {', '.join(COMMANDS)}")
+    if args.quick:
+        names = [n for n in names if n not in SLOW]
+    import jax
+    import jaxlib
+
+    meta = {
+        "python": platform.python_version(), "jax": jax.__version__, "jaxlib": jaxlib.__version__,
+        "platform": platform.platform(), "cpu_count": os.cpu_count(), "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "loadavg_start": os.getloadavg() if hasattr(os, "getloadavg") else None,
+    }
+    results = {}
+    t0 = time.perf_counter()
+    for name in names:
+        results[name] = measure(name, max(1, args.repeat))
+    meta["loadavg_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None
+    meta["total_seconds"] = round(time.perf_counter() - t0, 1)
+    Path(args.json).write_text(json.dumps({"meta": meta, "results": results}, indent=2) + "\n")
+    print(table(results))
+    print(f"\n{meta['cpu_count']} CPUs, jax {meta['jax']}, load average {meta['loadavg_start']} -> {meta['loadavg_end']}; JSON: {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
