@@ -302,11 +302,17 @@ def shard_batch(*trees):
 MIN_BUCKET = 16
 #: Largest compiled batch of :func:`analyze`; larger inputs run in chunks of this size.
 MAX_BATCH = 4096
+#: The batch sizes :func:`analyze` compiles: every input pads to one of these (a cold compile costs
+#: ~25 s on 2 cores, padding a small batch costs milliseconds), so a session meets at most four shapes.
+BUCKETS = (MIN_BUCKET, 128, 1024, MAX_BATCH)
 
 
 def bucket_size(n: int, cap: int | None = None) -> int:
-    """Batch size to compile for ``n`` points: the next power of two, at least :data:`MIN_BUCKET`, at most ``cap``."""
-    size = max(MIN_BUCKET, 1 << max(n - 1, 0).bit_length())
+    """Batch size to compile for ``n`` points: the smallest of :data:`BUCKETS` that holds them (beyond: the
+    next power of two), at most ``cap``."""
+    size = next((b for b in BUCKETS if b >= n), None)
+    if size is None:  # beyond the buckets (a sweep with a larger --chunk-size): the next power of two
+        size = 1 << max(n - 1, 0).bit_length()
     return size if cap is None else max(1, min(size, cap))
 
 
