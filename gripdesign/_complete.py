@@ -852,7 +852,8 @@ def analyze_complete(design: Design, radius, start=None, *, options: CompleteOpt
     k_pad = max(k, slot_count(options.study._replace(stop_search=True, asymmetric=False)))
     study = jax.tree_util.tree_map(lambda a: np.concatenate([a, np.zeros((a.shape[0], k_pad - k) + a.shape[2:], a.dtype)], axis=1), study)
     study = study._replace(status=np.where(np.arange(k_pad) < k, study.status, 3).astype(study.status.dtype))
-    chunk = bucket_size(n, cap=MAX_BATCH)
+    # powers of two here, not analyze's four buckets: a padded lane of the closing costs as much as a real one
+    chunk = min(bucket_size(n, cap=MAX_BATCH), max(16, 1 << max(n - 1, 0).bit_length()))
     pieces = []
     for lo in range(0, max(n, 1), chunk):
         take = np.minimum(np.arange(lo, lo + chunk), max(n - 1, 0))
