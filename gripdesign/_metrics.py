@@ -59,7 +59,8 @@ def _runs(kind):
     return list(zip(starts, stops))
 
 
-def _contiguous_top(radii, ok):
+def contiguous_top(radii, ok) -> float:
+    """Top of the run of ``ok`` radii that starts at the first (sorted) radius; NaN where that one fails."""
     if not ok.size or not ok[0]:
         return math.nan
     fails = np.flatnonzero(~ok)
@@ -126,8 +127,8 @@ def _verification(design, radii, outcome, margin, fragile, step, window) -> Veri
         fragile=fragile,
         margin=margin,
         intervals=intervals,
-        contiguous_max_radius=_contiguous_top(radii, held),
-        contiguous_max_radius_robust=_contiguous_top(radii, held & ~fragile),
+        contiguous_max_radius=contiguous_top(radii, held),
+        contiguous_max_radius_robust=contiguous_top(radii, held & ~fragile),
         max_radius_any=top_any,
         gaps=gaps,
     )

@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._analyze import analyze_flat, bucket_size, specialize
+from ._metrics import contiguous_top
 from ._design import NO_STOP, RIGHT_FIELDS, Design, is_symmetric, normalize, validate
 from ._equilibrium import ACTIVE_SET_NAMES, OUTCOMES, STATUSES, SolverOptions
 
@@ -359,14 +360,6 @@ def _design_groups(df):
     return df.groupby(keys, dropna=False, sort=True, observed=True), keys
 
 
-def _contiguous_top(radii, ok):
-    """Top of the run of held radii that starts at the smallest radius (NaN if that one fails)."""
-    if not ok.size or not ok[0]:
-        return np.nan
-    fails = np.flatnonzero(~ok)
-    return radii[fails[0] - 1] if fails.size else radii[-1]
-
-
 def grasp_range(df, include_fragile: bool = True):
     """Per design: the largest graspable radius (NaN if none), and every graspable radius.
 
@@ -392,7 +385,7 @@ def grasp_range(df, include_fragile: bool = True):
                 max_radius=radii.max() if radii.size else np.nan,
                 n_graspable=int(radii.size),
                 graspable_radii=radii.tolist(),
-                contiguous_max_radius=_contiguous_top(all_r, ok),
+                contiguous_max_radius=contiguous_top(all_r, ok),
                 n_fragile=int(np.sum(held & fragile)),
             )
         )
