@@ -72,6 +72,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _aot
 from ._design import Design, has_stop, normalize, safe_stop, validate
 from ._equilibrium import _ACTIVE as _STUDY_ACTIVE
 from ._equilibrium import (
@@ -789,6 +790,10 @@ def _complete_flat(design: Design, radius, start, study, options: CompleteOption
     return jax.vmap(one)(design, radius, start, study)
 
 
+# the exported kernel's inputs and outputs (gripdesign._aot serializes their structure)
+_aot.register_pytrees(Design, Equilibria, CompleteEquilibria, CompleteAnalysis)
+
+
 @functools.lru_cache(maxsize=None)
 def _complete_kernel(options: CompleteOptions):
     """The jitted batch of one static configuration (what :mod:`gripdesign._aot` exports)."""
@@ -797,11 +802,9 @@ def _complete_kernel(options: CompleteOptions):
 
 def _complete_batch(args, options: CompleteOptions):
     """One padded batch; concrete inputs on one device through the exported kernel (a warm process skips tracing)."""
-    from . import _aot
     from ._analyze import shard_batch
 
     if jax.device_count() == 1:
-        _aot.register_pytrees(Design, Equilibria, CompleteEquilibria, CompleteAnalysis)
         return _aot.call("complete_flat", _complete_kernel(options), options, *args)
     return _complete_flat(*shard_batch(*args), options)
 

@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._analyze import FRAGILE_MARGIN, analyze
+from ._analyze import analyze
 from ._design import Design, normalize
 from ._equilibrium import FAILED, OUTCOMES
 

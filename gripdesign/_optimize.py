@@ -84,7 +84,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _aot
-from ._analyze import FRAGILE_MARGIN, analyze, analyze_point, is_fragile
+from ._analyze import FRAGILE_MARGIN, analyze_point, is_fragile
 from ._design import PROFILE_RANGE, RIGHT_FIELDS, Design, normalize, validate
 from ._equilibrium import (
     _ACTIVE,
@@ -452,7 +452,8 @@ def _point_values(design, radius, options, penalty, log, log_floor, end_margin=0
     margin penalty of the end-margin-shifted :func:`candidate_margins` points back to it).
     """
     a = analyze_point(design, radius, options)
-    found = (a.outcome != FAILED) & ~is_fragile(a.contact_margin, a.outcome != FAILED, end_margin)
+    held = a.outcome != FAILED
+    found = held & ~is_fragile(a.contact_margin, held, end_margin)
     m0 = jnp.max(candidate_margins(a.equilibria, design, radius, end_margin))
     q = a.Q_k
     pos = found & (q > 0)
@@ -1134,6 +1135,18 @@ def add_optimize_command(subparsers) -> None:
     p.set_defaults(func=handler)
 
 
+def _search_from_args(args) -> RadiusSearch:
+    """The radius window and scan of ``--r-range``/``--r-step`` (and a valid ``--verify-step``); ValueError naming the flag."""
+    if not (math.isfinite(args.verify_step) and args.verify_step >= 0):
+        raise ValueError(f"invalid verify-step: must be a finite number >= 0 (got {args.verify_step})")
+    r_lo, r_hi = args.r_range
+    if not (math.isfinite(r_lo) and math.isfinite(r_hi) and 0 < r_lo < r_hi):
+        raise ValueError(f"invalid r-range: need 0 < MIN < MAX (got {r_lo} {r_hi})")
+    if not (math.isfinite(args.r_step) and 0 < args.r_step <= r_hi - r_lo):
+        raise ValueError(f"invalid r-step: must be > 0 and at most MAX - MIN (got {args.r_step})")
+    return RadiusSearch(r_min=r_lo, r_max=r_hi, n_scan=int(math.ceil((r_hi - r_lo) / args.r_step - 1e-9)) + 1)
+
+
 def handler(args) -> int:
     """Run ``gripdesign optimize``; 0 on success, 2 (one line on stderr) on bad input."""
     try:
@@ -1170,14 +1183,7 @@ def handler(args) -> int:
         _make_optimizer(args.optimizer, 1.0)
         if not (math.isfinite(args.lr) and args.lr > 0):
             raise ValueError(f"invalid lr: must be a finite number > 0 (got {args.lr})")
-        if not (math.isfinite(args.verify_step) and args.verify_step >= 0):
-            raise ValueError(f"invalid verify-step: must be a finite number >= 0 (got {args.verify_step})")
-        r_lo, r_hi = args.r_range
-        if not (math.isfinite(r_lo) and math.isfinite(r_hi) and 0 < r_lo < r_hi):
-            raise ValueError(f"invalid r-range: need 0 < MIN < MAX (got {r_lo} {r_hi})")
-        if not (math.isfinite(args.r_step) and 0 < args.r_step <= r_hi - r_lo):
-            raise ValueError(f"invalid r-step: must be > 0 and at most MAX - MIN (got {args.r_step})")
-        search = RadiusSearch(r_min=r_lo, r_max=r_hi, n_scan=int(math.ceil((r_hi - r_lo) / args.r_step - 1e-9)) + 1)
+        search = _search_from_args(args)
         t0 = time.time()
 
         def progress(k, best, g):
