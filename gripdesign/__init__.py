@@ -4,7 +4,11 @@ float64 is the default: importing the package turns on ``jax_enable_x64``
 (pass ``dtype=jnp.float32`` to :func:`analyze` for single precision).
 """
 
-import jax as _jax
+from ._xla import tune_cpu_compiler as _tune_cpu_compiler
+
+_tune_cpu_compiler()  # XLA:CPU compiler flags, before JAX creates its client (GRIPDESIGN_XLA_TUNING=0: off)
+
+import jax as _jax  # noqa: E402
 
 _jax.config.update("jax_enable_x64", True)
 

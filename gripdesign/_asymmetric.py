@@ -6,14 +6,19 @@ bracketing $F_y$ along the axis $x = 0$ (``_equilibrium._seeds``). With differen
 fingers (lengths, torque-ratio profiles or springs per finger) the curve
 $\Gamma = \{F_x = 0\}$ leaves the axis and so does the grasp.
 
-This module follows $\Gamma$ instead: for heights $y_j$ sampled exactly as the axis
-scan samples them (by the left proximal contact length $s$ at $x = 0$, geometrically
-refined next to the joints, where the valid window can be a sliver), it solves
-$F_x(x, y_j) = 0$ for $x$ by safeguarded Newton steps, warm-started from the
-previous height (a continuation of $\Gamma$; ``lax.scan``), and also from the axis (the
-better of the two is kept). Along $\Gamma$ it brackets
-sign changes of $F_y$, refines each bracket by bisection in $s$ (re-solving $x$ at
-every step), and returns the results as seeds; the caller polishes them in 2-D.
+This module follows $\Gamma$ instead, on ``_TRACKS`` = 3 branches at once. Heights $y_j$
+are sampled by the left proximal contact length $s$ at $x = 0$, as the axis scan samples
+them but 1.5 times as many (a third geometric towards the smallest $s$, where the holes
+$|p - J| \le O_r + t$ round both proximal joints leave a sliver near the axis). At each
+height every track solves $F_x(x, y_j) = 0$ for $x$ by ``_NEWTON`` = 6 safeguarded Newton
+steps from its previous $x$ (a continuation; ``lax.scan``). A track that does not land on
+$\Gamma$, or lands where a track that moved less already is, is restarted from a root of an
+$F_x$ scan across the valid x-range at that height (uniform samples plus samples crowded at
+the edges of the two holes, where a proximal force has a pole); one with no root left goes
+on iterating. Along each track it brackets sign changes of $F_y$ (first those between heights
+the track followed continuously), refines each bracket by bisection in $s$ (re-solving $x$
+from both ends' $x$ at every step, the secant point last), takes 6 damped 2-D Newton steps on
+$F$, and returns the results as seeds; the caller polishes them in 2-D.
 
 Why this finds them: at a stable free equilibrium $K_g = -\partial F/\partial p$ is
 positive definite, so $\partial F_x/\partial x = -K_{xx} < 0$ there and $\Gamma$ is locally a
@@ -21,10 +26,14 @@ graph $x = X(y)$ on which Newton in $x$ converges; $F_y$ changes sign along $\Ga
 the equilibrium (with $\mathrm{d}F_y/\mathrm{d}y|_\Gamma = -\det K_g / K_{xx} < 0$). For mirror
 fingers $X \equiv 0$ and this reduces to the axis scan.
 
-Limits (measured on 64 random asymmetric designs against a dense 2-D brute force): 17 of
-21 free grasps found (the axis scan alone: 3). The misses are grasps on a branch of
-$\Gamma$ that neither start (the continuation, the axis) reaches at those heights
-($\Gamma$ has several branches, or folds between heights); not diagnosed further.
+Completeness (issue #18, ``benchmarks/asymmetric_completeness.py``, ``docs/asymmetric.md``):
+against an independent brute force (a dense grid in the two proximal contact lengths) on
+random asymmetric designs with and without stops. The search of commit 716d776 (one track,
+continuation or axis start, 3 Newton steps) missed 10 of 111 grasps on two development sets
+of 512 designs; the misses and their causes: Newton steps too few where $\Gamma$ moves fast
+in $x$ next to a joint (no $F_y$ bracket with both ends on $\Gamma$), a second branch of
+$\Gamma$ that neither start reached, a root between a hole edge and the first x-sample, and
+a branch entering the domain between two heights.
 """
 
 from __future__ import annotations
@@ -37,7 +46,13 @@ from ._geometry import hand_geometry
 from ._statics import resultant, tendon_forces
 
 #: Damped Newton step lengths tried per iteration along x (the best valid one is kept).
-_ALPHAS = (1.0, 0.5, 0.2)
+_ALPHAS = (1.0, 0.5, 0.2, 0.05, 0.01)
+#: Branches of Gamma followed at once (continuation tracks).
+_TRACKS = 3
+#: F_x samples across the valid x-range per track and height (where tracks are restarted).
+_X_SAMPLES_PER_TRACK = 8
+#: Newton steps in x per start and height (3 left samples off Gamma where it moves fast in x).
+_NEWTON = 6
 
 
 def _force(p, design, radius):
@@ -73,11 +88,89 @@ def _solve_x(x0, y, design, radius, iters, x_max):
     return x, f, ok
 
 
-def off_axis_free_seeds(design: Design, radius, n: int, k: int, bisect_iters: int, newton_iters: int = 3):
+def _sign_brackets(h, ok):
+    """Sign changes of samples h (m,) between neighbours both ``ok`` that are not force poles: mask (m-1,).
+
+    A pole (a contact length through 0) is a sign change through infinity: |h| grows towards
+    the interval from both sides.
+    """
+    h = jnp.where(ok, h, 1.0)
+    mag = jnp.abs(h)
+    rising_left = jnp.concatenate([jnp.array([False]), mag[1:-1] > mag[:-2]])
+    rising_right = jnp.concatenate([mag[1:-1] > mag[2:], jnp.array([False])])
+    return ((h[:-1] == 0) | (h[:-1] * h[1:] < 0)) & ok[:-1] & ok[1:] & ~(rising_left & rising_right)
+
+
+def _x_scan(y, lo, hi, design, radius, m: int, t: int):
+    r"""Up to ``t`` roots of $F_x(\cdot, y)$ on [lo, hi]: secant estimates in the first ``t`` sample intervals with a sign change.
+
+    ``m`` uniform samples, and 5 more outside each edge of the two discs $|p - J| \le O_r + t$
+    where the tangent construction does not exist (at $x = \mp b_r/2 \pm w$,
+    $w = \sqrt{(O_r+t)^2 - y^2}$, for $y < O_r + t$), spaced geometrically from 1e-8 w to w/2:
+    a proximal force has a pole at that edge ($c \to 0$) and a root can sit closer to it than
+    a uniform step. Returns roots (t,), found (t,) and the uniform spacing (units of r1).
+    """
+    dtype = y.dtype
+    half, reach = design.base / 2, radius + design.thickness
+    w = jnp.sqrt(jnp.maximum(reach**2 - y**2, 0.0))
+    g = w * (1 + jnp.geomspace(1e-8, 0.5, 5, dtype=dtype))
+    edges = jnp.concatenate([-half - g, -half + g, half - g, half + g])
+    uniform = lo + (hi - lo) * (jnp.arange(m, dtype=dtype) + 0.5) / m
+    xs = jnp.sort(jnp.concatenate([uniform, jnp.clip(edges, lo, hi)]))
+    f, ok = jax.vmap(lambda x: _force(jnp.stack([x, y]), design, radius))(xs)
+    br = _sign_brackets(f[:, 0], ok)
+    idx = jnp.nonzero(br, size=t, fill_value=0)[0]
+    found = br[idx] & (jnp.arange(t) < jnp.sum(br))
+    a, b, ha, hb = xs[idx], xs[idx + 1], f[idx, 0], f[idx + 1, 0]
+    den = jnp.where(hb != ha, hb - ha, 1.0)
+    return jnp.clip(a - ha * (b - a) / den, a, b), found, (hi - lo) / m
+
+
+def _track_step(x_prev, on_prev, y, design, radius, x_range, x_max, iters: int):
+    r"""One height of the continuation tracks: each follows its branch of $\Gamma = \{F_x = 0\}$ or is restarted.
+
+    Every track first continues from its previous x (``iters`` Newton steps in x). A track
+    that does not land on $\Gamma$, or lands where a track already is that was on $\Gamma$
+    before and moved less, is restarted
+    from a root of an $F_x$ scan across the valid x-range at this height that no continuing
+    track sits near; one with no root left goes on iterating from where it stopped. Returns
+    x (T,), F (T, 2), on_curve (T,) and continued (T,): the point is the continuation of the
+    same track's previous one (a bracket in F_y needs that).
+    """
+    t = x_prev.shape[0]
+    tol = 10 * jnp.sqrt(jnp.finfo(y.dtype).eps)
+    solve = jax.vmap(lambda x0: _solve_x(x0, y, design, radius, iters, x_max))
+
+    def on_curve(f, ok):
+        return ok & (jnp.abs(f[:, 0]) <= tol * (1 + jnp.abs(f[:, 1])))
+
+    xc, fc, okc = solve(x_prev)
+    onc = on_curve(fc, okc)
+    # where two tracks land on one point, the one that was on Gamma before and moved least keeps
+    # it (a Newton run can jump to a neighbouring branch; the other track is restarted)
+    moved = jnp.abs(xc - x_prev) + jnp.where(on_prev, 0.0, 4 * x_max)
+    earlier = (moved[None, :] < moved[:, None]) | ((moved[None, :] == moved[:, None]) & jnp.tril(jnp.ones((t, t), bool), k=-1))
+    same = (jnp.abs(xc[:, None] - xc[None, :]) <= 1e-6 * (1 + radius)) & earlier
+    keep = onc & ~jnp.any(same & onc[None, :], axis=1)
+    roots, rfound, spacing = _x_scan(y, *x_range, design, radius, _X_SAMPLES_PER_TRACK * t, t)
+    free = rfound & ~jnp.any(keep[None, :] & (jnp.abs(roots[:, None] - xc[None, :]) <= spacing), axis=1)
+    order = jnp.nonzero(free, size=t, fill_value=0)[0]
+    rank = jnp.cumsum(~keep) - 1  # rank of each restarted track among the restarted ones
+    assigned = ~keep & (rank < jnp.sum(free))
+    # a track neither kept nor restarted goes on iterating from where its continuation stopped
+    xs, fs, oks = solve(jnp.where(assigned, roots[order[jnp.clip(rank, 0, t - 1)]], xc))
+    taken = jnp.any(keep[None, :] & (jnp.abs(xs[:, None] - xc[None, :]) <= 1e-6 * (1 + radius)), axis=1)
+    ons = on_curve(fs, oks) & ~taken
+    x = jnp.where(keep, xc, xs)
+    f = jnp.where(keep[:, None], fc, fs)
+    return x, f, keep | ons, keep | (~assigned & ons)
+
+
+def off_axis_free_seeds(design: Design, radius, n: int, k: int, bisect_iters: int, newton_iters: int = _NEWTON):
     r"""Up to ``k`` seeds (k, 2) of free equilibria off the axis and whether each slot holds one (k,).
 
-    ``n`` heights along $\Gamma$ (as the axis scan), ``bisect_iters`` bisection steps per
-    bracket, ``newton_iters`` Newton steps in x per height.
+    ``n`` heights along $\Gamma$ (as the axis scan), ``_TRACKS`` branches followed at once,
+    ``bisect_iters`` bisection steps per bracket, ``newton_iters`` Newton steps in x per start and height.
     """
     dtype = radius.dtype
     reach = radius + design.thickness
@@ -87,8 +180,10 @@ def off_axis_free_seeds(design: Design, radius, n: int, k: int, bisect_iters: in
     c_lo = jnp.maximum(1e-6 * l1_max, 4 * jnp.sqrt(jnp.finfo(dtype).eps) * reach)
     c_hi = l1_max * (1 - 1e-6)
     s_lo = jnp.maximum(jnp.sqrt(jnp.maximum(radius**2 + half**2 - reach**2, 0.0)), c_lo)
-    n_geo = n // 4
-    frac = jnp.concatenate([jnp.zeros(1), jnp.geomspace(1e-6, 1.0 / 16, n_geo, endpoint=False)[1:], jnp.linspace(1.0 / 16, 1.0, n - n_geo)])
+    # 1.5 n heights, a third of them geometric towards s_lo (ratio ~2.3: Gamma can enter the
+    # domain between two heights, where the holes round both joints open near the axis)
+    n_geo, n_lin = n // 2, n
+    frac = jnp.concatenate([jnp.zeros(1), jnp.geomspace(1e-6, 1.0 / 16, n_geo, endpoint=False)[1:], jnp.linspace(1.0 / 16, 1.0, n_lin)])
     s = (s_lo + (c_hi - s_lo) * frac.astype(dtype)).astype(dtype)
 
     def height(si):
@@ -97,45 +192,92 @@ def off_axis_free_seeds(design: Design, radius, n: int, k: int, bisect_iters: in
     # how far off the axis a free grasp can sit: both proximal contacts within reach
     x_max = half + l1_max + reach
 
-    def step(x_prev, si):
-        # two starts per height: the continuation (the previous height's x, kept even when
-        # not yet on the curve, which can bend away faster than the heights step) and the
-        # axis x = 0 (where the curve starts for nearly mirror fingers); the better one wins
-        x2, f2, ok2 = jax.vmap(lambda x0: _solve_x(x0, height(si), design, radius, newton_iters, x_max))(jnp.stack([x_prev, jnp.zeros_like(x_prev)]))
-        b = jnp.argmin(jnp.where(ok2, jnp.abs(f2[:, 0]), jnp.inf))
-        x, f, ok = x2[b], f2[b], ok2[b]
-        on_curve = ok & (jnp.abs(f[0]) <= 10 * jnp.sqrt(jnp.finfo(dtype).eps) * (1 + jnp.abs(f[1])))
-        return jnp.where(ok, x, 0.0), (x, f[1], on_curve)
+    def x_range(y):
+        # both proximal contacts on their links: |p - J|^2 < l1^2 + (O_r + t)^2 for J1 and J3
+        lo = half - jnp.sqrt(jnp.maximum(fr.l1**2 + reach**2 - y**2, 0.0))
+        hi = jnp.sqrt(jnp.maximum(fl.l1**2 + reach**2 - y**2, 0.0)) - half
+        return jnp.maximum(lo, -x_max), jnp.minimum(hi, x_max)
 
-    _, (xs, h, ok) = jax.lax.scan(step, jnp.zeros((), dtype), s)
-    h = jnp.where(ok, h, 1.0)
-    mag = jnp.abs(h)
-    # a force pole (a contact length through 0) is a sign change through infinity
-    rising_left = jnp.concatenate([jnp.array([False]), mag[1:-1] > mag[:-2]])
-    rising_right = jnp.concatenate([mag[1:-1] > mag[2:], jnp.array([False])])
-    no_pole = ~(rising_left & rising_right)
-    bracket = ((h[:-1] == 0) | (h[:-1] * h[1:] < 0)) & ok[:-1] & ok[1:] & no_pole & (c_hi > s_lo)
-    idx = jnp.nonzero(bracket, size=k, fill_value=0)[0]
-    found = bracket[idx] & (jnp.arange(k) < jnp.sum(bracket))
+    def step(carry, si):
+        y = height(si)
+        x, f, on, cont = _track_step(*carry, y, design, radius, x_range(y), x_max, newton_iters)
+        return (x, on), (x, f[:, 1], on, cont)
 
-    def refine(a, b, xa, xb):
-        def at(si, x0):
-            x, f, ok = _solve_x(x0, height(si), design, radius, 2, x_max)
-            return x, jnp.where(ok, f[1], jnp.nan)
-
-        ha = at(a, xa)[1]
-
-        def body(_, st):
-            a, b, xa, xb, ha = st
-            m = 0.5 * (a + b)
-            xm, hm = at(m, 0.5 * (xa + xb))
-            left = ha * hm <= 0
-            return (jnp.where(left, a, m), jnp.where(left, m, b), jnp.where(left, xa, xm), jnp.where(left, xm, xb), jnp.where(left, ha, hm))
-
-        a, b, xa, xb, _ = jax.lax.fori_loop(0, bisect_iters, body, (a, b, xa, xb, ha))
-        m = 0.5 * (a + b)
-        xm, _ = at(m, 0.5 * (xa + xb))
-        return jnp.stack([xm, height(m)])
-
-    seeds = jax.vmap(refine)(s[idx], s[idx + 1], xs[idx], xs[idx + 1])
+    start = (jnp.zeros(_TRACKS, dtype), jnp.zeros(_TRACKS, bool))
+    _, (xs, h, ok, cont) = jax.lax.scan(step, start, s)  # (n, T) each
+    # F_y changes sign along one track between two heights; first those it followed continuously,
+    # then those across a restart (the restart may have landed on the same branch)
+    bracket = jax.vmap(_sign_brackets, in_axes=1, out_axes=1)(h, ok) & (c_hi > s_lo)
+    flat = jnp.concatenate([(bracket & cont[1:]).reshape(-1), (bracket & ~cont[1:]).reshape(-1)])
+    idx = jnp.nonzero(flat, size=k, fill_value=0)[0]
+    found = flat[idx] & (jnp.arange(k) < jnp.sum(flat))
+    idx = idx % bracket.size
+    j, tr = idx // _TRACKS, idx % _TRACKS
+    seeds = jax.vmap(lambda a, b, xa, xb: _refine(a, b, xa, xb, height, design, radius, bisect_iters, newton_iters, x_max))(
+        s[j], s[j + 1], xs[j, tr], xs[j + 1, tr]
+    )
     return seeds, found & jnp.all(jnp.isfinite(seeds), axis=1)
+
+
+def _refine(a, b, xa, xb, height, design, radius, bisect_iters: int, iters: int, x_max):
+    r"""Bisection in the height parameter s of an F_y bracket [a, b] along Gamma: the seed (2,).
+
+    At each step x is re-solved on Gamma from both ends' x (the better landing is kept: the
+    straight line between them can cross a hole of the tangent construction's domain where
+    Gamma bends round a joint); the seed is the secant point of $F_y$ in the final bracket.
+    """
+
+    tol = 10 * jnp.sqrt(jnp.finfo(radius.dtype).eps)
+
+    def at(si, x0, x1):
+        x, f, ok = jax.vmap(lambda z: _solve_x(z, height(si), design, radius, iters, x_max))(jnp.stack([x0, x1]))
+        best = jnp.argmin(jnp.where(ok, jnp.abs(f[:, 0]), jnp.inf))
+        # F_y off Gamma says nothing about the bracket: NaN (the bracket is kept)
+        on = ok[best] & (jnp.abs(f[best, 0]) <= tol * (1 + jnp.abs(f[best, 1])))
+        return x[best], jnp.where(on, f[best, 1], jnp.nan)
+
+    ha, hb = at(a, xa, xa)[1], at(b, xb, xb)[1]
+
+    def body(_, st):
+        a, b, xa, xb, ha, hb = st
+        m = 0.5 * (a + b)
+        xm, hm = at(m, xa, xb)
+        left = ha * hm <= 0  # the root is in [a, m]
+        right = ha * hm > 0
+        # an undefined midpoint (NaN) keeps the bracket: neither end moves
+        return (
+            jnp.where(right, m, a), jnp.where(left, m, b), jnp.where(right, xm, xa), jnp.where(left, xm, xb),
+            jnp.where(right, hm, ha), jnp.where(left, hm, hb),
+        )
+
+    a, b, xa, xb, ha, hb = jax.lax.fori_loop(0, bisect_iters, body, (a, b, xa, xb, ha, hb))
+    w = jnp.where(jnp.isfinite(ha) & jnp.isfinite(hb) & (ha != hb), ha / jnp.where(ha != hb, ha - hb, 1.0), 0.5)
+    m = a + jnp.clip(w, 0.0, 1.0) * (b - a)
+    xm, _ = at(m, xa, xb)
+    return _polish2(jnp.stack([xm, height(m)]), design, radius, iters)
+
+
+def _polish2(p, design, radius, iters: int):
+    r"""``iters`` damped Newton steps on $F(p) = 0$ in 2-D (step lengths ``_ALPHAS``; a step is kept only if it lowers $|F|$ in the domain).
+
+    Next to a joint a seed's basin can be narrower than the bisection leaves it; the caller's
+    polish then starts closer.
+    """
+    alphas = jnp.asarray(_ALPHAS, dtype=p.dtype)
+
+    def merit(q):
+        f, ok = _force(q, design, radius)
+        return jnp.where(ok, f[0] ** 2 + f[1] ** 2, jnp.inf)
+
+    def body(_, q):
+        jac, (f, ok) = jax.jacfwd(lambda z: (_force(z, design, radius)[0], _force(z, design, radius)), has_aux=True)(q)
+        det = jac[0, 0] * jac[1, 1] - jac[0, 1] * jac[1, 0]
+        safe = jnp.where(det != 0, det, 1.0)
+        step = jnp.stack([jac[1, 1] * f[0] - jac[0, 1] * f[1], jac[0, 0] * f[1] - jac[1, 0] * f[0]]) / safe
+        step = jnp.where(ok & (det != 0) & jnp.all(jnp.isfinite(step)), step, 0.0)
+        trials = q[None, :] - alphas[:, None] * step[None, :]
+        m = jax.vmap(merit)(trials)
+        k = jnp.argmin(m)
+        return jnp.where(m[k] < merit(q), trials[k], q)
+
+    return jax.lax.fori_loop(0, iters, body, p)

@@ -84,7 +84,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _aot
-from ._analyze import FRAGILE_MARGIN, analyze_point, is_fragile
+from ._analyze import FRAGILE_MARGIN, analyze_point, is_fragile, specialize
 from ._design import PROFILE_RANGE, RIGHT_FIELDS, Design, normalize, validate
 from ._equilibrium import (
     _ACTIVE,
@@ -276,6 +276,7 @@ def max_radius_any(designs: Design, search: RadiusSearch = RadiusSearch(), optio
     designs = jax.tree_util.tree_map(lambda x: jnp.atleast_1d(jnp.asarray(x, jnp.float64)), designs)
     s = int(designs.base.shape[0])
     n = search.n_scan
+    options = specialize(options, designs.stop_left, designs.stop_right)  # no stops anywhere: no stop search
     margins = _margin_batch_fn(options)
     ends = np.full(s, float(search.end_margin))
     radii = np.linspace(search.r_min, search.r_max, n)
@@ -368,6 +369,30 @@ class GraspInterval(NamedTuple):
     found: np.ndarray
 
 
+def _refine_brackets(margins, designs: Design, ends, a, b, upper, n: int, rounds: int):
+    """Shrink each bracket [a, b] around a grasp/failure transition ``rounds`` times, ``n`` radii a round.
+
+    Row k's bracket has its grasped end at a (``upper[k]``: an upper end of a run) or at b (a lower
+    end); each round keeps the sub-bracket next to the grasped end's run: the first failure going
+    up from a, or the last failure going down from b. One batch of every row per round.
+    """
+    frac = np.arange(1, n + 1) / (n + 1)
+    idx = np.arange(n)
+    rows = np.arange(a.shape[0])
+    for _ in range(rounds):
+        pts = a[:, None] + (b - a)[:, None] * frac[None, :]
+        bad = ~(_chunked(margins, designs, pts, ends) > 0)
+        any_bad = bad.any(axis=1)
+        j_up = np.where(any_bad, np.argmax(bad, axis=1), n)
+        up_a = np.where(j_up > 0, pts[rows, np.clip(j_up - 1, 0, n - 1)], a)
+        up_b = np.where(j_up < n, pts[rows, np.minimum(j_up, n - 1)], b)
+        j_lo = np.where(any_bad, np.max(np.where(bad, idx, -1), axis=1), -1)
+        lo_a = np.where(j_lo >= 0, pts[rows, np.maximum(j_lo, 0)], a)
+        lo_b = np.where(j_lo < n - 1, pts[rows, np.minimum(j_lo + 1, n - 1)], b)
+        a, b = np.where(upper, up_a, lo_a), np.where(upper, up_b, lo_b)
+    return a, b
+
+
 def grasp_interval(designs: Design, search: RadiusSearch = RadiusSearch(), options: SolverOptions = SolverOptions(), run: str = "longest") -> GraspInterval:
     r"""Longest interval $[r_{lo}, r_{hi}]$ of grasped radii in $[r_{min}, r_{max}]$ and d(r_hi - r_lo)/d design.
 
@@ -383,6 +408,8 @@ def grasp_interval(designs: Design, search: RadiusSearch = RadiusSearch(), optio
     designs = jax.tree_util.tree_map(lambda x: jnp.atleast_1d(jnp.asarray(x, jnp.float64)), normalize(designs, jnp.float64))
     s = int(designs.base.shape[0])
     n = search.n_scan
+    # designs without stops anywhere skip the stop search: the same values, ~40% less work a scan
+    options = specialize(options, designs.stop_left, designs.stop_right)
     margins = _margin_batch_fn(options)
     radii = np.linspace(search.r_min, search.r_max, n)
     ends = np.full(s, float(search.end_margin))
@@ -391,35 +418,28 @@ def grasp_interval(designs: Design, search: RadiusSearch = RadiusSearch(), optio
     found = first >= 0
     lower_in = found & (first > 0)  # the run starts inside the window: r_lo is a root
     upper_in = found & (last < n - 1)
-    # rows 0..S-1: lower ends (a fails, b grasps); rows S..2S-1: upper ends (a grasps, b fails)
     i_lo, i_hi = np.clip(first - 1, 0, n - 2), np.clip(last, 0, n - 2)
-    a = np.concatenate([radii[i_lo], radii[i_hi]])
-    b = np.concatenate([radii[i_lo + 1], radii[i_hi + 1]])
-    upper = np.arange(2 * s) >= s
-    both = jax.tree_util.tree_map(lambda x: jnp.concatenate([x, x]), designs)
-    frac = np.arange(1, n + 1) / (n + 1)
-    idx = np.arange(n)
-    rows = np.arange(2 * s)
-    for _ in range(search.rounds):
-        pts = a[:, None] + (b - a)[:, None] * frac[None, :]
-        bad = ~(_chunked(margins, both, pts, np.concatenate([ends, ends])) > 0)
-        any_bad = bad.any(axis=1)
-        # upper end: the first failure going up from the grasped end a
-        j_up = np.where(any_bad, np.argmax(bad, axis=1), n)
-        up_a = np.where(j_up > 0, pts[rows, np.clip(j_up - 1, 0, n - 1)], a)
-        up_b = np.where(j_up < n, pts[rows, np.minimum(j_up, n - 1)], b)
-        # lower end: the last failure going down from the grasped end b
-        j_lo = np.where(any_bad, np.max(np.where(bad, idx, -1), axis=1), -1)
-        lo_a = np.where(j_lo >= 0, pts[rows, np.maximum(j_lo, 0)], a)
-        lo_b = np.where(j_lo < n - 1, pts[rows, np.minimum(j_lo + 1, n - 1)], b)
-        a, b = np.where(upper, up_a, lo_a), np.where(upper, up_b, lo_b)
-    root = 0.5 * (a + b)
-    step = search.delta * np.maximum(root, 1.0)
+    # rows 0..S-1: lower ends (a fails, b grasps); rows S..2S-1: upper ends (a grasps, b fails). With
+    # run="first" the run starts at r_min, so no lower end is ever a root: only the upper rows are refined
+    # (the same compiled chunk shape, half the batches)
+    rows = np.arange(s, 2 * s) if run == "first" else np.arange(2 * s)
+    a = np.concatenate([radii[i_lo], radii[i_hi]])[rows]
+    b = np.concatenate([radii[i_lo + 1], radii[i_hi + 1]])[rows]
+    upper = rows >= s
+    sub = jax.tree_util.tree_map(lambda x: jnp.concatenate([x, x])[rows], designs)
+    sub_ends = np.concatenate([ends, ends])[rows]
+    a, b = _refine_brackets(margins, sub, sub_ends, a, b, upper, n, search.rounds)
+    root = np.full(2 * s, np.nan)
+    root[rows] = 0.5 * (a + b)
+    step = search.delta * np.maximum(root[rows], 1.0)
     sign = np.where(upper, -1.0, 1.0)  # the derivative is taken on the grasped side of each root
-    r12 = np.stack([root + sign * step, root + 4 * sign * step], axis=1)
-    _, ratio, good = _chunked(_margin_ratio_fn(options), both, r12, np.concatenate([ends, ends]))
-    use = np.concatenate([lower_in, upper_in])
-    g = jax.tree_util.tree_map(lambda x: np.where(use, x, 0.0), _extrapolated(ratio, good))
+    r12 = np.stack([root[rows] + sign * step, root[rows] + 4 * sign * step], axis=1)
+    _, ratio, good = _chunked(_margin_ratio_fn(options), sub, r12, sub_ends)
+    use = np.concatenate([lower_in, upper_in])[rows]
+    g_rows = jax.tree_util.tree_map(lambda x: np.where(use, x, 0.0), _extrapolated(ratio, good))
+    g = jax.tree_util.tree_map(lambda x: np.zeros((2 * s,) + x.shape[1:], x.dtype), g_rows)
+    for full, part in zip(g, g_rows):
+        full[rows] = part
     grad = jax.tree_util.tree_map(lambda x: jnp.asarray(x[s:] - x[:s]), g)
     r_lo = np.where(found, np.where(lower_in, root[:s], radii[0]), np.nan)
     r_hi = np.where(found, np.where(upper_in, root[s:], radii[-1]), np.nan)
@@ -830,6 +850,15 @@ def _check_profile_box(design: Design, box: dict) -> None:
             )
 
 
+#: Upper limits of the counts that size the optimizer's batches (a larger value would exhaust memory
+#: before the first step; the command line refuses it with one line naming the flag).
+MAX_STARTS = 1024
+MAX_SAMPLES = 4096
+MAX_DIST_NODES = 4096
+MAX_SCAN_RADII = 2001
+MAX_VERIFY_RADII = 100001
+
+
 def _check_dist(dist) -> tuple:
     try:
         a, b, n = dist
@@ -838,14 +867,20 @@ def _check_dist(dist) -> tuple:
         raise ValueError(f"invalid dist: must be (LO, HI, N) (got {dist!r})") from None
     if not (math.isfinite(a) and math.isfinite(b) and 0 < a < b):
         raise ValueError(f"invalid dist: need 0 < LO < HI (got {a:g} {b:g})")
-    if isinstance(n, bool) or int(n) != n or int(n) < 1:
-        raise ValueError(f"invalid dist: N must be an integer >= 1 (got {n!r})")
+    try:  # NaN and inf are not integers (int() raises ValueError / OverflowError on them)
+        whole = not isinstance(n, bool) and int(n) == n
+    except (TypeError, ValueError, OverflowError):
+        whole = False
+    if not whole or not 1 <= int(n) <= MAX_DIST_NODES:
+        raise ValueError(f"invalid dist: N must be an integer in [1, {MAX_DIST_NODES}] (got {n!r})")
     return (a, b, int(n))
 
 
-def _check_positive_int(name, v, minimum=1):
+def _check_positive_int(name, v, minimum=1, maximum=None):
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < minimum:
         raise ValueError(f"invalid {name}: must be an integer >= {minimum} (got {v!r})")
+    if maximum is not None and v > maximum:
+        raise ValueError(f"invalid {name}: must be an integer in [{minimum}, {maximum}] (got {v!r})")
 
 
 def optimize(
@@ -1144,7 +1179,14 @@ def _search_from_args(args) -> RadiusSearch:
         raise ValueError(f"invalid r-range: need 0 < MIN < MAX (got {r_lo} {r_hi})")
     if not (math.isfinite(args.r_step) and 0 < args.r_step <= r_hi - r_lo):
         raise ValueError(f"invalid r-step: must be > 0 and at most MAX - MIN (got {args.r_step})")
-    return RadiusSearch(r_min=r_lo, r_max=r_hi, n_scan=int(math.ceil((r_hi - r_lo) / args.r_step - 1e-9)) + 1)
+    n_scan = int(math.ceil((r_hi - r_lo) / args.r_step - 1e-9)) + 1
+    if n_scan > MAX_SCAN_RADII:
+        raise ValueError(f"invalid r-step: at most {MAX_SCAN_RADII} scan radii, so >= (MAX - MIN) / {MAX_SCAN_RADII - 1} = {(r_hi - r_lo) / (MAX_SCAN_RADII - 1):.4g} (got {args.r_step})")
+    if args.verify_step > 0 and (r_hi - r_lo) / args.verify_step + 1 > MAX_VERIFY_RADII:
+        raise ValueError(
+            f"invalid verify-step: at most {MAX_VERIFY_RADII} checked radii, so 0 (off) or >= (MAX - MIN) / {MAX_VERIFY_RADII - 1} = {(r_hi - r_lo) / (MAX_VERIFY_RADII - 1):.4g} (got {args.verify_step})"
+        )
+    return RadiusSearch(r_min=r_lo, r_max=r_hi, n_scan=n_scan)
 
 
 def handler(args) -> int:
@@ -1168,18 +1210,18 @@ def handler(args) -> int:
         check_model(model, terms)  # before the progress line (optimize checks it too)
         vary = parse_vary(args.vary)
         _check_profile_box(design, parse_bounds(args.bounds, vary))
-        _check_positive_int("starts", args.starts)
+        _check_positive_int("starts", args.starts, maximum=MAX_STARTS)
         _check_positive_int("steps", args.steps, 0)
+        _check_positive_int("seed", args.seed, 0)
         validate(design)
         tol = parse_tolerance(args.tol)
-        _check_positive_int("samples", args.samples)
+        _check_positive_int("samples", args.samples, maximum=MAX_SAMPLES)
         dist = _check_dist((args.r_dist[0], args.r_dist[1], args.r_dist[2]))
         if not math.isfinite(args.log_floor):
             raise ValueError(f"invalid log-floor: must be a finite number (got {args.log_floor})")
-        if any(n in ("stiffness", "holding", "robust-success", "robust-immobilized") for n, _ in terms):
-            for r in args.radius:
-                if not (math.isfinite(r) and r > 0):
-                    raise ValueError(f"invalid radius: must be finite numbers > 0 (got {r!r})")
+        for r in args.radius:  # checked whether or not the objective uses it: a NaN is never accepted silently
+            if not (math.isfinite(r) and r > 0):
+                raise ValueError(f"invalid radius: must be finite numbers > 0 (got {r!r})")
         _make_optimizer(args.optimizer, 1.0)
         if not (math.isfinite(args.lr) and args.lr > 0):
             raise ValueError(f"invalid lr: must be a finite number > 0 (got {args.lr})")

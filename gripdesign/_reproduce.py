@@ -1,7 +1,8 @@
-"""Reproduce the study's figures (MODEL.md section 7): one PNG and one CSV per study."""
+"""Reproduce the study's figures (MODEL.md section 7): one PNG and one CSV per study, and study 6, the stop-pair map (issue #17)."""
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -24,6 +25,8 @@ class Grids(NamedTuple):
     qk_radii: tuple = (4.0, 6.0, 8.0, 10.0, 12.0)
     qk_rhos: str = "0.5:2.0:0.025"
     immobilized_bases: tuple = (9.0, 6.0, 4.0)
+    stop_bases: tuple = (4.0, 6.0, 9.0)
+    stops: str = "0:0.9:0.1"
 
 
 #: Every study runs in chunks of exactly this size: one compilation serves them all.
@@ -192,18 +195,202 @@ def study5(out: Path, chunk_size=CHUNK):
     return [out / "study5_configurations.png", out / "study5_configurations.csv"], None
 
 
-def reproduce(out_dir, grids: Grids = Grids(), chunk_size=CHUNK, progress=None, log=print):
-    """Run studies 1-5 on ``grids`` and write their PNG and CSV files into ``out_dir``; returns the paths."""
+# ----------------------------------------------------------------------------- study 6: the stop-pair map
+
+#: The stop pairs of the study (studies 3 and 4), marked on study 6's map.
+STUDY_PAIRS = ((0.40, 0.35), (0.60, 0.55))
+
+
+def stop_pair_table(df, radius_step: float):
+    """Per (base, rho, stop_left, stop_right): the immobilized set of O_r and how firmly it is held.
+
+    Columns: n_immobilized, immobilized_range = n_immobilized * ``radius_step`` (the length of the
+    immobilized set on the radius grid, units of r1), min_radius, max_radius, and over the
+    immobilized radii: H_min_min (the smallest holding force H_min, units of T), H_+x, H_-x, H_+y
+    (medians), x_held (fraction with both H(+x) > 0 and H(-x) > 0), n_stop_stop (radii immobilized
+    by the two stops rather than a stop and the palm). NaN where nothing is immobilized.
+    """
+    keys = ["base", "rho", "stop_left", "stop_right"]
+    imm = df["outcome"].astype(str).to_numpy() == "immobilized"
+    sub = df.loc[imm, keys + ["radius", "H_min", "H_+x", "H_-x", "H_+y", "active_set"]].copy()
+    sub["x_held"] = (sub["H_+x"] > 0) & (sub["H_-x"] > 0)
+    sub["stop_stop"] = sub["active_set"].astype(str) == "left_stop+right_stop"
+    g = sub.groupby(keys, sort=True)
+    agg = g.agg(n_immobilized=("radius", "size"), min_radius=("radius", "min"), max_radius=("radius", "max"), H_min_min=("H_min", "min"),
+                **{"H_+x": ("H_+x", "median"), "H_-x": ("H_-x", "median"), "H_+y": ("H_+y", "median")}, x_held=("x_held", "mean"),
+                n_stop_stop=("stop_stop", "sum"))
+    every = df[keys].drop_duplicates().set_index(keys)
+    t = every.join(agg, how="left").reset_index()
+    t["n_immobilized"] = t["n_immobilized"].fillna(0).astype(int)
+    t["n_stop_stop"] = t["n_stop_stop"].fillna(0).astype(int)
+    t.insert(5, "immobilized_range", t["n_immobilized"] * float(radius_step))
+    return t.sort_values(keys, ignore_index=True)
+
+
+def best_pairs(table):
+    """Per (base, rho): the widest pair (most radii immobilized; ties: the larger H_min_min), the
+    firmest pair (largest H_min_min among pairs immobilizing at least half as many radii as the
+    widest, so that a pair holding one radius hard does not win), and the study's two pairs."""
+    import pandas as pd
+
+    rows = []
+    for (b, rho), g in table.groupby(["base", "rho"], sort=True):
+        g = g.assign(h=g["H_min_min"].fillna(-1.0))
+        wide = g.sort_values(["n_immobilized", "h"], ascending=False).iloc[0]
+        enough = g[g["n_immobilized"] >= max(1, math.ceil(wide["n_immobilized"] / 2))]
+        firm = enough.sort_values(["h", "n_immobilized"], ascending=False).iloc[0] if len(enough) else wide
+        row = dict(base=b, rho=rho, widest_left=wide.stop_left, widest_right=wide.stop_right, widest_range=wide.immobilized_range,
+                   widest_n=int(wide.n_immobilized), widest_H_min_min=wide.H_min_min, firmest_left=firm.stop_left, firmest_right=firm.stop_right,
+                   firmest_range=firm.immobilized_range, firmest_H_min_min=firm.H_min_min)
+        for left, right in STUDY_PAIRS:
+            s = g[np.isclose(g.stop_left, left) & np.isclose(g.stop_right, right)]
+            tag = f"study_{left:.2f}_{right:.2f}"
+            row[f"{tag}_range"] = float(s.immobilized_range.iloc[0]) if len(s) else np.nan
+            row[f"{tag}_H_min_min"] = float(s.H_min_min.iloc[0]) if len(s) else np.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def equal_vs_unequal(df) -> dict:
+    """The study's claim, tested on every immobilized point of the map: equal stops (L = R)
+    immobilize only in y, unequal ones in x and y. Per class: points, the fraction with
+    H(+x) > 0, H(-x) > 0, H(+y) > 0 and both x directions, the medians of H, and the split by
+    active set."""
+    imm = df[df["outcome"].astype(str) == "immobilized"]
+    eq = np.isclose(imm["stop_left"].to_numpy(), imm["stop_right"].to_numpy(), atol=1e-9)
+    out = {}
+    for name, mask in (("equal", eq), ("unequal", ~eq)):
+        s = imm[mask]
+        hx, hmx, hy = (s[k].to_numpy() for k in ("H_+x", "H_-x", "H_+y"))
+        out[name] = dict(
+            points=int(len(s)), frac_H_plus_x_pos=float(np.mean(hx > 0)) if len(s) else None, frac_H_minus_x_pos=float(np.mean(hmx > 0)) if len(s) else None,
+            frac_H_plus_y_pos=float(np.mean(hy > 0)) if len(s) else None, frac_both_x_pos=float(np.mean((hx > 0) & (hmx > 0))) if len(s) else None,
+            median_H_plus_x=float(np.median(hx)) if len(s) else None, median_H_minus_x=float(np.median(hmx)) if len(s) else None,
+            median_H_plus_y=float(np.median(hy)) if len(s) else None, median_H_min=float(np.median(s["H_min"])) if len(s) else None,
+            active_sets={str(k): int(v) for k, v in s["active_set"].astype(str).value_counts().items()},
+        )
+    return out
+
+
+def study6(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None):
+    """Study 6 (issue #17): for b_r in ``grids.stop_bases`` and rho in the study's range, the stop pair
+    (stop_left, stop_right) on the grid ``grids.stops`` x ``grids.stops`` (plus the study's pairs)
+    that immobilizes the widest range of O_r in ``grids.radii``, and the firmest one."""
+    import json
+
+    import pandas as pd
+
+    radii = parse_range(grids.radii, "radius")
+    step = float(radii[1] - radii[0]) if radii.size > 1 else 0.0
+    frames = []
+    for b in grids.stop_bases:
+        df = sweep(grids.radii, b, grids.rhos, stop_left=grids.stops, stop_right=grids.stops, chunk_size=chunk_size, progress=progress, exact_chunks=True)
+        extra = [sweep(grids.radii, b, grids.rhos, stops=p, chunk_size=chunk_size, progress=progress, exact_chunks=True) for p in STUDY_PAIRS]
+        frames.append(pd.concat([df, *extra], ignore_index=True).drop_duplicates(["radius", "base", "rho", "stop_left", "stop_right"]))
+    df = pd.concat(frames, ignore_index=True)
+    table = stop_pair_table(df, step)
+    best = best_pairs(table)
+    table.to_csv(out / "study6_stop_map.csv", index=False)
+    best.to_csv(out / "study6_stop_pairs.csv", index=False)
+    summary = dict(stops=grids.stops, radii=grids.radii, bases=list(grids.stop_bases), rhos=grids.rhos, points=int(len(df)),
+                   claim=equal_vs_unequal(df), best=_best_summary(best))
+    (out / "study6_summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False, default=float))
+    _study6_figure(out / "study6_stop_map.png", table, best, grids)
+    files = [out / "study6_stop_map.png", out / "study6_stop_pairs.csv", out / "study6_stop_map.csv", out / "study6_summary.json"]
+    return files, df
+
+
+def _best_summary(best) -> dict:
+    """Per base: the (rho, pair) of the widest range over the whole rho range, and the study pairs' best."""
+    res = {}
+    for b, g in best.groupby("base"):
+        w = g.sort_values(["widest_range", "widest_H_min_min"], ascending=False).iloc[0]
+        d = dict(rho=float(w.rho), left=float(w.widest_left), right=float(w.widest_right), range=float(w.widest_range),
+                 H_min_min=None if not np.isfinite(w.widest_H_min_min) else float(w.widest_H_min_min))
+        for left, right in STUDY_PAIRS:
+            tag = f"study_{left:.2f}_{right:.2f}"
+            k = g[f"{tag}_range"].to_numpy()
+            i = int(np.nanargmax(k)) if np.any(np.isfinite(k)) else 0
+            d[tag] = dict(rho=float(g.rho.iloc[i]), range=float(k[i]), same_rho_range=float(g[g.rho == w.rho][f"{tag}_range"].iloc[0]))
+        res[f"{b:g}"] = d
+    return res
+
+
+def _study6_figure(path: Path, table, best, grids):
+    plt = _plt()
+    bases = list(grids.stop_bases)
+    fig, axes = plt.subplots(2, len(bases), figsize=(4.6 * len(bases), 8.6), dpi=130, squeeze=False)
+    stops = parse_range(grids.stops, "stop")
+    for k, b in enumerate(bases):
+        g = best[best.base == b]
+        ax = axes[0, k]
+        ax.plot(g.rho, g.widest_range, "-o", ms=3, color=OKABE_ITO[5], label="widest pair of the map")
+        for j, (left, right) in enumerate(STUDY_PAIRS):
+            ax.plot(g.rho, g[f"study_{left:.2f}_{right:.2f}_range"], "--s", ms=3, color=OKABE_ITO[[6, 3][j]], label=f"study pair {left:.2f}/{right:.2f}")
+        ax.set_xlabel(r"torque ratio $\rho$")
+        ax.set_ylabel("immobilized range of $O_r$ [$r_1$]")
+        ax.set_title(f"$b_r$ = {b:g}: widest immobilized range", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        top = g.sort_values(["widest_range", "widest_H_min_min"], ascending=False).iloc[0]
+        ax2 = axes[1, k]
+        sub = table[(table.base == b) & np.isclose(table.rho, top.rho) & np.isin(table.stop_left, stops) & np.isin(table.stop_right, stops)]
+        m = sub.pivot(index="stop_right", columns="stop_left", values="immobilized_range").reindex(index=stops, columns=stops).to_numpy()
+        mesh = ax2.pcolormesh(stops, stops, m, cmap="viridis", shading="nearest")
+        fig.colorbar(mesh, ax=ax2, label="immobilized range [$r_1$]")
+        ax2.plot(top.widest_left, top.widest_right, "*", ms=14, color=OKABE_ITO[4], mec="k", label=f"widest {top.widest_left:.2f}/{top.widest_right:.2f}")
+        ax2.plot(top.firmest_left, top.firmest_right, "D", ms=7, color=OKABE_ITO[7], mec="k", label=f"firmest {top.firmest_left:.2f}/{top.firmest_right:.2f}")
+        for j, (left, right) in enumerate(STUDY_PAIRS):
+            ax2.plot(left, right, "o", ms=8, mfc="none", mec=OKABE_ITO[[6, 3][j]], mew=2, label=f"study {left:.2f}/{right:.2f}")
+        ax2.plot(stops, stops, ":", color="w", lw=0.8)
+        ax2.set_xlabel("stop_left [rad]")
+        ax2.set_ylabel("stop_right [rad]")
+        ax2.set_title(f"$b_r$ = {b:g}, $\\rho$ = {top.rho:g} (its widest): range per pair", fontsize=9)
+        ax2.legend(fontsize=6, loc="upper left")
+    fig.suptitle(f"Study 6: stop pairs, $O_r$ in {grids.radii}, stops {grids.stops} rad (dotted: equal stops)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+#: Every study :func:`reproduce` can run (``studies=`` picks some).
+STUDIES = (1, 2, 3, 4, 5, 6)
+#: The studies run when none are named (``gripdesign reproduce`` without ``--studies``): all six.
+#: Study 6 on its default grid (200,736 points) adds 35 s of wall time and 18 s of CPU after
+#: studies 1-5 on the 2-core machine under a load average of 6.7 (it reuses their kernel).
+DEFAULT_STUDIES = STUDIES
+
+
+def parse_studies(spec) -> tuple:
+    """``"1-5"``, ``"1,3,6"`` or a sequence of integers -> sorted study numbers; ValueError naming ``studies``."""
+    if isinstance(spec, str):
+        items = []
+        try:
+            for part in spec.split(","):
+                lo, _, hi = part.strip().partition("-")
+                items += list(range(int(lo), int(hi or lo) + 1))
+        except ValueError:
+            raise ValueError(f"invalid --studies: expected numbers 1-6 such as 1-5 or 1,3,6 (got {spec!r})") from None
+    else:
+        items = [int(k) for k in spec]
+    if not items or any(k not in STUDIES for k in items):
+        raise ValueError(f"invalid --studies: each study must be one of 1-6 (got {spec!r})")
+    return tuple(sorted(set(items)))
+
+
+def reproduce(out_dir, grids: Grids = Grids(), chunk_size=CHUNK, progress=None, log=print, studies=DEFAULT_STUDIES):
+    """Run the studies ``studies`` (default :data:`DEFAULT_STUDIES`) on ``grids`` and write their PNG and CSV files into ``out_dir``; returns the paths."""
+    studies = parse_studies(studies)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for k, fn in enumerate((study1, study2, study3, study4), start=1):
+    for k in studies:
         t = time.perf_counter()
-        files, _ = fn(out, grids, chunk_size=chunk_size, progress=progress)
+        if k == 5:
+            files, _ = study5(out, chunk_size)
+        else:
+            fn = {1: study1, 2: study2, 3: study3, 4: study4, 6: study6}[k]
+            files, _ = fn(out, grids, chunk_size=chunk_size, progress=progress)
         paths += files
         log(f"study {k}: {time.perf_counter() - t:6.1f} s -> " + ", ".join(str(f) for f in files))
-    t = time.perf_counter()
-    files, _ = study5(out, chunk_size)
-    paths += files
-    log(f"study 5: {time.perf_counter() - t:6.1f} s -> " + ", ".join(str(f) for f in files))
     return paths

@@ -3,6 +3,20 @@
 Each chunk is padded to ``chunk_size`` (one compilation for the whole sweep), sharded
 across every visible JAX device along the batch axis, and reduced to one table row per
 point. pandas is imported here, never in the kernels.
+
+Distributed (issue #17, ``pip install -e ".[distributed]"``): ``sweep(workers=N)`` starts a local
+``dask.distributed`` cluster of N worker processes, ``scheduler="tcp://host:port"`` uses a running
+one and ``client=`` a ``distributed.Client`` (:mod:`gripdesign._distributed`). Chunks are the tasks
+(:func:`run_chunk`); each worker writes its parts into ``<out>.parts/`` (``out`` is required, on a
+filesystem every worker sees), a task lost with its worker is run again, and the rows equal the
+in-process sweep's.
+
+``sweep(assemble=False)`` (needs ``out``) keeps the table as the Parquet dataset ``<out>.parts/``
+(one checked file per chunk, read by ``pd.read_parquet(folder)``) and writes no single file, so
+that memory stays at one chunk however large the sweep; it returns a summary dict (points, parts,
+folder, outcome counts) instead of the table.
+
+Parts survive faults (issue #18): see :class:`PartStore`.
 """
 
 from __future__ import annotations
@@ -12,7 +26,9 @@ import json
 import math
 import os
 import shutil
+import uuid
 from pathlib import Path
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -20,7 +36,7 @@ import numpy as np
 
 from ._analyze import analyze_flat, bucket_size, specialize
 from ._metrics import contiguous_top
-from ._design import NO_STOP, RIGHT_FIELDS, Design, is_symmetric, normalize, validate
+from ._design import NO_STOP, RIGHT_FIELDS, Design, normalize, validate
 from ._equilibrium import ACTIVE_SET_NAMES, OUTCOMES, STATUSES, SolverOptions
 
 #: Input columns of a sweep table (the design fields and the object radius).
@@ -29,10 +45,16 @@ INPUT_COLUMNS = ("radius", "base", "rho", "stop_left", "stop_right", "l1", "l2",
 _DEFAULTS = dict(stop_left=NO_STOP, stop_right=NO_STOP, l1=12.0, l2=12.0, thickness=0.5, k_a=0.0, k_b=0.0, rho_slope=0.0, **{k: np.nan for k in RIGHT_FIELDS})
 
 
+#: Most values one range may have (80 MB of float64): a grid is the product of its ranges, so a
+#: sweep of 10^9 points or more needs none longer.
+MAX_RANGE_VALUES = 10_000_000
+
+
 def parse_range(spec, name: str) -> np.ndarray:
     """``"start:stop:step"`` (inclusive of stop) or a single value, as a float array.
 
-    Raises ValueError naming ``name`` for a step <= 0, stop < start, or a malformed spec.
+    Raises ValueError naming ``name`` for a step <= 0, stop < start, more than
+    :data:`MAX_RANGE_VALUES` values, or a malformed spec.
     """
     if isinstance(spec, (int, float, np.floating, np.integer)):
         return np.asarray([float(spec)])
@@ -47,13 +69,42 @@ def parse_range(spec, name: str) -> np.ndarray:
         return np.asarray(vals)
     if len(vals) != 3:
         raise ValueError(f"invalid {name}: expected start:stop:step (got {spec!r})")
-    start, stop, step = vals
+    return inclusive_range(*vals, name)
+
+
+def inclusive_range(start: float, stop: float, step: float, name: str) -> np.ndarray:
+    """``start, start + step, ..., <= stop`` (rounded to 12 decimals); ``ValueError`` naming ``name`` unless
+    step > 0, stop >= start and at most :data:`MAX_RANGE_VALUES` values."""
     if step <= 0:
         raise ValueError(f"invalid {name}: step must be > 0 (got {step:g})")
     if stop < start:
         raise ValueError(f"invalid {name}: stop must be >= start (got {start:g}:{stop:g})")
     n = int(math.floor((stop - start) / step + 1e-9)) + 1
+    if n > MAX_RANGE_VALUES:
+        raise ValueError(f"invalid {name}: {start:g}:{stop:g}:{step:g} has {n:.3g} values, at most {MAX_RANGE_VALUES:,} per range")
     return np.round(start + step * np.arange(n), 12)
+
+
+def _given_axes(radius, base, rho, stops, fixed) -> dict:
+    """The axes a grid is given (``stops=(left, right)`` sets both stops), every name checked."""
+    axes = {"radius": radius, "base": base, "rho": rho}
+    if stops is not None:
+        fixed = dict(fixed, stop_left=stops[0], stop_right=stops[1])
+    for k in fixed:
+        if k not in INPUT_COLUMNS:
+            raise ValueError(f"invalid column {k!r}: allowed columns are {', '.join(INPUT_COLUMNS)}")
+    axes.update(fixed)
+    return axes
+
+
+def _axis(k: str, v) -> np.ndarray:
+    """1-D values of axis ``k`` from a scalar, a sequence or a range spec; None: no stop / the left finger's value."""
+    if v is None:
+        v = np.nan if k in RIGHT_FIELDS else NO_STOP
+    a = parse_range(v, k) if isinstance(v, str) else np.atleast_1d(np.asarray(v, dtype=float))
+    if a.ndim != 1 or a.size == 0:
+        raise ValueError(f"invalid {k}: empty range")
+    return a
 
 
 def grid(radius, base, rho, stops=None, **fixed) -> dict:
@@ -64,21 +115,8 @@ def grid(radius, base, rho, stops=None, **fixed) -> dict:
     l2_right, rho_right, rho_slope_right, k_a_right, k_b_right) are scalars, sequences or
     range specs; ``stops=(left, right)`` sets both stops.
     """
-    axes = {"radius": radius, "base": base, "rho": rho}
-    if stops is not None:
-        fixed = dict(fixed, stop_left=stops[0], stop_right=stops[1])
-    for k in fixed:
-        if k not in INPUT_COLUMNS:
-            raise ValueError(f"invalid column {k!r}: allowed columns are {', '.join(INPUT_COLUMNS)}")
-    axes.update(fixed)
-    vals = {}
-    for k, v in axes.items():
-        if v is None:
-            v = np.nan if k in RIGHT_FIELDS else NO_STOP
-        a = parse_range(v, k) if isinstance(v, str) else np.atleast_1d(np.asarray(v, dtype=float))
-        if a.ndim != 1 or a.size == 0:
-            raise ValueError(f"invalid {k}: empty range")
-        vals[k] = a
+    axes = _given_axes(radius, base, rho, stops, fixed)
+    vals = {k: _axis(k, v) for k, v in axes.items()}
     order = [k for k in INPUT_COLUMNS if k in vals][::-1]  # radius last = fastest
     mesh = np.meshgrid(*[vals[k] for k in order], indexing="ij")
     return {k: m.ravel() for k, m in zip(order, mesh)}
@@ -104,20 +142,119 @@ def _table_columns(table) -> dict:
     return out
 
 
-def _columns(radius, base, rho, stops, table, fixed) -> dict:
+def _validate_columns(cols: dict) -> None:
+    validate(Design(**{k: cols[k] for k in INPUT_COLUMNS if k != "radius"}), cols["radius"])
+
+
+# ----------------------------------------------------------------------------- row sources
+
+#: The only design fields that :func:`gripdesign._design.validate` checks jointly (the
+#: torque-ratio profile rho + rho_slope*th2 > 0 of each finger); every other rule is per field.
+_COUPLED = ("rho", "rho_slope", "rho_right", "rho_slope_right")
+
+
+class GridSource(NamedTuple):
+    """A Cartesian grid, kept as its axes: row i is computed on demand (``np.unravel_index``).
+
+    ``axes`` maps every column of :data:`INPUT_COLUMNS` to its 1-D values (a fixed field has one);
+    rows run in C order over ``reversed(INPUT_COLUMNS)``, so radius varies fastest, then base,
+    rho, stop_left, ... as in :func:`grid`. A grid of 10^9 rows costs its axes only, so that
+    chunk tasks can be shipped to remote workers and validated without materializing it.
+    """
+
+    axes: dict
+
+    @property
+    def order(self) -> tuple:
+        return tuple(reversed(INPUT_COLUMNS))
+
+    @property
+    def shape(self) -> tuple:
+        return tuple(len(self.axes[k]) for k in self.order)
+
+    @property
+    def n(self) -> int:
+        return int(np.prod(self.shape, dtype=np.int64))
+
+    def rows(self, start: int, stop: int) -> dict:
+        """Columns of rows ``start:stop`` (float arrays of length stop - start)."""
+        idx = np.unravel_index(np.arange(start, stop, dtype=np.int64), self.shape)
+        return {k: self.axes[k][i] for k, i in zip(self.order, idx)}
+
+    def column(self, name: str) -> np.ndarray:
+        """Every value the column takes (the axis)."""
+        return self.axes[name]
+
+    def digest(self, h) -> None:
+        for k in INPUT_COLUMNS:
+            h.update(k.encode() + np.ascontiguousarray(self.axes[k], dtype=float).tobytes())
+
+    def check(self) -> None:
+        """Validate every row without building the grid: each field's axis on its own, and the
+        product of the jointly checked axes (:data:`_COUPLED`); exact, as every other rule of
+        ``validate`` concerns one field."""
+        first = {k: v[:1] for k, v in self.axes.items()}
+        blocks = [dict(zip(_COUPLED, (m.ravel() for m in np.meshgrid(*[self.axes[k] for k in _COUPLED], indexing="ij"))))]
+        blocks += [{k: self.axes[k]} for k in INPUT_COLUMNS if k not in _COUPLED]
+        for b in blocks:
+            m = len(next(iter(b.values())))
+            cols = {k: np.broadcast_to(b.get(k, first[k]), (m,)) for k in INPUT_COLUMNS}
+            try:
+                _validate_columns(cols)
+            except ValueError:
+                for i in range(m):  # name the first bad value, not the block's shape
+                    _validate_columns({k: v[i] for k, v in cols.items()})
+                raise
+
+
+class TableSource(NamedTuple):
+    """Rows given as full columns (a table sweep): ``cols`` maps :data:`INPUT_COLUMNS` to arrays."""
+
+    cols: dict
+
+    @property
+    def n(self) -> int:
+        return len(self.cols["radius"])
+
+    def rows(self, start: int, stop: int) -> dict:
+        return {k: v[start:stop] for k, v in self.cols.items()}
+
+    def column(self, name: str) -> np.ndarray:
+        return self.cols[name]
+
+    def digest(self, h) -> None:
+        for k in INPUT_COLUMNS:
+            h.update(np.ascontiguousarray(self.cols[k]).tobytes())
+
+    def check(self) -> None:
+        _validate_columns(self.cols)
+
+    def part(self, start: int, stop: int) -> "TableSource":
+        """The rows ``start:stop`` alone (what a remote chunk task needs)."""
+        return TableSource(self.rows(start, stop))
+
+
+def grid_source(radius, base, rho, stops=None, **fixed) -> GridSource:
+    """:class:`GridSource` of the arguments of :func:`grid` (same rows, same order)."""
+    axes = _given_axes(radius, base, rho, stops, fixed)
+    vals = {k: _axis(k, axes[k] if k in axes else _DEFAULTS[k]).astype(float) for k in INPUT_COLUMNS}
+    return GridSource(vals)
+
+
+def _source(radius, base, rho, stops, table, fixed):
     if table is not None:
         if radius is not None or base is not None or rho is not None or stops is not None or fixed:
             raise ValueError("invalid arguments: give either a table or grid values, not both")
-        cols = _table_columns(table)
+        src = TableSource(_table_columns(table))
     else:
         if radius is None or base is None or rho is None:
             raise ValueError("invalid arguments: radius, base and rho are required for a grid")
-        cols = grid(radius, base, rho, stops, **fixed)
-        n = len(cols["radius"])
-        cols = {k: np.asarray(cols.get(k, np.full(n, _DEFAULTS.get(k, 0.0))), dtype=float) for k in INPUT_COLUMNS}
-    d = Design(**{k: cols[k] for k in INPUT_COLUMNS if k != "radius"})
-    validate(d, cols["radius"])
-    return cols
+        src = grid_source(radius, base, rho, stops, **fixed)
+    src.check()
+    return src
+
+
+# ----------------------------------------------------------------------------- one chunk
 
 
 #: Result columns of a sweep table, in order (after the inputs).
@@ -168,22 +305,21 @@ def _row_fields(a) -> dict:
     return out
 
 
-def _analyze_chunk(cols, start, stop, chunk_size, options, dtype):
-    size = chunk_size
-    idx = np.minimum(np.arange(start, start + size), stop - 1)  # pad with the last row
-    fields = {k: cols[k][idx] for k in INPUT_COLUMNS}
+def _analyze_rows(rows, chunk_size, options, dtype):
+    n = len(rows["radius"])
+    idx = np.minimum(np.arange(chunk_size), n - 1)  # pad with the last row
+    fields = {k: rows[k][idx] for k in INPUT_COLUMNS}
     d = normalize(Design(**{k: fields[k] for k in INPUT_COLUMNS if k != "radius"}), dtype)
     r = jnp.asarray(fields["radius"], dtype=d.base.dtype)
     # the same compiled function as ``analyze`` for this batch size; rows are cut on the host
     res = _row_fields(analyze_flat(d, r, options, True))
-    n = stop - start
     return {k: np.asarray(v)[:n] for k, v in res.items()}
 
 
-def _frame(cols, start, stop, fields):
+def _frame(rows, fields):
     import pandas as pd
 
-    data = {k: cols[k][start:stop] for k in INPUT_COLUMNS}
+    data = {k: rows[k] for k in INPUT_COLUMNS}
     for k in ("stop_left", "stop_right"):
         data[k] = np.where(np.isfinite(data[k]), data[k], np.nan)  # no stop -> empty cell
     data["outcome"] = pd.Categorical.from_codes(fields["outcome_code"], OUTCOMES)
@@ -197,14 +333,287 @@ def _frame(cols, start, stop, fields):
     return pd.DataFrame(data)
 
 
-def _spec_hash(cols, chunk_size, options, dtype, robust=None) -> str:
-    h = hashlib.sha256()
+class ChunkJob(NamedTuple):
+    """Everything one chunk needs, picklable (the task of a distributed sweep).
+
+    ``source`` holds the rows (a :class:`GridSource`, or the chunk's own rows of a table),
+    ``offset`` is the index in ``source`` of the chunk's first row (``start`` in a grid, 0 for a
+    table part), ``start``/``stop`` the chunk's rows in the whole sweep, ``robust`` = (samples,
+    tolerance, seed) or None, ``parts`` the folder of finished parts (or None), ``spec`` its
+    sweep's fingerprint.
+    """
+
+    source: object
+    index: int
+    start: int
+    stop: int
+    offset: int
+    chunk_size: int
+    options: SolverOptions
+    dtype: str
+    robust: tuple | None
+    model: str
+    parts: str | None
+    spec: str
+
+    def rows(self) -> dict:
+        return self.source.rows(self.offset, self.offset + self.stop - self.start)
+
+
+def compute_chunk(job: ChunkJob):
+    """The table rows of one chunk (a pandas DataFrame of ``stop - start`` rows)."""
+    rows = job.rows()
+    dtype = jnp.dtype(job.dtype)
+    if job.model == "complete":
+        from ._complete import CompleteOptions, sweep_frame
+
+        copts = CompleteOptions(reject_collisions=job.options.reject_collisions, study=job.options)
+        return sweep_frame(rows, 0, job.stop - job.start, copts, dtype)
+    frame = _frame(rows, _analyze_rows(rows, job.chunk_size, job.options, dtype))
+    if job.robust is not None:
+        from ._robust import robust_columns
+
+        samples, tol, seed = job.robust
+        design = Design(**{k: rows[k] for k in INPUT_COLUMNS if k != "radius"})
+        extra = robust_columns(design, rows["radius"], samples, tol, seed, offset=job.start, options=job.options)
+        for k, v in extra.items():
+            frame[k] = v
+    return frame
+
+
+def run_chunk(job: ChunkJob) -> dict:
+    """Task of a distributed sweep: reuse the chunk's valid part or compute and store it.
+
+    Returns a small summary (index, rows, the part's file name, whether it was computed) instead
+    of the rows: the rows travel through the shared ``parts`` folder, not through the scheduler.
+    """
+    store = PartStore(Path(job.parts), job.spec)
+    expect = job.rows()
+    frame = store.load(job.index, expect)
+    computed = frame is None
+    if computed:
+        frame = compute_chunk(job)
+    path = store.save(job.index, frame) if computed else store.find(job.index)
+    outcomes = {str(k): int(v) for k, v in frame["outcome"].astype(str).value_counts().items()}
+    return dict(index=job.index, rows=len(frame), part=Path(path).name, computed=computed, pid=os.getpid(), outcomes=outcomes)
+
+
+# ----------------------------------------------------------------------------- parts on disk
+
+
+class StorageError(OSError):
+    """A sweep part could not be written (e.g. the disk is full); finished parts are kept."""
+
+
+def write_file(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` and force it to disk (``fsync``). The sweep's only writer."""
+    with open(path, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+class PartStore:
+    """The finished chunks of one sweep, one Parquet file each, in ``<out>.parts/``.
+
+    A part is named ``chunk_<index>-<h>.parquet``, h the first 16 hex digits of the SHA-256 of
+    its bytes, and appears only complete: it is written to a temporary file, forced to disk,
+    read back and compared, then renamed (atomic on POSIX). A part is reused only if its bytes
+    hash to its name, it parses, and its input columns equal the chunk's rows; anything else (a
+    file cut by kill -9 or a full disk, flipped bytes, a part of another chunk) is deleted and
+    the chunk computed again. ``_spec.txt`` holds the sweep's fingerprint (the leading underscore
+    keeps it out of ``pd.read_parquet(folder)``, which reads the parts as one dataset): a folder left by a
+    different sweep is cleared.
+    """
+
+    def __init__(self, directory: Path, spec: str):
+        self.dir = Path(directory)
+        self.spec = spec
+
+    @classmethod
+    def open(cls, directory, spec: str) -> "PartStore":
+        """The store of sweep ``spec`` in ``directory``: created, or cleared if it holds another sweep."""
+        d = Path(directory)
+        manifest = d / "_spec.txt"
+        if d.exists() and (not manifest.exists() or manifest.read_text() != spec):
+            shutil.rmtree(d)  # left over from a different sweep
+        d.mkdir(parents=True, exist_ok=True)
+        for tmp in d.glob(".*.tmp"):  # a write that was interrupted
+            tmp.unlink(missing_ok=True)
+        if not manifest.exists():
+            tmp = d / f".spec.{os.getpid()}.tmp"
+            write_file(tmp, spec.encode())
+            os.replace(tmp, manifest)
+        return cls(d, spec)
+
+    def _candidates(self, index: int) -> list:
+        return sorted(self.dir.glob(f"chunk_{index:06d}*.parquet"))
+
+    def find(self, index: int):
+        c = self._candidates(index)
+        return c[0] if c else None
+
+    def load(self, index: int, expect: dict):
+        """The chunk's rows from a valid part, or None (invalid parts are deleted)."""
+        for path in self._candidates(index):
+            frame = _read_valid(path, expect)
+            if frame is not None:
+                return frame
+            path.unlink(missing_ok=True)
+        return None
+
+    def save(self, index: int, frame) -> Path:
+        """Store one chunk; raises :class:`StorageError` (the chunk is then not stored)."""
+        import io
+
+        buf = io.BytesIO()
+        frame.to_parquet(buf, index=False)
+        data = buf.getvalue()
+        final = self.dir / f"chunk_{index:06d}-{hashlib.sha256(data).hexdigest()[:16]}.parquet"
+        tmp = self.dir / f".{final.name}.{uuid.uuid4().hex[:12]}.tmp"  # unique across the nodes of a cluster
+        try:
+            write_file(tmp, data)
+            if tmp.read_bytes() != data:  # a short write that reported no error
+                raise OSError(5, "the file read back differs from the data written")
+            os.replace(tmp, final)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise StorageError(
+                exc.errno, f"cannot write sweep part {final} ({exc.strerror or exc}); finished parts are kept, run the same sweep again to resume"
+            ) from None
+        _fsync_dir(self.dir)
+        for old in self._candidates(index):
+            if old != final:
+                old.unlink(missing_ok=True)
+        return final
+
+
+def _read_valid(path: Path, expect: dict):
+    """The part's DataFrame if its bytes, structure and input columns check out, else None."""
+    import io
+
+    import pandas as pd
+
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return None
+    stem = path.stem.split("-")
+    if len(stem) == 2 and hashlib.sha256(data).hexdigest()[:16] != stem[1]:
+        return None  # parts without a hash (written before issue #18) are checked below only
+    try:
+        frame = pd.read_parquet(io.BytesIO(data))
+    except Exception:  # pyarrow raises several types for a damaged file
+        return None
+    n = len(expect["radius"])
+    if len(frame) != n or "outcome" not in frame.columns:
+        return None
     for k in INPUT_COLUMNS:
-        h.update(np.ascontiguousarray(cols[k]).tobytes())
+        want = np.where(np.isfinite(expect[k]), expect[k], np.nan) if k.startswith("stop") else expect[k]
+        if k not in frame.columns or not np.array_equal(frame[k].to_numpy(float), np.asarray(want, float), equal_nan=True):
+            return None
+    return frame
+
+
+# ----------------------------------------------------------------------------- the sweep
+
+
+def _spec_hash(source, chunk_size, options, dtype, robust=None) -> str:
+    h = hashlib.sha256()
+    source.digest(h)
     h.update(json.dumps([chunk_size, list(options), str(np.dtype(dtype))]).encode())
     if robust is not None:  # the Monte-Carlo settings of robust columns (issue #8)
         h.update(json.dumps(robust).encode())
     return h.hexdigest()[:16]
+
+
+class SweepPlan(NamedTuple):
+    """A validated sweep: its rows, chunking, solver settings and fingerprint (see :func:`plan_sweep`)."""
+
+    source: object
+    n: int
+    chunk_size: int
+    n_chunks: int
+    options: SolverOptions
+    dtype: str
+    robust: tuple | None
+    model: str
+    spec: str
+
+    def job(self, index: int, parts=None) -> ChunkJob:
+        """The task of chunk ``index`` (rows ``index*chunk_size`` up to the next chunk)."""
+        start, stop = index * self.chunk_size, min((index + 1) * self.chunk_size, self.n)
+        src, offset = self.source, start
+        if isinstance(src, TableSource):
+            src, offset = src.part(start, stop), 0
+        return ChunkJob(src, index, start, stop, offset, self.chunk_size, self.options, self.dtype, self.robust, self.model, parts and str(parts), self.spec)
+
+
+def _robust_spec(robust, tol, robust_seed, model):
+    if not robust:
+        return None
+    if model == "complete":
+        raise ValueError("invalid robust: Monte-Carlo columns need model='study'")
+    from ._robust import parse_tolerance
+
+    if isinstance(robust, bool) or not isinstance(robust, (int, np.integer)) or robust < 0:
+        raise ValueError(f"invalid robust: must be an integer >= 0 samples (got {robust!r})")
+    return int(robust), parse_tolerance(tol), int(robust_seed)
+
+
+def plan_sweep(radius=None, base=None, rho=None, stops=None, *, table=None, chunk_size=4096, options=None, dtype=None,
+               exact_chunks=False, robust=0, tol=None, robust_seed=0, model="study", **fixed) -> SweepPlan:
+    """Validate a sweep's arguments (those of :func:`sweep`) and fix its chunks; no work is done.
+
+    Chunks hold ``chunk_size`` points, or for a smaller sweep the next compiled batch size
+    (:func:`gripdesign._analyze.bucket_size`) unless ``exact_chunks``, rounded up to a multiple
+    of the JAX device count; the last chunk is padded with its last row.
+    """
+    options = SolverOptions() if options is None else options
+    if isinstance(chunk_size, bool) or int(chunk_size) < 1:
+        raise ValueError(f"invalid chunk_size: must be an integer >= 1 (got {chunk_size})")
+    source = _source(radius, base, rho, stops, table, fixed)
+    if not options.asymmetric and not _symmetric(source):
+        options = options._replace(asymmetric=True)  # off-axis free grasps (see analyze)
+    options = specialize(options, source.column("stop_left"), source.column("stop_right"))
+    if model not in ("study", "complete"):
+        raise ValueError(f"invalid model: must be 'study' or 'complete' (got {model!r})")
+    robust_spec = _robust_spec(robust, tol, robust_seed, model)
+    dtype = jnp.result_type(float) if dtype is None else jnp.dtype(dtype)
+    n = source.n
+    n_dev = len(jax.devices())
+    # small sweeps use the next power of two, so that similar sizes share one compilation
+    size = int(chunk_size) if exact_chunks else bucket_size(n, cap=int(chunk_size))
+    size = -(-size // n_dev) * n_dev  # a multiple of the device count
+    robust_key = None if robust_spec is None else [robust_spec[0], list(robust_spec[1]), robust_spec[2]]
+    spec = _spec_hash(source, size, options, dtype, robust_key) + ("" if model == "study" else "-complete")
+    return SweepPlan(source, n, size, -(-n // size), options, str(np.dtype(dtype)), robust_spec, model, spec)
+
+
+def _symmetric(source) -> bool:
+    """Every row's right finger equals its left (each right cell NaN or equal to the left one)."""
+    for name in RIGHT_FIELDS:
+        r, left = source.column(name), source.column(name[: -len("_right")])
+        if isinstance(source, GridSource):  # rows pair every r with every left value
+            same = (left.size == 1) & (r == left[0])
+        else:
+            same = r == left
+        if not np.all(np.isnan(r) | same):
+            return False
+    return True
 
 
 def sweep(
@@ -225,6 +634,10 @@ def sweep(
     tol=None,
     robust_seed: int = 0,
     model: str = "study",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client=None,
+    assemble: bool = True,
     **fixed,
 ):
     """Analyse a design-space grid (or a table) and return one row per (design, radius).
@@ -244,97 +657,99 @@ def sweep(
     With ``out`` (``.parquet``) the table is also written there (``csv=True`` adds a
     ``.csv`` beside it); finished chunks are kept in ``<out>.parts/`` until the end, so
     an interrupted sweep called again with the same arguments resumes and writes the
-    same file. ``progress`` shows a tqdm bar (default: when there is more than one chunk).
-    A sweep smaller than ``chunk_size`` is compiled for the next power of two of its size,
-    unless ``exact_chunks`` (then every chunk, padded, has exactly ``chunk_size`` points,
-    so that sweeps of different sizes share one compilation).
+    same file; damaged parts are computed again, a part that cannot be written raises
+    :class:`StorageError` (an ``OSError``) and keeps the finished ones (:class:`PartStore`).
+    ``progress`` shows a tqdm bar (default: when there is more than one chunk). A sweep smaller
+    than ``chunk_size`` is compiled for the next bucket of its size, unless ``exact_chunks`` (then
+    every chunk, padded, has exactly ``chunk_size`` points: sweeps of any size share one compilation).
 
-    Columns: the inputs, outcome, status, converged, active_set, x, y, theta1..4,
-    f1..f4 (real contact forces), c1..c4, stop_torque_left/right, palm_force, K_xx,
-    K_xy, K_yy, Q_k, H_+x, H_-x, H_+y, H_min, potential, fingers_collide, n_stable.
+    ``workers=N`` / ``scheduler="tcp://host:port"`` / ``client=``: the chunks run as Dask tasks
+    (module docstring; needs ``out``); ``assemble=False``: the parts are the table (idem).
+
+    Columns: the inputs, then :data:`RESULT_COLUMNS` (f1..f4 are the real contact forces); a
+    column that is constant over the sweep is written too.
 
     ``robust=N`` (> 0) adds the Monte-Carlo robustness of every row under the Gaussian
     tolerances ``tol`` (:func:`gripdesign._robust.robustness`, N samples, ``robust_seed``;
     row i always draws the same samples): p_success, se_success, p_immobilized,
     se_immobilized (binomial standard errors) and robust_not_converged.
 
-    ``model="complete"``: rows of the complete contact model (MODEL.md section 9, closing from
-    the default start; columns of :func:`gripdesign._complete.sweep_frame`).
+    ``model="complete"``: rows of the complete contact model (MODEL.md section 9, from the default
+    start; columns of :func:`gripdesign._complete.sweep_frame`).
     """
-    import pandas as pd
+    plan = plan_sweep(radius, base, rho, stops, table=table, chunk_size=chunk_size, options=options, dtype=dtype, exact_chunks=exact_chunks,
+                      robust=robust, tol=tol, robust_seed=robust_seed, model=model, **fixed)
+    distributed = workers is not None or scheduler is not None or client is not None
+    store = _open_store(plan, out, assemble, distributed, (workers, scheduler, client))
+    show = (plan.n_chunks > 1) if progress is None else bool(progress)
+    if distributed:
+        from . import _distributed
 
-    options = SolverOptions() if options is None else options
-    if int(chunk_size) < 1:
-        raise ValueError(f"invalid chunk_size: must be an integer >= 1 (got {chunk_size})")
-    cols = _columns(radius, base, rho, stops, table, fixed)
-    if not options.asymmetric and not is_symmetric(Design(**{k: cols[k] for k in INPUT_COLUMNS if k != "radius"})):
-        options = options._replace(asymmetric=True)  # off-axis free grasps (see analyze)
-    options = specialize(options, cols["stop_left"], cols["stop_right"])
-    if model not in ("study", "complete"):
-        raise ValueError(f"invalid model: must be 'study' or 'complete' (got {model!r})")
-    if model == "complete" and robust:
-        raise ValueError("invalid robust: Monte-Carlo columns need model='study'")
-    robust_spec = None
-    if robust:
-        from ._robust import parse_tolerance
-
-        if isinstance(robust, bool) or not isinstance(robust, (int, np.integer)) or robust < 0:
-            raise ValueError(f"invalid robust: must be an integer >= 0 samples (got {robust!r})")
-        tol = parse_tolerance(tol)
-        robust_spec = [int(robust), list(tol), int(robust_seed)]
-    dtype = jnp.result_type(float) if dtype is None else dtype
-    n = len(cols["radius"])
-    n_dev = len(jax.devices())
-    # small sweeps use the next power of two, so that similar sizes share one compilation
-    chunk_size = int(chunk_size) if exact_chunks else bucket_size(n, cap=int(chunk_size))
-    chunk_size = -(-chunk_size // n_dev) * n_dev  # a multiple of the device count
-    n_chunks = -(-n // chunk_size)
-
-    parts_dir = None
+        frames = _distributed.run_sweep(plan, store, workers=workers, scheduler=scheduler, client=client, progress=show, load=assemble)
+    else:
+        frames = _run_local(plan, store, show, keep=assemble)
+    if not assemble:
+        return _parts_summary(plan, store, frames)
+    df = assemble_frames(frames, plan.model)
     if out is not None:
-        out = Path(out)
-        parts_dir = out.with_name(out.name + ".parts")
-        spec = _spec_hash(cols, chunk_size, options, dtype, robust_spec) + ("" if model == "study" else "-complete")
-        manifest = parts_dir / "spec.txt"
-        if parts_dir.exists() and (not manifest.exists() or manifest.read_text() != spec):
-            shutil.rmtree(parts_dir)  # left over from a different sweep
-        parts_dir.mkdir(parents=True, exist_ok=True)
-        manifest.write_text(spec)
+        _write_outputs(df, Path(out), csv)
+        shutil.rmtree(store.dir)
+    return df
 
-    show = (n_chunks > 1) if progress is None else bool(progress)
+
+def _open_store(plan: SweepPlan, out, assemble: bool, distributed: bool, target: tuple):
+    """The parts store of ``out`` (None without ``out``), after the checks that need none of the work."""
+    if not assemble and out is None:
+        raise ValueError("invalid assemble: assemble=False keeps the parts as the table, so it needs out=")
+    if distributed:
+        from . import _distributed
+
+        _distributed.check_target(*target)
+        if out is None:
+            raise ValueError("invalid out: a distributed sweep needs out= (its workers write the parts into <out>.parts/)")
+    if out is None:
+        return None
+    out = Path(out)
+    return PartStore.open(out.with_name(out.name + ".parts"), plan.spec)
+
+
+def _run_local(plan: SweepPlan, store, show: bool, keep: bool = True) -> list:
+    """Every chunk's frame, in order: from its valid part, or computed here (and stored).
+    With ``keep=False`` only each chunk's outcome counts are kept (memory of one chunk)."""
     bar = None
     if show:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=n, unit="pt", desc="sweep", leave=False)
+        bar = tqdm(total=plan.n, unit="pt", desc="sweep", leave=False)
     frames = []
-    for c in range(n_chunks):
-        start, stop = c * chunk_size, min((c + 1) * chunk_size, n)
-        part = parts_dir / f"chunk_{c:06d}.parquet" if parts_dir is not None else None
-        if part is not None and part.exists():
-            frame = pd.read_parquet(part)
-        elif model == "complete":
-            from ._complete import CompleteOptions, sweep_frame
-
-            frame = sweep_frame(cols, start, stop, CompleteOptions(reject_collisions=options.reject_collisions, study=options), dtype)
-        else:
-            frame = _frame(cols, start, stop, _analyze_chunk(cols, start, stop, chunk_size, options, dtype))
-            if robust_spec is not None:
-                from ._robust import robust_columns
-
-                rows = Design(**{k: cols[k][start:stop] for k in INPUT_COLUMNS if k != "radius"})
-                extra = robust_columns(rows, cols["radius"][start:stop], int(robust), tol, int(robust_seed), offset=start, options=options)
-                for k, v in extra.items():
-                    frame[k] = v
-            if part is not None:
-                tmp = part.with_suffix(".tmp")
-                frame.to_parquet(tmp, index=False)
-                os.replace(tmp, part)  # a chunk file exists only once complete
-        frames.append(frame)
+    for c in range(plan.n_chunks):
+        job = plan.job(c, None if store is None else store.dir)
+        frame = None if store is None else store.load(c, job.rows())
+        if frame is None:
+            frame = compute_chunk(job)
+            if store is not None:
+                store.save(c, frame)
+        frames.append(frame if keep else {str(k): int(v) for k, v in frame["outcome"].astype(str).value_counts().items()})
         if bar is not None:
-            bar.update(stop - start)
+            bar.update(job.stop - job.start)
     if bar is not None:
         bar.close()
+    return frames
+
+
+def _parts_summary(plan: SweepPlan, store, counts: list) -> dict:
+    """What ``sweep(assemble=False)`` returns: points, parts, folder and the outcome counts."""
+    total = {}
+    for c in counts:
+        for k, v in c.items():
+            total[k] = total.get(k, 0) + v
+    return dict(points=plan.n, parts=plan.n_chunks, folder=str(store.dir), outcomes=total)
+
+
+def assemble_frames(frames: list, model: str = "study"):
+    """One table of the chunks' frames, in order, with the outcome/status categories of ``model``."""
+    import pandas as pd
+
     df = pd.concat(frames, ignore_index=True)
     if model == "complete":
         from ._complete import COMPLETE_OUTCOMES
@@ -344,12 +759,22 @@ def sweep(
         outcomes = OUTCOMES
     for k in ("outcome", "status"):
         df[k] = pd.Categorical(df[k], categories=outcomes if k == "outcome" else STATUSES)
-    if out is not None:
-        df.to_parquet(out, index=False)
-        if csv:
-            df.to_csv(out.with_suffix(".csv"), index=False)
-        shutil.rmtree(parts_dir)
     return df
+
+
+def _write_outputs(df, out: Path, csv: bool) -> None:
+    """Write the table (and its CSV) atomically: a file at ``out`` is always complete."""
+    targets = [(out, lambda p: df.to_parquet(p, index=False))]
+    if csv:
+        targets.append((out.with_suffix(".csv"), lambda p: df.to_csv(p, index=False)))
+    for path, write in targets:
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        try:
+            write(tmp)
+            os.replace(tmp, path)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise StorageError(exc.errno, f"cannot write {path} ({exc.strerror or exc}); the finished parts are kept, run the same sweep again") from None
 
 
 DESIGN_COLUMNS = tuple(c for c in INPUT_COLUMNS if c != "radius")

@@ -767,10 +767,14 @@ def format_report(report: dict) -> str:
     return "\n".join(lines)
 
 
+#: Most cases one ``validate`` run samples (each is a MuJoCo closing of about a second; the samples are drawn up front).
+MAX_CASES = 100000
+
+
 def _check_args(args):
     """One error line naming the bad parameter, or None."""
-    if not isinstance(args.n, int) or args.n < 1:
-        return f"invalid --n: must be an integer >= 1 (got {args.n!r})"
+    if not isinstance(args.n, int) or not 1 <= args.n <= MAX_CASES:
+        return f"invalid --n: must be an integer in [1, {MAX_CASES}] (got {args.n!r})"
     if not isinstance(args.seed, int) or args.seed < 0:
         return f"invalid --seed: must be an integer >= 0 (got {args.seed!r})"
     for name in ("tol_position", "tol_angle", "t_max"):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 
@@ -14,9 +15,13 @@ class _Parser(argparse.ArgumentParser):
 
 def _add_design_args(p: argparse.ArgumentParser, radius=True) -> None:
     if radius:
-        p.add_argument("--radius", type=float, required=True, help="object radius O_r (units of r1), > 0")
-    p.add_argument("--base", type=float, required=True, help="palm width b_r (units of r1), > 0")
-    p.add_argument("--rho", type=float, required=True, help="torque ratio r2/r1, > 0")
+        from ._units import radius_arg
+
+        p.add_argument("--radius", type=radius_arg, help="object radius O_r (units of r1), > 0; with --design also a length with a unit, e.g. 50mm")
+        p.add_argument("--radius-mm", type=float, help="with --design: object radius in mm")
+    p.add_argument("--design", metavar="FILE", help="design file (TOML) with units: r1, tension, base, rho, l1, l2, thickness, ... (docs/units.md); replaces the design flags")
+    p.add_argument("--base", type=float, help="palm width b_r (units of r1), > 0 (required unless --design)")
+    p.add_argument("--rho", type=float, help="torque ratio r2/r1, > 0 (required unless --design)")
     p.add_argument("--stops", type=float, nargs=2, metavar=("LEFT", "RIGHT"), help="proximal joint stops [rad], in [0, pi/2)")
     p.add_argument("--l1", type=float, default=12.0, help="proximal link length (default 12)")
     p.add_argument("--l2", type=float, default=12.0, help="distal link length (default 12)")
@@ -46,13 +51,26 @@ def _add_finger_args(p: argparse.ArgumentParser, kind) -> None:
 
 
 def finger_fields(args) -> dict:
-    """The issue #8 design fields given on the command line (right-finger ones only where set)."""
-    return {field: getattr(args, field) for _, field, _ in _FINGER_FLAGS if getattr(args, field) is not None}
+    """The issue #8 design fields given on the command line (right-finger ones only where set).
+
+    A NaN given explicitly is refused: the API reads a NaN right field as "the left finger's
+    value", and a command line never means that silently (leave the flag out instead)."""
+    fields = {field: getattr(args, field) for _, field, _ in _FINGER_FLAGS if getattr(args, field) is not None}
+    for flag, field, _ in _FINGER_FLAGS:
+        if isinstance(fields.get(field), float) and math.isnan(fields[field]):
+            raise ValueError(f"invalid {flag}: must be a finite number (leave {flag} out for the left finger's value) (got nan)")
+    return fields
 
 
 def design_from_args(args):
+    """The Design of analyze/draw arguments; also sets ``args.radius`` (units of r1) and ``args.units``
+    (:class:`gripdesign._units.Units` with ``--design``, else None)."""
     from ._design import Design
+    from ._units import design_args
 
+    design, args.radius, args.units = design_args(args)
+    if design is not None:
+        return design
     left, right = (args.stops if args.stops else (None, None))
     return Design(
         base=args.base, rho=args.rho, l1=args.l1, l2=args.l2, thickness=args.thickness, k_a=args.ka, k_b=args.kb, stop_left=left, stop_right=right,
@@ -65,6 +83,7 @@ def _cmd_analyze(args) -> int:
     from ._design import validate
     from ._equilibrium import SolverOptions
     from ._report import format_table, to_dict
+    from ._units import render
 
     design = design_from_args(args)
     validate(design, args.radius)
@@ -74,15 +93,12 @@ def _cmd_analyze(args) -> int:
 
         start = None if args.start is None else tuple(args.start)
         result = analyze_complete(design, args.radius, start, options=CompleteOptions(reject_collisions=args.reject_collisions))
-        print(json.dumps(complete_to_dict(result), allow_nan=False) if args.json else format_complete_table(result))
+        print(render(args, complete_to_dict(result), format_complete_table(result), design, args.radius, args.units))
         return 0
     if args.start is not None:
         raise ValueError("invalid --start: the closing process is part of --model complete only")
     result = analyze(design, args.radius, options=SolverOptions(reject_collisions=args.reject_collisions))
-    if args.json:
-        print(json.dumps(to_dict(result), allow_nan=False))
-    else:
-        print(format_table(result))
+    print(render(args, to_dict(result), format_table(result), design, args.radius, args.units))
     return 0
 
 
@@ -96,6 +112,8 @@ def check_out(path, directory: bool = False) -> None:
     import tempfile
     from pathlib import Path
 
+    if "\0" in str(path):
+        raise ValueError(f"invalid --out: a path cannot contain a NUL character (got {str(path)!r})")
     target = Path(path).expanduser()
     folder = target if directory else target.parent
     if not directory and target.is_dir():
@@ -104,8 +122,35 @@ def check_out(path, directory: bool = False) -> None:
         folder.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=folder):
             pass
-    except OSError as exc:
-        raise ValueError(f"invalid --out: cannot write into folder {str(folder)!r} ({exc.strerror or exc})") from None
+    except (OSError, ValueError) as exc:  # ValueError: a name the OS cannot take (an embedded NUL)
+        raise ValueError(f"invalid --out: cannot write into folder {str(folder)!r} ({getattr(exc, 'strerror', None) or exc})") from None
+
+
+def _stop_ranges(args) -> dict:
+    """``--stop-left`` / ``--stop-right`` ranges as sweep keywords (refused together with ``--stops``)."""
+    given = {k: v for k, v in (("stop_left", args.stop_left), ("stop_right", args.stop_right)) if v is not None}
+    if given and args.stops:
+        raise ValueError("invalid --stops: give either --stops LEFT RIGHT or --stop-left/--stop-right ranges, not both")
+    return given
+
+
+def _distributed_target(args) -> dict:
+    """``workers`` / ``scheduler`` keywords of a distributed sweep, checked (and the scheduler reached) before any work."""
+    if args.workers is not None and args.scheduler is not None:
+        raise ValueError("invalid --scheduler: give either --workers N or --scheduler ADDRESS, not both")
+    if args.workers is None and args.scheduler is None:
+        return {}
+    from ._distributed import check_target, connect
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"invalid --workers: must be an integer >= 1 (got {args.workers})")
+    try:
+        check_target(args.workers, args.scheduler)
+        if args.scheduler is not None:
+            connect(scheduler=args.scheduler)[0].close()
+    except ValueError as exc:
+        raise ValueError(str(exc).replace("invalid workers", "invalid --workers").replace("invalid scheduler", "invalid --scheduler")) from None
+    return {"workers": args.workers} if args.workers is not None else {"scheduler": args.scheduler}
 
 
 def _cmd_sweep(args) -> int:
@@ -118,13 +163,36 @@ def _cmd_sweep(args) -> int:
     check_out(out)
     if args.chunk_size < 1:
         raise ValueError(f"invalid --chunk-size: must be an integer >= 1 (got {args.chunk_size})")
+    from ._robust import parse_tolerance
+
+    parse_tolerance(args.tol)  # checked even without --robust: a malformed --tol is never accepted silently
     fixed = dict(l1=args.l1, l2=args.l2, thickness=args.thickness, k_a=args.ka, k_b=args.kb, **finger_fields(args))
     stops = tuple(args.stops) if args.stops else None
-    df = sweep(
-        args.radius, args.base, args.rho, stops, out=out, csv=args.csv, chunk_size=args.chunk_size,
-        options=SolverOptions(reject_collisions=args.reject_collisions), progress=None if not args.quiet else False,
-        robust=args.robust, tol=args.tol, robust_seed=args.robust_seed, model=args.model, **fixed,
-    )
+    fixed.update(_stop_ranges(args))
+    target = _distributed_target(args)
+    if args.parts_only and (args.design is not None or args.csv):
+        raise ValueError("invalid --parts-only: the parts are the table; --design's physical columns and --csv need the assembled file")
+    from ._units import sweep_args, write_physical
+
+    radius, base, rho, stops, fixed, units = sweep_args(args, fixed, stops)
+    from ._sweep import StorageError
+
+    try:
+        df = sweep(
+            radius, base, rho, stops, out=out, csv=args.csv, chunk_size=args.chunk_size,
+            options=SolverOptions(reject_collisions=args.reject_collisions), progress=None if not args.quiet else False,
+            robust=args.robust, tol=args.tol, robust_seed=args.robust_seed, model=args.model, assemble=not args.parts_only, **target, **fixed,
+        )
+    except StorageError as exc:  # a full disk: one line, exit 1, the finished parts kept for a resume
+        print(f"gripdesign: error: {exc.strerror or exc}", file=sys.stderr)
+        return 1
+    if args.parts_only:
+        print(f"{df['points']} points -> {df['folder']}/ ({df['parts']} parts; pandas.read_parquet reads the folder)")
+        print("  " + ", ".join(f"{k} {v}" for k, v in sorted(df["outcomes"].items())))
+        return 0
+    if units is not None:
+        df = write_physical(df, units, out, args.csv)
+        print(f"units: r1 = {units.r1_mm:g} mm, T = {units.tension_N:g} N ({args.design}); physical columns radius_mm, f1_N, ..., K_xx_N_per_mm, Q_k_N2_per_mm2")
     counts = df["outcome"].value_counts().reindex(df["outcome"].cat.categories, fill_value=0)
     print(f"{len(df)} points -> {out}" + (f" and {str(out)[:-8]}.csv" if args.csv else ""))
     print("  " + ", ".join(f"{k} {v}" for k, v in counts.items()))
@@ -136,12 +204,17 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_reproduce(args) -> int:
-    from ._reproduce import reproduce
+    from ._reproduce import DEFAULT_STUDIES, parse_studies, reproduce
 
+    studies = DEFAULT_STUDIES if args.studies is None else parse_studies(args.studies)
     check_out(args.out, directory=True)
-    reproduce(args.out, progress=None if not args.quiet else False)
+    reproduce(args.out, progress=None if not args.quiet else False, studies=studies)
     print(f"all figures and tables are in {args.out}")
     return 0
+
+
+#: Longest length ``draw`` accepts (units of r1): a figure that spans 1e300 r1 cannot hold a 12 r1 link.
+DRAW_MAX_LENGTH = 1e6
 
 
 def _cmd_draw(args) -> int:
@@ -153,6 +226,10 @@ def _cmd_draw(args) -> int:
     check_out(args.out)
     design = design_from_args(args)
     validate(design, args.radius)
+    for name in ("radius", "base", "l1", "l2", "thickness", "l1_right", "l2_right"):
+        v = args.radius if name == "radius" else getattr(design, name)
+        if v is not None and float(v) > DRAW_MAX_LENGTH:  # beyond it matplotlib's transforms turn singular
+            raise ValueError(f"invalid {name}: a drawing to scale needs every length <= {DRAW_MAX_LENGTH:g} (units of r1) (got {float(v):g})")
     draw_figure(design, args.radius, args.out)
     print(f"drawing -> {args.out}")
     return 0
@@ -170,10 +247,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_analyze)
 
     s = sub.add_parser("sweep", help="analyse a Cartesian grid of designs and radii, write Parquet")
-    s.add_argument("--radius", required=True, help="start:stop:step (inclusive) or one value")
-    s.add_argument("--base", required=True, help="start:stop:step (inclusive) or one value")
-    s.add_argument("--rho", required=True, help="start:stop:step (inclusive) or one value")
+    s.add_argument("--radius", required=True, help="start:stop:step (inclusive) or one value; with --design also with units, e.g. 20mm:60mm:1mm")
+    s.add_argument("--design", metavar="FILE", help="design file (TOML) with units (docs/units.md); replaces the design flags, adds physical columns (radius_mm, f1_N, ...)")
+    s.add_argument("--base", help="start:stop:step (inclusive) or one value (required unless --design)")
+    s.add_argument("--rho", help="start:stop:step (inclusive) or one value (required unless --design)")
     s.add_argument("--stops", type=float, nargs=2, metavar=("LEFT", "RIGHT"), help="proximal joint stops [rad]")
+    s.add_argument("--stop-left", help="left proximal stop(s) [rad], value or range in [0, pi/2), e.g. 0.30:0.50:0.10 (default: no stop)")
+    s.add_argument("--stop-right", help="right proximal stop(s) [rad], value or range (default: no stop)")
+    s.add_argument("--workers", type=int, metavar="N", help="run the chunks on a local Dask cluster of N worker processes (pip install -e \".[distributed]\")")
+    s.add_argument("--scheduler", metavar="ADDRESS", help="run the chunks on a running Dask cluster, e.g. tcp://10.0.0.5:8786 (<out>.parts on a filesystem all workers share)")
+    s.add_argument("--parts-only", action="store_true", help="keep the table as the Parquet dataset <out>.parts/ (one file per chunk), no single file: memory of one chunk for any sweep size")
     s.add_argument("--l1", default="12", help="proximal link length(s), value or range")
     s.add_argument("--l2", default="12", help="distal link length(s)")
     s.add_argument("--thickness", default="0.5", help="link thickness(es)")
@@ -191,9 +274,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--robust-seed", type=int, default=0, help="with --robust: seed of the samples (default 0)")
     s.set_defaults(func=_cmd_sweep)
 
-    r = sub.add_parser("reproduce", help="run the study's five figures (MODEL.md section 7)")
+    r = sub.add_parser("reproduce", help="run the study's five figures (MODEL.md section 7) and study 6, the stop-pair map")
     r.add_argument("--out", required=True, help="output directory")
     r.add_argument("--quiet", action="store_true", help="no progress bars")
+    r.add_argument("--studies", help="studies to run, e.g. 1-5 or 1,3,6 (default: all six; 6 is the stop-pair map of issue #17)")
     r.set_defaults(func=_cmd_reproduce)
 
     d = sub.add_parser("draw", help="draw one equilibrium to scale (PNG)")
@@ -205,6 +289,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_optimize_command(sub)
     add_validate_command(sub)
+    from ._explore import add_explore_command
+
+    add_explore_command(sub)
     return parser
 
 

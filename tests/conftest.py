@@ -16,6 +16,15 @@ from pathlib import Path
 # temporary one for a cold-cache run).
 os.environ.setdefault("GRIPDESIGN_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".jax_cache"))
 
+# The suite is compile-bound: XLA:CPU's LLVM backend at -O0 compiles the solver's kernels in ~30-45%
+# less CPU time (test_gradients.py: 139 s of CPU against 187 s at the default -O2, jaxlib 0.10.2) and
+# runs them ~1.4x slower, which the suite's tiny batches never feel. The level changes code generation,
+# not floating-point semantics (no fast-math either way): outcomes are identical and values agree to
+# ~1e-11 relative (benchmarks/compile_flags.py). Inherited by every subprocess the suite starts.
+# GRIPDESIGN_TEST_OPT=1 runs the suite at XLA's default level instead.
+if os.environ.get("GRIPDESIGN_TEST_OPT", "0") != "1" and "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
+
 import jax
 
 jax.config.update("jax_enable_x64", True)

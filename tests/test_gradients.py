@@ -17,15 +17,35 @@ def _outputs(a):
     return jnp.stack([a.position[1], a.theta[0], a.Q_k, a.holding_force[3], a.position[0]])
 
 
+#: Every Jacobian of this file comes from one compiled program of this many lanes (a compile of the
+#: implicit derivative costs ~15 s of CPU; the lanes are nearly free).
+LANES = 16
+
+
 @functools.lru_cache(maxsize=None)
 def _jacobian_fn():
-    """d(y, th1, Q_k, H_min, x)/d(base, rho, radius) for one point, jitted once for every test."""
+    """d(y, th1, Q_k, H_min, x)/d(base, rho, radius) per point of a (LANES,) batch, jitted once for every test."""
 
     def f(base, rho, radius, template):
         d = template._replace(base=base, rho=rho)
         return _outputs(gd.analyze_point(d, radius))
 
-    return jax.jit(jax.jacfwd(f, argnums=(0, 1, 2)))
+    return jax.jit(jax.vmap(jax.jacfwd(f, argnums=(0, 1, 2))))
+
+
+def _jacobians(designs, radii):
+    """(n, 5, 3) Jacobians at n <= LANES points (padded with the last point)."""
+    d, r, _ = gd._analyze.broadcast_inputs(designs, radii)
+    n = r.shape[0]
+    take = np.minimum(np.arange(LANES), n - 1)
+    d = gd.Design(*(f[take] for f in d))
+    jac = _jacobian_fn()(d.base, d.rho, r[take], d)
+    return np.stack([np.asarray(j) for j in jac], axis=2)[:n]  # (n, 5, 3)
+
+
+def _stack(designs):
+    ds = [normalize(x) for x in designs]
+    return gd.Design(*(jnp.stack([getattr(x, f) for x in ds]) for f in gd.Design._fields))
 
 
 CASES = [
@@ -41,7 +61,7 @@ CASES = [
 @pytest.mark.parametrize("name,radius,design", CASES, ids=["four_point", "four_point_springs", "five_point", "on_stop", "immobilized", "immobilized_palm"])
 def test_implicit_gradients_match_finite_differences(name, radius, design):
     d = normalize(design)
-    jac = np.stack([np.asarray(j) for j in _jacobian_fn()(d.base, d.rho, jnp.asarray(radius), d)], axis=1)  # (5, 3)
+    jac = _jacobians(_stack([c[2] for c in CASES]), np.array([c[1] for c in CASES]))[CASES.index((name, radius, design))]  # (5, 3)
     base0, rho0 = float(d.base), float(d.rho)
 
     def value(b, p, r):
@@ -61,16 +81,13 @@ def test_implicit_gradients_match_finite_differences(name, radius, design):
 
 
 def test_reverse_mode_equals_forward_mode():
+    # the README's example, written the same way, so that both compile to one cached program
+    q_k = lambda b, r: gd.analyze(gd.Design(base=b, rho=1.6, stop_left=0.40, stop_right=0.35), r).Q_k  # noqa: E731
     design = gd.Design(base=4.0, rho=1.6, **S1)
-
-    def q(base, radius):
-        return gd.analyze(design._replace(base=base), radius).Q_k
-
-    g = jax.grad(q, argnums=(0, 1))(4.0, 7.0)
-    d = normalize(design)
-    jac = _jacobian_fn()(d.base, d.rho, jnp.asarray(7.0), d)
-    np.testing.assert_allclose(g[0], jac[0][2], rtol=1e-9)
-    np.testing.assert_allclose(g[1], jac[2][2], rtol=1e-9)
+    g = jax.grad(q_k, argnums=(0, 1))(4.0, 7.0)
+    jac = _jacobians(_stack([design]), np.array([7.0]))[0]
+    np.testing.assert_allclose(g[0], jac[2, 0], rtol=1e-9)
+    np.testing.assert_allclose(g[1], jac[2, 2], rtol=1e-9)
 
 
 def test_gradients_finite_everywhere_on_a_grid():
@@ -78,8 +95,5 @@ def test_gradients_finite_everywhere_on_a_grid():
     radii = np.array([0.3, 4.0, 7.6, 10.0, 12.0, 30.0])
     bases = np.array([0.05, 2.0, 8.0, 6.0, 14.0, 3.0])
     rhos = np.array([0.5, 2.0, 1.3, 1.0, 0.5, 1.0])
-    d, _, _ = gd._analyze.broadcast_inputs(gd.Design(base=bases, rho=rhos, **S1), radii)
-    jac_fn = jax.jit(jax.vmap(jax.jacfwd(lambda b, p, r, t: _outputs(gd.analyze_point(t._replace(base=b, rho=p), r)), argnums=(0, 1, 2))))
-    jacs = jac_fn(d.base, d.rho, jnp.asarray(radii), d)
-    for j in jacs:
-        assert np.all(np.isfinite(np.asarray(j)))
+    jacs = _jacobians(gd.Design(base=bases, rho=rhos, **S1), radii)
+    assert jacs.shape == (6, 5, 3) and np.all(np.isfinite(jacs))

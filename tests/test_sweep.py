@@ -43,16 +43,12 @@ def test_chunked_equals_unchunked(table):
 
 def _leave_finished_chunk(out, frame):
     """Lay out ``<out>.parts/`` as a sweep killed after its first 16-point chunk leaves it."""
-    import jax.numpy as jnp
+    from gripdesign._sweep import PartStore, plan_sweep
 
-    from gripdesign._sweep import SolverOptions, _columns, _spec_hash
-
-    parts = out.with_name(out.name + ".parts")
-    parts.mkdir()
-    cols = _columns(GRID["radius"], GRID["base"], GRID["rho"], GRID["stops"], None, {})
-    (parts / "spec.txt").write_text(_spec_hash(cols, 16, SolverOptions(), jnp.float64))
-    frame.to_parquet(parts / "chunk_000000.parquet", index=False)
-    return parts
+    plan = plan_sweep(**GRID, chunk_size=16)
+    store = PartStore.open(out.with_name(out.name + ".parts"), plan.spec)
+    store.save(0, frame)
+    return store.dir
 
 
 def test_resume_equals_uninterrupted(tmp_path, table):
@@ -91,7 +87,8 @@ def test_four_host_devices_equal_one(table, tmp_path):
     script = textwrap.dedent(
         f"""
         import os, sys
-        os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4"
+        # the suite's compiler flags (conftest.py) plus four host devices
+        os.environ["XLA_FLAGS"] = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
         import jax, gripdesign
         from gripdesign._sweep import sweep
         assert len(jax.devices()) == 4, jax.devices()
@@ -101,7 +98,6 @@ def test_four_host_devices_equal_one(table, tmp_path):
     )
     out = tmp_path / "dev4.parquet"
     env = dict(os.environ)
-    env.pop("XLA_FLAGS", None)
     proc = subprocess.run([sys.executable, "-c", script, str(out)], capture_output=True, text=True, env=env, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     pd.testing.assert_frame_equal(pd.read_parquet(out), table)

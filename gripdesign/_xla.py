@@ -1,0 +1,68 @@
+"""XLA:CPU compiler settings that halve gripdesign's compile time (issue #19, "instant answers").
+
+Nearly all of a cold command's time is XLA compiling the solver's kernels (a 16-lane
+``analyze`` kernel is ~21,000 lines of StableHLO that XLA:CPU turns into ~700 fused
+kernels, each its own LLVM module). XLA:CPU (jaxlib 0.10) emits fusions through its new
+MLIR "fusion emitters" by default; for gripdesign's programs (many small element-wise
+fusions, no large matmuls) the older LLVM IR emitters compile the same HLO in about half the
+CPU time and run it as fast. Measured on 2 cores, jaxlib 0.10.2 (process CPU seconds of
+``compile()``, ``benchmarks/compile_flags.py`` re-measures it):
+
+    kernel                                      fusion emitters   legacy emitters
+    analyze, 16 lanes (CLI, one design)              25.2 s            14.0 s
+    analyze, 4096 lanes (sweep chunk)                38.5 s            21.4 s
+    jacfwd of analyze_point (gradients, tests)       40.8 s            16.2 s
+    run time of a 4096-lane chunk                    0.18 s            0.17 s
+
+Every outcome, status and flag of a 4096-point random batch is identical; floats agree to
+rounding (largest relative difference 1e-12, in Q_k near a pole).
+
+:func:`tune_cpu_compiler` adds ``--xla_cpu_use_fusion_emitters=false`` to ``XLA_FLAGS``
+before JAX creates its CPU client (importing :mod:`gripdesign` calls it first thing). It
+leaves the flags alone when
+
+* ``GRIPDESIGN_XLA_TUNING`` is ``0``/``off``/``false``/``no``;
+* the user's ``XLA_FLAGS`` already mention the flag (their choice wins);
+* the installed jaxlib is outside the versions where the flag is known to exist
+  (:data:`TUNED_JAXLIB`): XLA aborts the process on an unknown flag, so an untested jaxlib
+  keeps its defaults (slower compiles, same results);
+and it has no effect when a JAX backend was created before gripdesign was imported (XLA reads
+its flags once, when the first client is made).
+
+JAX's persistent cache hashes ``XLA_FLAGS`` into every key, so executables compiled with
+and without the setting never mix.
+"""
+
+from __future__ import annotations
+
+import os
+
+#: The flag, and the jaxlib versions (major, minor) in which it exists and was measured.
+FLAG = "--xla_cpu_use_fusion_emitters=false"
+TUNED_JAXLIB = ((0, 10), (0, 10))
+
+_OFF = {"0", "off", "false", "no"}
+
+
+def _jaxlib_version() -> tuple[int, int] | None:
+    try:
+        from importlib.metadata import version
+
+        major, minor = version("jaxlib").split(".")[:2]
+        return int(major), int(minor)
+    except Exception:  # not installed as a distribution, or an unparsable local build
+        return None
+
+
+def tune_cpu_compiler() -> bool:
+    """Add :data:`FLAG` to ``XLA_FLAGS`` where it is safe and useful; returns whether it is in effect."""
+    if os.environ.get("GRIPDESIGN_XLA_TUNING", "1").strip().lower() in _OFF:
+        return False
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_cpu_use_fusion_emitters" in flags:
+        return FLAG in flags.split()
+    v = _jaxlib_version()
+    if v is None or not (TUNED_JAXLIB[0] <= v <= TUNED_JAXLIB[1]):
+        return False
+    os.environ["XLA_FLAGS"] = (flags + " " + FLAG).strip()
+    return True
