@@ -97,3 +97,14 @@ def test_gradients_finite_everywhere_on_a_grid():
     rhos = np.array([0.5, 2.0, 1.3, 1.0, 0.5, 1.0])
     jacs = _jacobians(gd.Design(base=bases, rho=rhos, **S1), radii)
     assert jacs.shape == (6, 5, 3) and np.all(np.isfinite(jacs))
+
+
+def test_failed_point_is_nan_with_a_zero_gradient_and_flagged():
+    """The definition (README, "Python API"): a failed grasp's fields are NaN, their derivative is exactly 0
+    (the NaN-safe double ``where``), and ``outcome``/``converged`` say it failed; never a NaN gradient."""
+    design = gd.Design(base=9.0, rho=1.2)  # O_r = 8 is held only for rho <= 1.0 at b_r = 9
+    a = gd.analyze(design, 8.0)
+    assert gd.OUTCOMES[int(a.outcome)] == "failed"
+    assert np.isnan(float(a.Q_k)) and np.all(np.isnan(np.asarray(a.position)))
+    jac = _jacobians(_stack([design]), np.array([8.0]))[0]  # forward mode, (5 outputs, 3 inputs)
+    assert np.all(jac == 0.0), jac
