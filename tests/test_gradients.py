@@ -84,7 +84,8 @@ def test_reverse_mode_equals_forward_mode():
     # the README's example, written the same way, so that both compile to one cached program
     q_k = lambda b, r: gd.analyze(gd.Design(base=b, rho=1.6, stop_left=0.40, stop_right=0.35), r).Q_k  # noqa: E731
     design = gd.Design(base=4.0, rho=1.6, **S1)
-    g = jax.grad(q_k, argnums=(0, 1))(4.0, 7.0)
+    # jitted: one program (un-jitted, reverse mode dispatches the solver op by op: 2-4x slower here)
+    g = jax.jit(jax.grad(q_k, argnums=(0, 1)))(4.0, 7.0)
     jac = _jacobians(_stack([design]), np.array([7.0]))[0]
     np.testing.assert_allclose(g[0], jac[2, 0], rtol=1e-9)
     np.testing.assert_allclose(g[1], jac[2, 2], rtol=1e-9)
