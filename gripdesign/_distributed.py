@@ -19,7 +19,7 @@ from __future__ import annotations
 import logging
 import uuid
 
-from ._sweep import PartStore, StorageError, SweepPlan, run_chunk
+from ._parts import PartStore, StorageError, outcome_counts
 
 #: Seconds to wait for a scheduler given by address before giving up.
 CONNECT_TIMEOUT = 5.0
@@ -65,16 +65,16 @@ def connect(workers=None, scheduler=None, timeout: float = CONNECT_TIMEOUT):
     return distributed.Client(cluster, set_as_default=False), cluster
 
 
-def run_sweep(plan: SweepPlan, store: PartStore, *, workers=None, scheduler=None, client=None, progress=False, window=None, task=run_chunk,
-              load=True) -> list:
-    """Every chunk's frame of ``plan``, in order, computed as Dask tasks that write parts into ``store``.
+def run_sweep(plan, store: PartStore, *, task, workers=None, scheduler=None, client=None, progress=False, window=None, load=True) -> list:
+    """Every chunk's frame of ``plan`` (a :class:`gripdesign._sweep.SweepPlan`), in order, computed as Dask
+    tasks ``task(plan.job(c, parts))`` (:func:`gripdesign._sweep.run_chunk`) that write parts into ``store``.
 
     ``load=False``: only each chunk's outcome counts (dicts) are returned, and a part a worker wrote
     (and read back) is not read here, only seen: the client's memory stays small for any sweep.
 
     Chunks with a valid part are read here and not submitted. ``window`` bounds the tasks in
-    flight (default: 4 per worker thread). ``task`` is the chunk task (``run_chunk``; tests pass
-    a wrapper). A finished task whose part this process cannot read (no shared filesystem, or the
+    flight (default: 4 per worker thread). Tests pass a wrapper of ``run_chunk`` as ``task``.
+    A finished task whose part this process cannot read (no shared filesystem, or the
     part damaged after it was written) is submitted once more, then raises :class:`StorageError`.
     """
     check_target(workers, scheduler, client)
@@ -89,7 +89,7 @@ def run_sweep(plan: SweepPlan, store: PartStore, *, workers=None, scheduler=None
             if frame is None:
                 todo.append(c)
             else:
-                frames[c] = frame if load else _counts(frame)
+                frames[c] = frame if load else outcome_counts(frame)
         _run_tasks(client, plan, store, todo, frames, progress, window, task, load)
     finally:
         if own:
@@ -97,10 +97,6 @@ def run_sweep(plan: SweepPlan, store: PartStore, *, workers=None, scheduler=None
             if cluster is not None:
                 cluster.close()
     return [frames[c] for c in range(plan.n_chunks)]
-
-
-def _counts(frame) -> dict:
-    return {str(k): int(v) for k, v in frame["outcome"].astype(str).value_counts().items()}
 
 
 def _run_tasks(client, plan, store, todo, frames, progress, window, task, load=True) -> None:

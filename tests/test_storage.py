@@ -10,7 +10,7 @@ import textwrap
 import pandas as pd
 import pytest
 
-from gripdesign import _sweep
+from gripdesign import _parts as part_store
 from gripdesign._sweep import PartStore, StorageError, plan_sweep, sweep
 from gripdesign.cli import main
 
@@ -35,7 +35,7 @@ class _Writer:
     """``write_file`` that counts the part writes and fails the ``fail_at``-th one like a full disk."""
 
     def __init__(self, fail_at=None, silent=False):
-        self.parts, self.fail_at, self.silent, self.real = [], fail_at, silent, _sweep.write_file
+        self.parts, self.fail_at, self.silent, self.real = [], fail_at, silent, part_store.write_file
 
     def __call__(self, path, data):
         if "chunk_" not in path.name:  # the manifest
@@ -52,7 +52,7 @@ class _Writer:
 
 def _leave_two_parts(out, monkeypatch):
     """A sweep stopped by a full disk at its third part: parts 0 and 1 on disk, no table."""
-    monkeypatch.setattr(_sweep, "write_file", _Writer(fail_at=3))
+    monkeypatch.setattr(part_store, "write_file", _Writer(fail_at=3))
     with pytest.raises(StorageError, match="No space left on device"):
         sweep(**GRID, chunk_size=16, out=out, progress=False)
     monkeypatch.undo()
@@ -62,7 +62,7 @@ def _leave_two_parts(out, monkeypatch):
 
 def _resume(out, monkeypatch):
     w = _Writer()
-    monkeypatch.setattr(_sweep, "write_file", w)
+    monkeypatch.setattr(part_store, "write_file", w)
     df = sweep(**GRID, chunk_size=16, out=out, progress=False)
     monkeypatch.undo()
     return df, w.parts
@@ -80,7 +80,7 @@ def test_full_disk_keeps_finished_parts_and_resumes(tmp_path, monkeypatch, ref):
 
 def test_silent_short_write_is_caught_before_the_rename(tmp_path, monkeypatch, ref):
     out = tmp_path / "short.parquet"
-    monkeypatch.setattr(_sweep, "write_file", _Writer(fail_at=2, silent=True))
+    monkeypatch.setattr(part_store, "write_file", _Writer(fail_at=2, silent=True))
     with pytest.raises(StorageError, match="read back differs"):
         sweep(**GRID, chunk_size=16, out=out, progress=False)
     monkeypatch.undo()
@@ -134,8 +134,8 @@ def test_store_rejects_wrong_rows_and_keeps_good_parts(tmp_path, ref):
 _KILL = textwrap.dedent(
     """
     import os, signal, sys
-    from gripdesign import _sweep
-    real = _sweep.write_file
+    from gripdesign import _parts, _sweep
+    real = _parts.write_file
     seen = []
     def dying(path, data):
         if "chunk_" in path.name:
@@ -148,7 +148,7 @@ _KILL = textwrap.dedent(
                 final.write_bytes(data[: len(data) // 3])
                 os.kill(os.getpid(), signal.SIGKILL)
         real(path, data)
-    _sweep.write_file = dying
+    _parts.write_file = dying
     _sweep.sweep(**{grid!r}, chunk_size=16, out=sys.argv[1], progress=False)
     """
 )
@@ -169,7 +169,7 @@ def test_kill_9_mid_part_write(tmp_path, monkeypatch, ref):
 
 def test_cli_full_disk_is_one_line_exit_1(tmp_path, monkeypatch, capsys):
     out = tmp_path / "cli.parquet"
-    monkeypatch.setattr(_sweep, "write_file", _Writer(fail_at=1))
+    monkeypatch.setattr(part_store, "write_file", _Writer(fail_at=1))
     rc = main(["sweep", "--radius", "6:9:0.5", "--base", "4", "--rho", "1", "--stops", "0.40", "0.35", "--out", str(out), "--quiet", "--chunk-size", "16"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 1 and len(err) == 1 and "No space left on device" in err[0] and "resume" in err[0]
