@@ -16,6 +16,14 @@ from ._cache import enable_compilation_cache as _enable_compilation_cache  # noq
 
 _enable_compilation_cache()  # persistent XLA cache, before anything compiles (GRIPDESIGN_CACHE=0: off)
 
+from ._model import GraspModel as GraspModel  # noqa: E402
+from ._model import get_model as get_model  # noqa: E402
+from ._model import model_names as model_names  # noqa: E402
+from ._model import register_model as register_model  # noqa: E402
+from .models import COMPLETE as COMPLETE  # noqa: E402
+from .models import STUDY as STUDY  # noqa: E402
+from .models import CompleteModel as CompleteModel  # noqa: E402
+from .models import StudyModel as StudyModel  # noqa: E402
 from ._analyze import Analysis as Analysis  # noqa: E402
 from ._analyze import analyze as analyze  # noqa: E402
 from ._analyze import analyze_point as analyze_point  # noqa: E402
@@ -27,12 +35,15 @@ from ._metrics import Verification as Verification  # noqa: E402
 from ._metrics import verify_many as verify_many  # noqa: E402
 from ._metrics import verify_radii as verify_radii  # noqa: E402
 from ._optimize import RadiusSearch as RadiusSearch  # noqa: E402
+from ._optimize import dist_nodes as dist_nodes  # noqa: E402
+from ._optimize import grasp_interval as grasp_interval  # noqa: E402
 from ._optimize import optimize as optimize  # noqa: E402
+from ._optimize import register_objective as register_objective  # noqa: E402
+from ._explore import Explorer as Explorer  # noqa: E402
 from ._plots import draw_grasp as draw_grasp  # noqa: E402
 from ._sweep import grasp_range as grasp_range  # noqa: E402
 from ._sweep import immobilized_range as immobilized_range  # noqa: E402
 from ._sweep import sweep as sweep  # noqa: E402
-from ._complete import COMPLETE_OUTCOMES as COMPLETE_OUTCOMES  # noqa: E402
 from ._complete import CONSTRAINT_NAMES as CONSTRAINT_NAMES  # noqa: E402
 from ._complete import CompleteAnalysis as CompleteAnalysis  # noqa: E402
 from ._complete import CompleteEquilibria as CompleteEquilibria  # noqa: E402
@@ -44,18 +55,26 @@ from ._complete import closing as closing  # noqa: E402
 from ._complete import contact_mode as contact_mode  # noqa: E402
 from ._complete import grasp_stiffness as grasp_stiffness  # noqa: E402
 from ._complete import kkt_residual as kkt_residual  # noqa: E402
-from ._complete import plot_acquisition as plot_acquisition  # noqa: E402
+from ._plots import plot_acquisition as plot_acquisition  # noqa: E402
 from ._design import NO_STOP as NO_STOP  # noqa: E402
 from ._design import Design as Design  # noqa: E402
 from ._design import Finger as Finger  # noqa: E402
 from ._design import finger as finger  # noqa: E402
 from ._design import is_symmetric as is_symmetric  # noqa: E402
 from ._design import validate as validate  # noqa: E402
-from ._equilibrium import ACTIVE_SET_NAMES as ACTIVE_SET_NAMES  # noqa: E402
-from ._equilibrium import CANDIDATE_STATUSES as CANDIDATE_STATUSES  # noqa: E402
-from ._equilibrium import HOLDING_DIRECTIONS as HOLDING_DIRECTIONS  # noqa: E402
-from ._equilibrium import OUTCOMES as OUTCOMES  # noqa: E402
-from ._equilibrium import STATUSES as STATUSES  # noqa: E402
+from .codes import ACTIVE_SET_NAMES as ACTIVE_SET_NAMES  # noqa: E402
+from .codes import COMPLETE_OUTCOMES as COMPLETE_OUTCOMES  # noqa: E402
+from .codes import CLOSING_STATUSES as CLOSING_STATUSES  # noqa: E402
+from .codes import ActiveSet as ActiveSet  # noqa: E402
+from .codes import CandidateStatus as CandidateStatus  # noqa: E402
+from .codes import ClosingStatus as ClosingStatus  # noqa: E402
+from .codes import ContactEnd as ContactEnd  # noqa: E402
+from .codes import Outcome as Outcome  # noqa: E402
+from .codes import Status as Status  # noqa: E402
+from .codes import CANDIDATE_STATUSES as CANDIDATE_STATUSES  # noqa: E402
+from .codes import HOLDING_DIRECTIONS as HOLDING_DIRECTIONS  # noqa: E402
+from .codes import OUTCOMES as OUTCOMES  # noqa: E402
+from .codes import STATUSES as STATUSES  # noqa: E402
 from ._equilibrium import Equilibria as Equilibria  # noqa: E402
 from ._equilibrium import SolverOptions as SolverOptions  # noqa: E402
 from ._equilibrium import equilibria as equilibria  # noqa: E402

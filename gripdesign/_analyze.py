@@ -10,27 +10,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _aot
+from ._batching import MAX_BATCH, bucket_size, chunked_map, shard_batch
 from ._design import Design, is_symmetric, normalize, validate
 from ._geometry import link_lengths
-from ._equilibrium import (
-    CANDIDATE_NOT_CONVERGED,
-    CANDIDATE_OK,
-    CANDIDATE_INFEASIBLE,
-    CONVERGED,
-    FAILED,
-    INVALID,
-    NOT_CONVERGED,
-    CANDIDATE_EMPTY,
-    _OUTCOME_OF_SET,
-    Equilibria,
-    SolverOptions,
-    _seeds,
-    equilibria,
-    evaluate,
-    mark_unique,
-    needs_polish,
-    polish,
-)
+from ._equilibrium import Equilibria, SolverOptions, seeds, equilibria, evaluate, mark_unique, needs_polish, polish
+from .codes import CandidateStatus, OUTCOME_OF_SET, Outcome, Status
 
 
 #: Contact margin (units of r1) below which a held grasp is ``fragile``: a contact this close to
@@ -140,20 +124,20 @@ def _pack(eq: Equilibria, radius, design: Design) -> Analysis:
 
     # no stable candidate: if any slot failed to converge, the search is inconclusive;
     # if no slot produced even an infeasible converged point, no configuration exists
-    any_unconverged = jnp.any(eq.status == CANDIDATE_NOT_CONVERGED)
-    any_converged = jnp.any((eq.status == CANDIDATE_OK) | (eq.status == CANDIDATE_INFEASIBLE))
+    any_unconverged = jnp.any(eq.status == CandidateStatus.NOT_CONVERGED)
+    any_converged = jnp.any((eq.status == CandidateStatus.OK) | (eq.status == CandidateStatus.INFEASIBLE))
     status = jnp.where(
         found,
-        CONVERGED,
-        jnp.where(any_unconverged, NOT_CONVERGED, jnp.where(any_converged, CONVERGED, INVALID)),
+        Status.CONVERGED,
+        jnp.where(any_unconverged, Status.NOT_CONVERGED, jnp.where(any_converged, Status.CONVERGED, Status.INVALID)),
     ).astype(jnp.int32)
-    outcome = jnp.where(found, pick.outcome, FAILED).astype(jnp.int32)
+    outcome = jnp.where(found, pick.outcome, Outcome.FAILED).astype(jnp.int32)
     ends = keep(link_end_distances(pick.contact_lengths, design))
     margin = jnp.min(ends)
     return Analysis(
         outcome=outcome,
         status=status,
-        converged=status == CONVERGED,
+        converged=status == Status.CONVERGED,
         position=keep(pick.position),
         theta=keep(pick.theta),
         contact_forces=keep(pick.contact_forces),
@@ -207,7 +191,7 @@ def _analyze_compact(design: Design, radius, options: SolverOptions) -> Analysis
     ``analyze`` uses it for concrete inputs only.
     """
     n = radius.shape[0]
-    positions, codes, present = jax.vmap(_seeds, in_axes=(0, 0, None))(design, radius, options)
+    positions, codes, present = jax.vmap(seeds, in_axes=(0, 0, None))(design, radius, options)
     slots = codes.shape[1]
     lanes = n * slots
     pos_f, code_f, present_f = positions.reshape(lanes, 2), codes.reshape(lanes), present.reshape(lanes)
@@ -235,8 +219,8 @@ def _analyze_compact(design: Design, radius, options: SolverOptions) -> Analysis
     out = jax.tree_util.tree_map(fill, shapes)
     out = out._replace(
         active_set=code_f,
-        outcome=jnp.asarray(_OUTCOME_OF_SET)[code_f],
-        status=jnp.full(lanes, CANDIDATE_EMPTY, jnp.int32),
+        outcome=jnp.asarray(OUTCOME_OF_SET)[code_f],
+        status=jnp.full(lanes, CandidateStatus.EMPTY, jnp.int32),
         position=pos_f,
         holding_force=jnp.zeros_like(out.holding_force),
     )
@@ -283,37 +267,6 @@ def broadcast_inputs(design: Design, radius, dtype=None):
     shape = jnp.broadcast_shapes(r.shape, *(f.shape for f in d))
     d = Design(*(jnp.broadcast_to(f, shape) for f in d))
     return d, jnp.broadcast_to(r, shape), shape
-
-
-def shard_batch(*trees):
-    """Place arrays whose leading axis is the batch across every visible device (when it divides evenly).
-
-    ``analyze`` and ``sweep`` both go through here, so equal batch sizes share one compilation.
-    """
-    devices = jax.devices()
-    n = jax.tree_util.tree_leaves(trees)[0].shape[0]
-    if n % len(devices):
-        return trees
-    mesh = jax.sharding.Mesh(np.asarray(devices), ("batch",))
-    return jax.device_put(trees, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch")))
-
-
-#: Smallest compiled batch: scalars and small batches all share one compilation.
-MIN_BUCKET = 16
-#: Largest compiled batch of :func:`analyze`; larger inputs run in chunks of this size.
-MAX_BATCH = 4096
-#: The batch sizes :func:`analyze` compiles: every input pads to one of these (a cold compile costs
-#: ~25 s on 2 cores, padding a small batch costs milliseconds), so a session meets at most four shapes.
-BUCKETS = (MIN_BUCKET, 128, 1024, MAX_BATCH)
-
-
-def bucket_size(n: int, cap: int | None = None) -> int:
-    """Batch size to compile for ``n`` points: the smallest of :data:`BUCKETS` that holds them (beyond: the
-    next power of two), at most ``cap``."""
-    size = next((b for b in BUCKETS if b >= n), None)
-    if size is None:  # beyond the buckets (a sweep with a larger --chunk-size): the next power of two
-        size = 1 << max(n - 1, 0).bit_length()
-    return size if cap is None else max(1, min(size, cap))
 
 
 def specialize(options: SolverOptions, stop_left, stop_right) -> SolverOptions:
@@ -373,14 +326,7 @@ def _analyze_concrete(design: Design, radius, options: SolverOptions, dtype) -> 
     shape = np.broadcast_shapes(r.shape, *(f.shape for f in d))
     options = specialize(options, d.stop_left, d.stop_right)
     n = int(np.prod(shape))
-    chunk = bucket_size(n, cap=MAX_BATCH)
-    flat_d0 = Design(*(np.broadcast_to(f, shape).reshape(n) for f in d))
-    flat_r0 = np.broadcast_to(r, shape).reshape(n)
-    pieces = []
-    for start in range(0, max(n, 1), chunk):
-        take = np.minimum(np.arange(start, start + chunk), max(n - 1, 0))
-        flat_d = Design(*(f[take] if n else np.full(chunk, 1.0, f.dtype) for f in flat_d0))
-        flat_r = flat_r0[take] if n else np.full(chunk, 1.0, r.dtype)
-        pieces.append(jax.device_get(analyze_flat(flat_d, flat_r, options, True)))
-    flat = pieces[0] if len(pieces) == 1 else jax.tree_util.tree_map(lambda *a: np.concatenate(a), *pieces)
+    flat_d = Design(*(np.broadcast_to(f, shape).reshape(n) if n else np.ones(1, f.dtype) for f in d))
+    flat_r = np.broadcast_to(r, shape).reshape(n) if n else np.ones(1, r.dtype)  # an empty batch: one dummy row, cut below
+    flat = chunked_map(lambda d_, r_: analyze_flat(d_, r_, options, True), n, bucket_size(n, cap=MAX_BATCH), flat_d, flat_r)
     return jax.tree_util.tree_map(lambda a: jnp.asarray(a[:n].reshape(shape + a.shape[1:])), flat)

@@ -73,22 +73,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _aot
+from ._analyze import analyze, broadcast_inputs
+from ._batching import MAX_BATCH, MIN_BUCKET, bucket_size, chunked_map, shard_batch
 from ._design import Design, has_stop, normalize, safe_stop, validate
-from ._equilibrium import _ACTIVE as _STUDY_ACTIVE
-from ._equilibrium import (
-    FAILED,
-    FIVE_POINT,
-    FOUR_POINT,
-    IMMOBILIZED,
-    ON_STOP,
-    OUTCOMES,
-    Equilibria,
-    SolverOptions,
-    _tolerances,
-    equilibria,
-    slot_count,
-)
-from ._geometry import _segment_distance
+from ._equilibrium import Equilibria, SolverOptions, tolerances, equilibria, slot_count
+from .codes import ACTIVE_CONSTRAINTS, CandidateStatus, ClosingStatus, ContactEnd, Outcome, Status
+from ._geometry import segment_distance
 from ._linalg import det2, safe_norm
 from ._statics import potential_of_angles
 
@@ -100,18 +90,8 @@ except ImportError:  # pragma: no cover - older _design
 #: Constraint names, in the order of the multipliers.
 CONSTRAINT_NAMES = ("link1", "link2", "link3", "link4", "palm", "stop_left", "stop_right", "fingers_1_3", "fingers_1_4", "fingers_2_3", "fingers_2_4")
 LINK_NAMES = CONSTRAINT_NAMES[:4]
-#: Outcomes of the complete model: the study's, plus a grasp with another contact set.
-OTHER_GRASP = len(OUTCOMES)
-COMPLETE_OUTCOMES = OUTCOMES + ("other_grasp",)
-#: Where on its capsule a link touches: inside (0), the joint end (1), the far end (2).
-INSIDE, NEAR_END, FAR_END = range(3)
 #: Names of the ends per link (as ``gripdesign validate`` prints them): (near, far).
 END_NAMES = (("base", "knuckle"), ("knuckle", "tip"), ("base", "knuckle"), ("knuckle", "tip"))
-#: Closing statuses.
-CLOSING_STATUSES = ("rest", "wrapped", "not_at_rest", "invalid_start")
-REST, WRAPPED, NOT_AT_REST, INVALID_START = range(4)
-#: Per-point statuses (as the study's).
-CONVERGED, INVALID, NOT_CONVERGED = range(3)
 
 
 class CompleteOptions(NamedTuple):
@@ -193,7 +173,7 @@ def constraints(q, design: Design, radius, options: CompleteOptions = CompleteOp
     present = [jnp.ones(5, bool), jnp.stack([has_stop(design.stop_left), has_stop(design.stop_right)])]
     if options.finger_contact:
         pairs = [(0, 2), (0, 3), (1, 2), (1, 3)]
-        g.append(jnp.stack([_segment_distance(starts[a], ends[a], starts[b], ends[b]) for a, b in pairs]) - 2 * design.thickness)
+        g.append(jnp.stack([segment_distance(starts[a], ends[a], starts[b], ends[b]) for a, b in pairs]) - 2 * design.thickness)
         present.append(jnp.ones(4, bool))
     return jnp.concatenate(g), jnp.concatenate(present)
 
@@ -309,7 +289,7 @@ def _closing_loop(q0, design: Design, radius, options: CompleteOptions, first_ph
         timeout = k_phase + 1 >= options.max_steps
         # next phase at rest; the last phase (2) ends there; a timeout ends the closing
         next_phase = phase + (at_rest & ~wrapped & finite)
-        status = jnp.select([wrapped, ~finite | (timeout & ~at_rest), at_rest & (phase == 2)], [WRAPPED, NOT_AT_REST, REST], -1)
+        status = jnp.select([wrapped, ~finite | (timeout & ~at_rest), at_rest & (phase == 2)], [ClosingStatus.WRAPPED, ClosingStatus.NOT_AT_REST, ClosingStatus.REST], -1)
         q_new = q_new.at[4].add(jnp.where(next_phase == 2, options.nudge, 0.0) * (phase == 1))
         h_new = jnp.where(next_phase != phase, options.max_step, h_new)
         k_phase = jnp.where(next_phase != phase, 0, k_phase + 1)
@@ -341,7 +321,7 @@ def closing(design: Design, radius, start, options: CompleteOptions = CompleteOp
     ok = start_is_feasible(design, radius, start, options)
     q0 = jnp.concatenate([open_angles(design), jnp.where(ok, start, jnp.stack([0.0 * radius, 3 * radius + design.l1 + design.l2 + design.base]))])
     q, lam, steps, status = _closing_loop(q0, design, radius, options, 0 if options.closing == "conform" else 1)
-    return q, lam, steps, jnp.where(ok, status, INVALID_START).astype(jnp.int32)
+    return q, lam, steps, jnp.where(ok, status, ClosingStatus.INVALID_START).astype(jnp.int32)
 
 
 # ----------------------------------------------------------------------------- active-set Newton
@@ -380,7 +360,7 @@ def _newton(z, active, design, radius, options):
 
 def _active_set_solve(q, lam, active, design, radius, options):
     """Active-set Newton from (q, lam, active): returns (z = (q, lam), active)."""
-    _, feas_tol = _tolerances(q.dtype)
+    _, feas_tol = tolerances(q.dtype)
     z = jnp.concatenate([q, jnp.where(active, lam, 0.0)])
 
     def round_(i, carry):
@@ -432,7 +412,7 @@ class CompleteEquilibria(NamedTuple):
     stop_torques      (2,) left, right, units of T r1
     finger_forces     (4,) finger-finger forces of pairs 1-3, 1-4, 2-3, 2-4 (0 without finger_contact)
     contact_lengths   (4,) distance from each link's joint to its closest point to the disc centre
-    ends              (4,) where on its capsule each link is closest: INSIDE, NEAR_END (joint), FAR_END (tip / knuckle)
+    ends              (4,) where on its capsule each link is closest: ContactEnd.INSIDE, ContactEnd.NEAR_END (joint), ContactEnd.FAR_END (tip / knuckle)
     outcome           index into ``COMPLETE_OUTCOMES``
     stable            a strict local minimum (second-order sufficient conditions)
     converged         the KKT system is solved to tolerance
@@ -561,7 +541,7 @@ def reduced_hessian_margin(q, multipliers, active, design, radius, options: Comp
 
 def _evaluate(z, active, present_slot, design, radius, options):
     dtype = z.dtype
-    residual_tol, feas_tol = _tolerances(dtype)
+    residual_tol, feas_tol = tolerances(dtype)
     m = _n_constraints(options)
     r = _kkt_system(jax.lax.stop_gradient(z), active, jax.lax.stop_gradient(design), jax.lax.stop_gradient(radius), options)
     res = jnp.max(jnp.abs(r))
@@ -577,10 +557,10 @@ def _evaluate(z, active, present_slot, design, radius, options):
     _, s = jax.vmap(_point_segment, in_axes=(None, 0, 0))(q[4:], starts, ends)
     l1l, l2l, l1r, l2r = _finger_lengths(design)
     lengths = jnp.stack([l1l, l2l, l1r, l2r])
-    end_code = jnp.where(s <= 0, NEAR_END, jnp.where(s >= 1, FAR_END, INSIDE)).astype(jnp.int32)
+    end_code = jnp.where(s <= 0, ContactEnd.NEAR_END, jnp.where(s >= 1, ContactEnd.FAR_END, ContactEnd.INSIDE)).astype(jnp.int32)
     pairs = [(0, 2), (0, 3), (1, 2), (1, 3)]
     sg = jax.lax.stop_gradient
-    gap = jnp.min(jnp.stack([_segment_distance(sg(starts[a]), sg(ends[a]), sg(starts[b]), sg(ends[b])) for a, b in pairs]))
+    gap = jnp.min(jnp.stack([segment_distance(sg(starts[a]), sg(ends[a]), sg(starts[b]), sg(ends[b])) for a, b in pairs]))
     collide = gap < 2 * design.thickness - feas_tol
     feasible = inactive_ok & active_ok & ~(options.reject_collisions & collide)
     margin = reduced_hessian_margin(q, lam, active, design, radius, options)
@@ -588,14 +568,14 @@ def _evaluate(z, active, present_slot, design, radius, options):
     k_g, k_ok = grasp_stiffness(q, lam, active, design, radius, options)
     q_k = jnp.where(k_ok, det2(k_g), jnp.nan)
     links_on = active[:4]
-    study_like = jnp.all(links_on) & jnp.all(end_code == INSIDE)
+    study_like = jnp.all(links_on) & jnp.all(end_code == ContactEnd.INSIDE)
     if m > 7:
         study_like = study_like & ~jnp.any(active[7:])
     n_cons = jnp.sum(active[4:7].astype(jnp.int32))
     outcome = jnp.select(
         [~stable, study_like & (n_cons >= 2), study_like & active[4], study_like & (n_cons == 1), study_like],
-        [FAILED, IMMOBILIZED, FIVE_POINT, ON_STOP, FOUR_POINT],
-        OTHER_GRASP,
+        [Outcome.FAILED, Outcome.IMMOBILIZED, Outcome.FIVE_POINT, Outcome.ON_STOP, Outcome.FOUR_POINT],
+        Outcome.OTHER_GRASP,
     ).astype(jnp.int32)
     finger = lam[7:] if m > 7 else jnp.zeros(4, dtype)
     return CompleteEquilibria(
@@ -642,7 +622,7 @@ def grasp_from_start(design: Design, radius, start, options: CompleteOptions = C
     d0, r0 = jax.tree_util.tree_map(sg, design), sg(radius)
     q, lam, steps, status = closing(d0, r0, sg(start), options)
     active = _active_of(q, lam, d0, r0, options)
-    eq = solve_from(q, lam, active, design, radius, options, present=status == REST)
+    eq = solve_from(q, lam, active, design, radius, options, present=status == ClosingStatus.REST)
     return eq, steps, status
 
 
@@ -666,7 +646,7 @@ class CompleteAnalysis(NamedTuple):
     link_forces      (4,) contact forces on links 1..4 (T); palm_force (T); stop_torques (2,) (T r1)
     finger_forces    (4,) finger-finger forces
     contact_lengths  (4,) closest point of each link to the disc centre, from its joint
-    ends             (4,) INSIDE / NEAR_END / FAR_END per link (a fingertip contact is FAR_END of link 2 or 4)
+    ends             (4,) ContactEnd.INSIDE / ContactEnd.NEAR_END / ContactEnd.FAR_END per link (a fingertip contact is ContactEnd.FAR_END of link 2 or 4)
     potential        V (T r1); stability_margin; fingers_collide
     stiffness, Q_k   (2, 2) grasp stiffness K_g (T / r1) and det K_g (:func:`grasp_stiffness`)
     best             index in ``equilibria`` of the lowest-V stable equilibrium found (-1: none)
@@ -711,9 +691,9 @@ def study_seeds(eq, options: CompleteOptions = CompleteOptions()):
     k = eq.position.shape[0]
     q = jnp.concatenate([eq.theta, eq.position], axis=1)
     lam = jnp.concatenate([eq.contact_forces, eq.palm_force[:, None], eq.stop_torques, jnp.zeros((k, m - 7), dtype)], axis=1)
-    study_active = jnp.asarray(_STUDY_ACTIVE)[eq.active_set]  # (k, 3): palm, left stop, right stop
+    study_active = jnp.asarray(ACTIVE_CONSTRAINTS)[eq.active_set]  # (k, 3): palm, left stop, right stop
     active = jnp.concatenate([jnp.ones((k, 4), bool), study_active, jnp.zeros((k, m - 7), bool)], axis=1)
-    converged = (eq.status == 0) | (eq.status == 1)  # ok or infeasible: a solved study point
+    converged = (eq.status == CandidateStatus.OK) | (eq.status == CandidateStatus.INFEASIBLE)  # a solved study point
     ok = converged & jnp.all(jnp.isfinite(q), axis=1)
     return jnp.where(ok[:, None], q, 0.0), jnp.where(jnp.isfinite(lam), lam, 0.0), active, ok
 
@@ -734,7 +714,7 @@ def analyze_complete_point(design: Design, radius, start, options: CompleteOptio
     q = jnp.concatenate([qc[None], q])
     lam = jnp.concatenate([lc[None], lam])
     active = jnp.concatenate([_active_of(qc, lc, d0, r0, options)[None], active])
-    present = jnp.concatenate([(cstatus == REST)[None], present])
+    present = jnp.concatenate([(cstatus == ClosingStatus.REST)[None], present])
     eq = jax.vmap(solve_from, in_axes=(0, 0, 0, None, None, None, 0))(q, lam, active, design, radius, options, present)
     first = jax.tree_util.tree_map(lambda a: a[0], eq)
     same = jnp.all(eq.active[:, None] == eq.active[None, :], axis=-1) & (
@@ -752,11 +732,11 @@ def analyze_complete_point(design: Design, radius, start, options: CompleteOptio
     def keep(x):
         return jnp.where(held, x, jnp.nan)
 
-    status = jnp.select([cstatus == INVALID_START, (cstatus == NOT_AT_REST) | ((cstatus == REST) & ~first.converged)], [INVALID, NOT_CONVERGED], CONVERGED)
+    status = jnp.select([cstatus == ClosingStatus.INVALID_START, (cstatus == ClosingStatus.NOT_AT_REST) | ((cstatus == ClosingStatus.REST) & ~first.converged)], [Status.INVALID, Status.NOT_CONVERGED], Status.CONVERGED)
     return CompleteAnalysis(
-        outcome=jnp.where(held, first.outcome, FAILED).astype(jnp.int32),
+        outcome=jnp.where(held, first.outcome, Outcome.FAILED).astype(jnp.int32),
         status=status.astype(jnp.int32),
-        converged=status == CONVERGED,
+        converged=status == Status.CONVERGED,
         closing_status=cstatus,
         closing_steps=steps,
         start=jnp.asarray(start, radius.dtype),
@@ -768,7 +748,7 @@ def analyze_complete_point(design: Design, radius, start, options: CompleteOptio
         stop_torques=keep(first.stop_torques),
         finger_forces=keep(first.finger_forces),
         contact_lengths=keep(first.contact_lengths),
-        ends=jnp.where(held, first.ends, INSIDE),
+        ends=jnp.where(held, first.ends, ContactEnd.INSIDE),
         potential=keep(first.potential),
         stability_margin=first.stability_margin,
         fingers_collide=held & first.fingers_collide,
@@ -802,8 +782,6 @@ def _complete_kernel(options: CompleteOptions):
 
 def _complete_batch(args, options: CompleteOptions):
     """One padded batch; concrete inputs on one device through the exported kernel (a warm process skips tracing)."""
-    from ._analyze import shard_batch
-
     if jax.device_count() == 1:
         return _aot.call("complete_flat", _complete_kernel(options), options, *args)
     return _complete_flat(*shard_batch(*args), options)
@@ -825,8 +803,6 @@ def analyze_complete(design: Design, radius, start=None, *, options: CompleteOpt
     ``jit``/``vmap``/``grad`` use the kernel :func:`analyze_complete_point`, whose gradients come
     from implicit differentiation of the KKT system.
     """
-    from ._analyze import MAX_BATCH, analyze, broadcast_inputs, bucket_size
-
     options = CompleteOptions() if options is None else options
     _check_options(options)
     validate(design, radius)
@@ -854,17 +830,12 @@ def analyze_complete(design: Design, radius, start=None, *, options: CompleteOpt
     k = study.position.shape[1]
     k_pad = max(k, slot_count(options.study._replace(stop_search=True, asymmetric=False)))
     study = jax.tree_util.tree_map(lambda a: np.concatenate([a, np.zeros((a.shape[0], k_pad - k) + a.shape[2:], a.dtype)], axis=1), study)
-    study = study._replace(status=np.where(np.arange(k_pad) < k, study.status, 3).astype(study.status.dtype))
+    study = study._replace(status=np.where(np.arange(k_pad) < k, study.status, CandidateStatus.EMPTY).astype(study.status.dtype))
     # powers of two here, not analyze's four buckets: a padded lane of the closing costs as much as a real one
-    chunk = min(bucket_size(n, cap=MAX_BATCH), max(16, 1 << max(n - 1, 0).bit_length()))
-    pieces = []
-    for lo in range(0, max(n, 1), chunk):
-        take = np.minimum(np.arange(lo, lo + chunk), max(n - 1, 0))
-        args = (Design(*(f[take] for f in flat_d0)), flat_r0[take], flat_s0[take].astype(r.dtype), jax.tree_util.tree_map(lambda a, t=take: a[t], study))
-        pieces.append(jax.device_get(_complete_batch(args, options)))
-    flat = pieces[0] if len(pieces) == 1 else jax.tree_util.tree_map(lambda *a: np.concatenate(a), *pieces)
+    chunk = min(bucket_size(n, cap=MAX_BATCH), max(MIN_BUCKET, 1 << max(n - 1, 0).bit_length()))
+    flat = chunked_map(lambda *args: _complete_batch(args, options), n, chunk, flat_d0, flat_r0, flat_s0.astype(r.dtype), study)
     if given:
-        bad = np.flatnonzero(np.asarray(flat.closing_status)[:n] == INVALID_START)
+        bad = np.flatnonzero(np.asarray(flat.closing_status)[:n] == ClosingStatus.INVALID_START)
         if bad.size:
             x0, y0 = flat_s0[bad[0]]
             raise ValueError(
@@ -887,14 +858,14 @@ def contact_mode(active, ends) -> str:
     for i in range(4):
         if active[i]:
             e = int(ends[i])
-            names.append(LINK_NAMES[i] + ("" if e == INSIDE else f"({END_NAMES[i][e - 1]})"))
+            names.append(LINK_NAMES[i] + ("" if e == ContactEnd.INSIDE else f"({END_NAMES[i][e - 1]})"))
     names += [CONSTRAINT_NAMES[j] for j in range(4, len(active)) if active[j]]
     return " + ".join(names)
 
 
 def study_contact_mode(active_set: int) -> str:
     """The contact mode of a study-model equilibrium of ``active_set`` (index into ``ACTIVE_SET_NAMES``)."""
-    flags = np.concatenate([np.ones(4, bool), _STUDY_ACTIVE[int(active_set)]])
+    flags = np.concatenate([np.ones(4, bool), ACTIVE_CONSTRAINTS[int(active_set)]])
     return contact_mode(flags, np.zeros(4, int))
 
 
@@ -928,189 +899,11 @@ def acquisition_region(design: Design, radius, xs, ys, *, options: CompleteOptio
     eq, _, status = _acquisition_flat(d, r, starts, options)
     eq = jax.tree_util.tree_map(np.asarray, eq)
     status = np.asarray(status)
-    outcome = np.where(status == INVALID_START, -1, np.where(eq.stable, eq.outcome, FAILED))
+    outcome = np.where(status == ClosingStatus.INVALID_START, -1, np.where(eq.stable, eq.outcome, Outcome.FAILED))
     modes = np.array([contact_mode(a, e) if s else "" for a, e, s in zip(eq.active, eq.ends, eq.stable)], dtype=object)
     shape = gy.shape
     return dict(
-        xs=xs, ys=ys, outcome=outcome.reshape(shape), held=(eq.stable & (status != INVALID_START)).reshape(shape),
+        xs=xs, ys=ys, outcome=outcome.reshape(shape), held=(eq.stable & (status != ClosingStatus.INVALID_START)).reshape(shape),
         mode=modes.reshape(shape), x=eq.position[:, 0].reshape(shape), y=eq.position[:, 1].reshape(shape),
         closing_status=status.reshape(shape),
-    )
-
-
-def plot_acquisition(design: Design, radius, region: dict, out=None, ax=None, title=None):
-    """Map of the acquisition region (matplotlib): each start coloured by the contact mode it ends in."""
-    import matplotlib
-
-    if ax is None:
-        matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import ListedColormap
-
-    from ._plots import OKABE_ITO
-
-    own = ax is None
-    if own:
-        fig, ax = plt.subplots(figsize=(6, 5))
-    modes = region["mode"]
-    held = region["held"]
-    valid = region["outcome"] >= 0
-    names = sorted({m for m in modes.ravel() if m})
-    code = np.full(modes.shape, np.nan)
-    code[valid & ~held] = 0
-    for k, name in enumerate(names):
-        code[(modes == name) & held] = k + 1
-    colours = ["#bbbbbb"] + [OKABE_ITO[(k + 1) % len(OKABE_ITO)] for k in range(len(names))]
-    xs, ys = region["xs"], region["ys"]
-    ax.pcolormesh(xs, ys, np.ma.masked_invalid(code), cmap=ListedColormap(colours), vmin=-0.5, vmax=len(names) + 0.5, shading="nearest")
-    from matplotlib.patches import Patch
-
-    handles = [Patch(color=colours[0], label="not held")] + [Patch(color=colours[k + 1], label=n) for k, n in enumerate(names)]
-    d = normalize(design)
-    half = float(d.base) / 2
-    ax.plot([-half, half], [0, 0], "k-", lw=3)
-    ax.set_xlabel("start x0 [r1]")
-    ax.set_ylabel("start y0 [r1]")
-    ax.set_aspect("equal")
-    ax.legend(handles=handles, fontsize=7, loc="upper right")
-    ax.set_title(title or f"acquisition region: O_r = {float(radius):g}, b_r = {float(d.base):g}, rho = {float(d.rho):g}")
-    if own:
-        fig.tight_layout()
-        if out is not None:
-            fig.savefig(out, dpi=120)
-        plt.close(fig)
-    return ax
-
-
-# ----------------------------------------------------------------------------- sweep rows
-
-
-def sweep_frame(cols: dict, start: int, stop: int, options: CompleteOptions = CompleteOptions(), dtype=None):
-    """Rows ``start:stop`` of a sweep table (columns dict of :mod:`gripdesign._sweep`) analysed by
-    the complete model from the default start, as a pandas DataFrame.
-
-    Columns: the inputs, outcome (``COMPLETE_OUTCOMES``), status, converged, contact_mode, x, y,
-    theta1..4, f1..f4 (link forces), c1..c4, tip2, tip4 (contact on the fingertip), palm_force,
-    stop_torque_left/right, potential, fingers_collide, any_stable (a stable equilibrium exists
-    among those found), closing_status, closing_steps.
-    """
-    import pandas as pd
-
-    from ._sweep import INPUT_COLUMNS
-
-    STATUSES = ("converged", "invalid", "not_converged")
-    fields = {k: np.asarray(cols[k][start:stop]) for k in INPUT_COLUMNS}
-    design = Design(**{k: fields[k] for k in INPUT_COLUMNS if k != "radius"})
-    a = jax.tree_util.tree_map(np.asarray, analyze_complete(design, fields["radius"], options=options, dtype=dtype))
-    data = dict(fields)
-    for k in ("stop_left", "stop_right"):
-        data[k] = np.where(np.isfinite(data[k]), data[k], np.nan)
-    held = a.outcome != FAILED
-    data["outcome"] = pd.Categorical.from_codes(a.outcome, COMPLETE_OUTCOMES)
-    data["status"] = pd.Categorical.from_codes(a.status, STATUSES)
-    data["converged"] = a.status == CONVERGED
-    data["contact_mode"] = [contact_mode(act, e) if h else "none" for act, e, h in zip(a.active, a.ends, held)]
-    data["x"], data["y"] = a.position[:, 0], a.position[:, 1]
-    for i in range(4):
-        data[f"theta{i + 1}"] = a.theta[:, i]
-    for i in range(4):
-        data[f"f{i + 1}"] = a.link_forces[:, i]
-    for i in range(4):
-        data[f"c{i + 1}"] = a.contact_lengths[:, i]
-    data["tip2"] = held & a.active[:, 1] & (a.ends[:, 1] == FAR_END)
-    data["tip4"] = held & a.active[:, 3] & (a.ends[:, 3] == FAR_END)
-    data["palm_force"] = a.palm_force
-    data["stop_torque_left"], data["stop_torque_right"] = a.stop_torques[:, 0], a.stop_torques[:, 1]
-    data["potential"] = a.potential
-    data["fingers_collide"] = a.fingers_collide
-    data["any_stable"] = a.any_stable
-    data["closing_status"] = np.asarray(CLOSING_STATUSES)[a.closing_status]
-    data["closing_steps"] = a.closing_steps
-    return pd.DataFrame(data)
-
-
-# ----------------------------------------------------------------------------- findings (docs/complete.md)
-
-
-def findings(out_dir, radius="4:12:0.4", base="2:14:2", rho="0.5:2.0:0.25", acquisition=((7.6, 8.0, 1.3), (10.0, 6.0, 1.0)), n_start=(49, 33), sweeps=True, progress=False):
-    """Regenerate the figures and tables of docs/complete.md under ``out_dir``.
-
-    The study's grasp-range map (MODEL.md section 7, study 1: max O_r over (b_r, rho), no stops)
-    by both models on the grid ``radius`` x ``base`` x ``rho``, side by side; the points the
-    study calls failed that the complete model holds, by contact mode (``held_by_mode.csv``);
-    and acquisition regions (conform and free closing) of the designs ``acquisition``
-    ((O_r, b_r, rho), ...) over starts x0 in +-(b_r/2 + 6), y0 in [O_r, O_r + 8].
-    ``sweeps=False`` redraws the acquisition regions only.
-    """
-    from pathlib import Path
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ._sweep import grasp_range, sweep
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    summary = {}
-    if sweeps:
-        study = sweep(radius, base, rho, progress=progress)
-        complete = sweep(radius, base, rho, model="complete", progress=progress, chunk_size=256)
-        keys = ["radius", "base", "rho"]
-        both = study[keys + ["outcome"]].merge(complete[keys + ["outcome", "contact_mode", "any_stable", "closing_status"]], on=keys, suffixes=("_study", "_complete"))
-        both.to_csv(out / "complete_vs_study.csv", index=False)
-        held = both[(both["outcome_study"].astype(str) == "failed") & (both["outcome_complete"].astype(str) != "failed")]
-        by_mode = held.groupby("contact_mode").size().sort_values(ascending=False).rename("points").reset_index()
-        by_mode.to_csv(out / "held_by_mode.csv", index=False)
-        lost = both[(both["outcome_study"].astype(str) != "failed") & (both["outcome_complete"].astype(str) == "failed")]
-        lost.to_csv(out / "study_held_complete_failed.csv", index=False)
-
-        maps = []
-        for df in (study, complete):
-            g = grasp_range(df)
-            maps.append(g.pivot_table(index="rho", columns="base", values="max_radius", dropna=False))
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
-        vmin = float(np.nanmin([np.nanmin(m.to_numpy()) for m in maps]))
-        vmax = float(np.nanmax([np.nanmax(m.to_numpy()) for m in maps]))
-        for ax, m, name in zip(axes, maps, ("study model (four contacts)", "complete model (closing from the open pose)")):
-            im = ax.pcolormesh(m.columns, m.index, m.to_numpy(), shading="nearest", vmin=vmin, vmax=vmax, cmap="viridis")
-            ax.set_xlabel("b_r")
-            ax.set_title(f"max O_r: {name}", fontsize=10)
-        axes[0].set_ylabel("rho")
-        fig.colorbar(im, ax=axes, label="largest O_r grasped")
-        fig.savefig(out / "complete_grasp_range.png", dpi=120)
-        plt.close(fig)
-        summary = _summary(both, held, lost)
-
-    for r, b, rh in acquisition:
-        d = Design(base=b, rho=rh)
-        span = b / 2 + 6.0
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
-        for ax, how in zip(axes, ("conform", "free")):
-            reg = acquisition_region(d, r, np.linspace(-span, span, n_start[0]), np.linspace(r, r + 8.0, n_start[1]), options=CompleteOptions(closing=how))
-            plot_acquisition(d, r, reg, ax=ax, title=f"O_r = {r:g}, b_r = {b:g}, rho = {rh:g}: {how} closing")
-            summary[f"acquisition_r{r:g}_b{b:g}_rho{rh:g}_{how}"] = dict(
-                starts=int((reg["outcome"] >= 0).sum()), held=int(reg["held"].sum()),
-                modes={m: int(((reg["mode"] == m) & reg["held"]).sum()) for m in sorted({m for m in reg["mode"].ravel() if m})},
-            )
-        fig.tight_layout()
-        fig.savefig(out / f"acquisition_r{r:g}_b{b:g}_rho{rh:g}.png", dpi=110)
-        plt.close(fig)
-    import json
-
-    name = "complete_summary.json" if sweeps else "acquisition_summary.json"
-    (out / name).write_text(json.dumps(summary, indent=1))
-    return summary
-
-
-def _summary(both, held, lost):
-    return dict(
-        points=int(len(both)),
-        study_held=int((both["outcome_study"].astype(str) != "failed").sum()),
-        complete_held=int((both["outcome_complete"].astype(str) != "failed").sum()),
-        complete_any_stable=int(both["any_stable"].sum()),
-        failed_by_study_held_by_complete=int(len(held)),
-        held_by_study_failed_by_complete=int(len(lost)),
-        complete_closing_status={str(k): int(v) for k, v in both["closing_status"].value_counts().items()},
     )

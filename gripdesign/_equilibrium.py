@@ -37,33 +37,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._design import Design, finger, has_stop, safe_stop
-from ._geometry import HandGeometry, _distal, _dot, _finger_domain, _left_finger, _mirror, contacts_on_links, fingers_collide, hand_geometry
+from ._geometry import HandGeometry, distal_link, dot, finger_domain, left_finger, mirror, contacts_on_links, fingers_collide, hand_geometry
 from ._linalg import det2, perp, safe_norm, solve2
 from ._statics import finger_forces, potential_of_angles, resultant, tendon_forces
-
-# Active sets, as indices into the constraint triple (palm, left stop, right stop).
-FREE, PALM, LEFT, RIGHT, LEFT_RIGHT, PALM_LEFT, PALM_RIGHT = range(7)
-ACTIVE_SET_NAMES = ("free", "palm", "left_stop", "right_stop", "left_stop+right_stop", "palm+left_stop", "palm+right_stop")
-_ACTIVE = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 1, 1], [1, 1, 0], [1, 0, 1]], dtype=bool)
-_N_ACTIVE = _ACTIVE.sum(axis=1)
-_FIRST = np.array([0, 0, 1, 2, 1, 0, 0])  # index of the first active constraint
-_SECOND = np.array([0, 0, 0, 0, 2, 1, 2])  # index of the second (for vertices)
-
-# Outcomes (MODEL.md section 5).
-FOUR_POINT, FIVE_POINT, ON_STOP, IMMOBILIZED, FAILED = range(5)
-OUTCOMES = ("four_point", "five_point", "on_stop", "immobilized", "failed")
-_OUTCOME_OF_SET = np.array([FOUR_POINT, FIVE_POINT, ON_STOP, ON_STOP, IMMOBILIZED, IMMOBILIZED, IMMOBILIZED])
-
-# Per-candidate status.
-CANDIDATE_OK, CANDIDATE_INFEASIBLE, CANDIDATE_NOT_CONVERGED, CANDIDATE_EMPTY = range(4)
-CANDIDATE_STATUSES = ("ok", "infeasible", "not_converged", "empty")
-
-# Per-point status.
-CONVERGED, INVALID, NOT_CONVERGED = range(3)
-STATUSES = ("converged", "invalid", "not_converged")
-
-#: Directions of the reported holding forces: +x, -x, +y.
-HOLDING_DIRECTIONS = ("+x", "-x", "+y", "min")
+from .codes import ACTIVE_CONSTRAINTS, FIRST_ACTIVE, N_ACTIVE, OUTCOME_OF_SET, SECOND_ACTIVE, ActiveSet, CandidateStatus
 
 
 class SolverOptions(NamedTuple):
@@ -96,7 +73,7 @@ class SolverOptions(NamedTuple):
     asymmetric: bool = False
 
 
-def _tolerances(dtype):
+def tolerances(dtype):
     """(residual tolerance, constraint tolerance): 1.8e-11 and 1.8e-10 in float64, 6e-5 and 6e-4 in float32."""
     eps = jnp.finfo(dtype).eps
     residual_tol = 10 * eps**0.75
@@ -125,8 +102,8 @@ def residual(position, design: Design, radius, active_set):
         [
             force,
             jnp.stack([force[0], g_palm]),
-            jnp.stack([g_left, _dot(force, u1)]),
-            jnp.stack([g_right, _dot(force, u3)]),
+            jnp.stack([g_left, dot(force, u1)]),
+            jnp.stack([g_right, dot(force, u3)]),
             jnp.stack([g_left, g_right]),
             jnp.stack([g_palm, g_left]),
             jnp.stack([g_palm, g_right]),
@@ -152,7 +129,7 @@ def _newton(fun, p0, iters):
 
     def linearize(q):
         jac, (r, ok) = jax.jacfwd(with_residual, has_aux=True)(q)
-        m = _dot(r, r)
+        m = dot(r, r)
         return r, jac, jnp.where(ok & jnp.isfinite(m), m, jnp.inf)
 
     def body(_, st):
@@ -277,7 +254,7 @@ def _line_scan(o, u, e, lo, hi, design, radius, n, k, iters):
 
     def sample(si):
         geom = hand_geometry(o + si * u, design, radius)
-        h = _dot(resultant(tendon_forces(geom, design), geom.normal), e)
+        h = dot(resultant(tendon_forces(geom, design), geom.normal), e)
         return h, geom.domain_ok & jnp.isfinite(h)
 
     s = lo + (hi - lo) * _sample_fractions(n, False, radius.dtype)
@@ -304,19 +281,19 @@ def _stop_line_scan(stop, f_s, f_o, half, reach, n, k, iters):
 
     def sample(c):
         p = o + c * u
-        th2, c2, n2, _, _, ok2 = _distal(p, j1, nrm, u, f_s.l1, f_s.l2, reach)
-        th3, th4, c3, c4, n3, n4, _, _, _, ok_o = _left_finger(_mirror(p), half, f_o.l1, f_o.l2, reach)
+        th2, c2, n2, _, _, ok2 = distal_link(p, j1, nrm, u, f_s.l1, f_s.l2, reach)
+        th3, th4, c3, c4, n3, n4, _, _, _, ok_o = left_finger(mirror(p), half, f_o.l1, f_o.l2, reach)
         ok = ok2 & ok_o
         fa, fb = finger_forces(stop, th2, c, c2, ok, f_s)
         fc, fd = finger_forces(th3, th4, c3, c4, ok, f_o)
-        force = fa * nrm + fb * n2 + fc * _mirror(n3) + fd * _mirror(n4)
-        h = _dot(force, u)
+        force = fa * nrm + fb * n2 + fc * mirror(n3) + fd * mirror(n4)
+        h = dot(force, u)
         return h, ok & jnp.isfinite(h)
 
     def domain(c):
         p = o + c * u
         d2 = p - j2
-        return (_dot(d2, d2) - reach**2 > 0) & _finger_domain(_mirror(p), half, f_o.l1, reach)
+        return (dot(d2, d2) - reach**2 > 0) & finger_domain(mirror(p), half, f_o.l1, reach)
 
     c_lo = jnp.maximum(1e-6 * f_s.l1, 4 * jnp.sqrt(jnp.finfo(dtype).eps) * reach)
     c_hi = f_s.l1 * (1 - 1e-6)
@@ -351,7 +328,7 @@ def _free_axis_scan(design: Design, radius, options: SolverOptions):
             geom = hand_geometry(p, design, radius)
             h = resultant(tendon_forces(geom, design), geom.normal)[1]
             return h, geom.domain_ok & jnp.isfinite(h)
-        th1, th2, c1_, c2, n1, n2, j1, j2, tip, ok = _left_finger(p, half, fl.l1, fl.l2, reach)
+        th1, th2, c1_, c2, n1, n2, j1, j2, tip, ok = left_finger(p, half, fl.l1, fl.l2, reach)
         # the right finger is the mirror image: same angles and contact lengths
         geom = HandGeometry(
             theta=jnp.stack([th1, th2, th1, th2]),
@@ -377,87 +354,92 @@ def slot_count(options: SolverOptions) -> int:
     return k + palm + 1 + (2 * k + 3 if options.stop_search else 0) + (k if options.asymmetric else 0)
 
 
-def _seeds(design: Design, radius, options: SolverOptions):
-    """Candidate positions (n, 2), their active sets (n,) and whether each slot holds one (n,)."""
+def _palm_seeds(design: Design, radius, options: SolverOptions):
+    """Roots of F_x along the palm line y = O_r, over the x for which both proximal contacts can lie on their links."""
+    dtype = radius.dtype
+    reach = radius + design.thickness
+    half = design.base / 2
+    fl, fr = finger(design, 0), finger(design, 1)
+    n, k, iters = options.n_scan, options.max_roots, options.bisect_iters
+    e_x = jnp.array([1.0, 0.0], dtype=dtype)
+    e_y = jnp.array([0.0, 1.0], dtype=dtype)
+    x_lo = half - jnp.sqrt(jnp.maximum(fr.l1**2 + reach**2 - radius**2, 0.0))
+    x_hi = jnp.sqrt(jnp.maximum(fl.l1**2 + reach**2 - radius**2, 0.0)) - half
+    if options.asymmetric:
+        return _line_scan(radius * e_y, e_x, e_x, x_lo, x_hi, design, radius, n, k, iters)
+    # mirror-image fingers: F_x(-x, O_r) = -F_x(x, O_r), so the half x > 0 is scanned at the
+    # same spacing and each root also gives its mirror image (k - 1 pairs; x = 0 is p_mid)
+    x0 = 1e-9 * x_hi
+    half_p, half_ok = _line_scan(radius * e_y, e_x, e_x, x0, x_hi, design, radius, max(n // 2, 8), k - 1, iters)
+    palm_p = jnp.stack([half_p * jnp.array([-1.0, 1.0], dtype), half_p], axis=1).reshape(-1, 2)
+    return palm_p, jnp.stack([half_ok, half_ok], axis=1).reshape(-1)
+
+
+def _stop_seeds(design: Design, radius, options: SolverOptions):
+    """Candidates of the stop active sets: roots along each stopped link (F tangential to it) and
+    the three closed-form vertices; (positions (2k + 3, 2), present (2k + 3,))."""
     dtype = radius.dtype
     reach = radius + design.thickness
     half = design.base / 2
     zero = jnp.zeros_like(half)
     fl, fr = finger(design, 0), finger(design, 1)
     n, k, iters = options.n_scan, options.max_roots, options.bisect_iters
-    e_x = jnp.array([1.0, 0.0], dtype=dtype)
     e_y = jnp.array([0.0, 1.0], dtype=dtype)
+    L, R = safe_stop(design.stop_left), safe_stop(design.stop_right)
+    has_l, has_r = has_stop(design.stop_left), has_stop(design.stop_right)
+    j1, j3 = jnp.stack([-half, zero]), jnp.stack([half, zero])
+    (u1, n1), (u3, n3) = _left_dir(L), _right_dir(R)
+    # each stop along its stopped link (contact length c in (0, l1)), F tangential to it;
+    # the right one in its mirrored frame (the roles of the fingers swapped)
+    fingers = jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), fl, fr)
+    others = jax.tree_util.tree_map(lambda a, b: jnp.stack([b, a]), fl, fr)
+    stop_p, stop_ok = jax.vmap(_stop_line_scan, in_axes=(0, 0, 0, None, None, None, None, None))(jnp.stack([L, R]), fingers, others, half, reach, n, k, iters)
+    stop_p = stop_p * jnp.stack([jnp.ones(2, dtype), jnp.array([-1.0, 1.0], dtype)])[:, None, :]
+    stop_ok = stop_ok & jnp.stack([has_l, has_r])[:, None]
 
-    # free set on x = 0 (see _free_axis_scan)
+    # vertices: the disc tangent to two fixed lines (stopped links offset by O_r + t, the palm
+    # offset by O_r); the contact must lie on the stopped link itself, not on its extension
+    def on_link(p, joint, u, l1):
+        c = (p - joint) @ u
+        return (c > 0) & (c < l1)
+
+    p_lr, ok_lr = solve2(jnp.stack([n1, n3]), jnp.stack([j1 @ n1 + reach, j3 @ n3 + reach]))
+    ok_lr = ok_lr & on_link(p_lr, j1, u1, fl.l1) & on_link(p_lr, j3, u3, fr.l1) & has_l & has_r
+    p_pl, ok_pl = solve2(jnp.stack([e_y, n1]), jnp.stack([radius, j1 @ n1 + reach]))
+    ok_pl = ok_pl & on_link(p_pl, j1, u1, fl.l1) & has_l
+    p_pr, ok_pr = solve2(jnp.stack([e_y, n3]), jnp.stack([radius, j3 @ n3 + reach]))
+    ok_pr = ok_pr & on_link(p_pr, j3, u3, fr.l1) & has_r
+    return jnp.concatenate([stop_p.reshape(2 * k, 2), jnp.stack([p_lr, p_pl, p_pr])]), jnp.concatenate([stop_ok.reshape(2 * k), jnp.stack([ok_lr, ok_pl, ok_pr])])
+
+
+def seeds(design: Design, radius, options: SolverOptions):
+    """Candidate positions (n, 2), their active sets (n,) and whether each slot holds one (n,).
+
+    Free set on x = 0 (:func:`_free_axis_scan`), palm line, the palm centre (with mirror-image
+    fingers F_x(0, O_r) = 0 exactly and its valid window in x can be narrower than the scan's
+    spacing; Newton polishes it otherwise), the stop sets, and for asymmetric fingers free
+    equilibria off the axis (:mod:`gripdesign._asymmetric`).
+    """
+    k = options.max_roots
     free_p, free_ok = _free_axis_scan(design, radius, options)
-    # palm set along y = O_r, over the x for which both proximal contacts can lie on their links
-    x_lo = half - jnp.sqrt(jnp.maximum(fr.l1**2 + reach**2 - radius**2, 0.0))
-    x_hi = jnp.sqrt(jnp.maximum(fl.l1**2 + reach**2 - radius**2, 0.0)) - half
-    if options.asymmetric:
-        palm_p, palm_ok = _line_scan(radius * e_y, e_x, e_x, x_lo, x_hi, design, radius, n, k, iters)
-    else:
-        # mirror-image fingers: F_x(-x, O_r) = -F_x(x, O_r), so the half x > 0 is scanned at the
-        # same spacing and each root also gives its mirror image (k - 1 pairs; x = 0 is p_mid)
-        x0 = 1e-9 * x_hi
-        half_p, half_ok = _line_scan(radius * e_y, e_x, e_x, x0, x_hi, design, radius, max(n // 2, 8), k - 1, iters)
-        palm_p = jnp.stack([half_p * jnp.array([-1.0, 1.0], dtype), half_p], axis=1).reshape(-1, 2)
-        palm_ok = jnp.stack([half_ok, half_ok], axis=1).reshape(-1)
-    # The palm centre: with mirror-image fingers F_x(0, O_r) = 0 exactly, and its valid
-    # window in x can be narrower than the scan's spacing; Newton polishes it otherwise.
-    p_mid = jnp.stack([zero, radius])
-
+    palm_p, palm_ok = _palm_seeds(design, radius, options)
+    p_mid = jnp.stack([jnp.zeros_like(design.base), radius])
     positions = [free_p, palm_p, p_mid[None]]
-    codes = [np.full(k, FREE), np.full(palm_p.shape[0], PALM), [PALM]]
+    codes = [np.full(k, ActiveSet.FREE), np.full(palm_p.shape[0], ActiveSet.PALM), [ActiveSet.PALM]]
     present = [free_ok, palm_ok, jnp.ones(1, bool)]
-
     if options.stop_search:
-        L, R = safe_stop(design.stop_left), safe_stop(design.stop_right)
-        has_l, has_r = has_stop(design.stop_left), has_stop(design.stop_right)
-        j1 = jnp.stack([-half, zero])
-        j3 = jnp.stack([half, zero])
-        u1, n1 = _left_dir(L)
-        u3, n3 = _right_dir(R)
-        # each stop along its stopped link (contact length c in (0, l1)), F tangential to it;
-        # the right one in its mirrored frame (the roles of the fingers swapped)
-        fingers = jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), fl, fr)
-        others = jax.tree_util.tree_map(lambda a, b: jnp.stack([b, a]), fl, fr)
-        stop_p, stop_ok = jax.vmap(_stop_line_scan, in_axes=(0, 0, 0, None, None, None, None, None))(
-            jnp.stack([L, R]), fingers, others, half, reach, n, k, iters
-        )
-        stop_p = stop_p * jnp.stack([jnp.ones(2, dtype), jnp.array([-1.0, 1.0], dtype)])[:, None, :]
-        stop_ok = stop_ok & jnp.stack([has_l, has_r])[:, None]
-
-        # vertices: the disc tangent to two fixed lines (stopped links offset by O_r + t, the palm
-        # offset by O_r); the contact must lie on the stopped link itself, not on its extension
-        def on_link(p, joint, u, l1):
-            c = (p - joint) @ u
-            return (c > 0) & (c < l1)
-
-        p_lr, ok_lr = solve2(jnp.stack([n1, n3]), jnp.stack([j1 @ n1 + reach, j3 @ n3 + reach]))
-        ok_lr = ok_lr & on_link(p_lr, j1, u1, fl.l1) & on_link(p_lr, j3, u3, fr.l1) & has_l & has_r
-        p_pl, ok_pl = solve2(jnp.stack([e_y, n1]), jnp.stack([radius, j1 @ n1 + reach]))
-        ok_pl = ok_pl & on_link(p_pl, j1, u1, fl.l1) & has_l
-        p_pr, ok_pr = solve2(jnp.stack([e_y, n3]), jnp.stack([radius, j3 @ n3 + reach]))
-        ok_pr = ok_pr & on_link(p_pr, j3, u3, fr.l1) & has_r
-        positions += [stop_p.reshape(2 * k, 2), jnp.stack([p_lr, p_pl, p_pr])]
-        codes += [np.repeat([LEFT, RIGHT], k), [LEFT_RIGHT, PALM_LEFT, PALM_RIGHT]]
-        present += [stop_ok.reshape(2 * k), jnp.stack([ok_lr, ok_pl, ok_pr])]
-
-    # --- issue #8, asymmetric fingers: free equilibria off the axis (see _asymmetric) ---
+        stop_p, stop_ok = _stop_seeds(design, radius, options)
+        positions.append(stop_p)
+        codes += [np.repeat([ActiveSet.LEFT_STOP, ActiveSet.RIGHT_STOP], k), [ActiveSet.LEFT_RIGHT, ActiveSet.PALM_LEFT, ActiveSet.PALM_RIGHT]]
+        present.append(stop_ok)
     if options.asymmetric:
         from ._asymmetric import off_axis_free_seeds
 
-        off_p, off_ok = off_axis_free_seeds(design, radius, n, k, iters)
+        off_p, off_ok = off_axis_free_seeds(design, radius, options.n_scan, k, options.bisect_iters)
         positions.append(off_p)
-        codes.append(np.full(k, FREE))
+        codes.append(np.full(k, ActiveSet.FREE))
         present.append(off_ok)
-    # --- end issue #8 block ---
-
-    return (
-        jnp.concatenate(positions),
-        jnp.asarray(np.concatenate(codes), dtype=jnp.int32),
-        jnp.concatenate(present),
-    )
+    return jnp.concatenate(positions), jnp.asarray(np.concatenate(codes), dtype=jnp.int32), jnp.concatenate(present)
 
 
 @jax.custom_jvp
@@ -529,117 +511,136 @@ def _safe_div(num, den):
     return jnp.where(ok, num / jnp.where(ok, den, 1.0), 0.0)
 
 
-def evaluate(position, design: Design, radius, active_set, present, options: SolverOptions):
-    """All properties of one polished candidate (differentiable through ``_implicit_position``)."""
+class _Multipliers(NamedTuple):
+    """The active constraints' multipliers of one candidate and what their solve needs again."""
+
+    lam: jnp.ndarray  # (3,) palm, left stop, right stop
+    lam_a: jnp.ndarray  # first active constraint's multiplier
+    lam_b: jnp.ndarray  # second's (vertices)
+    pair_ok: jnp.ndarray  # the vertex's 2x2 system is regular
+    ga: jnp.ndarray  # gradient of the first active constraint
+    gb: jnp.ndarray  # of the second
+    ia: jnp.ndarray
+    ib: jnp.ndarray
+    active: jnp.ndarray  # (3,) which constraints are active
+    n_active: jnp.ndarray
+
+
+def _converged(position, design: Design, radius, active_set, present):
+    """Whether Newton converged: |r_A| below tolerance, or below its rounding floor next to a joint; and max |r_A|."""
     dtype = radius.dtype
-    residual_tol, feas_tol = _tolerances(dtype)
+    residual_tol, _ = tolerances(dtype)
     r, domain_ok = residual(position, design, radius, active_set)
-    res = jnp.max(jnp.abs(r))
     # next to a joint the residual cannot drop below its rounding floor |dr/dp| ulp(p)
     jac_r = jax.jacfwd(lambda q: residual(q, design, radius, active_set)[0])(jax.lax.stop_gradient(position))
     floor = 8 * jnp.finfo(dtype).eps * (jnp.abs(jax.lax.stop_gradient(jac_r)) @ (jnp.abs(jax.lax.stop_gradient(position)) + 1))
     floor = jnp.where(jnp.isfinite(floor), floor, 0.0)
-    converged = present & domain_ok & jnp.all(jnp.abs(r) < residual_tol * (1 + radius) + floor)
+    return present & domain_ok & jnp.all(jnp.abs(r) < residual_tol * (1 + radius) + floor), jnp.max(jnp.abs(r))
 
-    geom_raw = hand_geometry(jax.lax.stop_gradient(position), jax.lax.stop_gradient(design), jax.lax.stop_gradient(radius))
-    # positions that are not usable are replaced by one that is far from every joint,
-    # so that nothing below produces NaN values or NaN gradients
-    far = jnp.stack([jnp.zeros_like(radius), 2 * (radius + design.thickness) + design.l1 + design.l2 + design.base])
-    p = jnp.where(converged, position, jax.lax.stop_gradient(far))
-    p = _implicit_position(p, design, radius, active_set, converged)
 
+def _statics_at(p, design: Design, radius):
+    """Geometry, angle Jacobian (4, 2) and Hessians (4, 2, 2), K_g and the tendon forces at ``p``.
+
+    K_g by the chain rule through the angles: K_g = sum_i dV/dth_i H(th_i) + J^T (d2V/dth2) J.
+    """
     geom = hand_geometry(p, design, radius)
     theta_fn = lambda q: hand_geometry(q, design, radius).theta  # noqa: E731
-    jac_th = jax.jacfwd(theta_fn)(p)  # (4, 2)
-    hess_th = jax.jacfwd(jax.jacfwd(theta_fn))(p)  # (4, 2, 2)
-    th = geom.theta
-    # chain rule through the angles: K_g = sum_i dV/dth_i H(th_i) + J^T (d2V/dth2) J
-    dv = jax.grad(potential_of_angles)(th, design)
-    d2v = jax.hessian(potential_of_angles)(th, design)
+    jac_th = jax.jacfwd(theta_fn)(p)
+    hess_th = jax.jacfwd(jax.jacfwd(theta_fn))(p)
+    dv = jax.grad(potential_of_angles)(geom.theta, design)
+    d2v = jax.hessian(potential_of_angles)(geom.theta, design)
     k_g = jnp.einsum("i,ijk->jk", dv, hess_th) + jnp.einsum("il,ij,lk->jk", d2v, jac_th, jac_th)
-    k_g = 0.5 * (k_g + k_g.T)
-    f_tendon = tendon_forces(geom, design)
-    force = f_tendon @ geom.normal
+    return geom, jac_th, hess_th, 0.5 * (k_g + k_g.T), tendon_forces(geom, design)
 
-    # multipliers of the active constraints: F + sum_j lambda_j grad g_j = 0
+
+def _multipliers(force, jac_th, active_set, dtype) -> _Multipliers:
+    """Multipliers of the active constraints: F + sum_j lambda_j grad g_j = 0 (one or two of palm, left, right)."""
     grads = jnp.stack([jnp.array([0.0, 1.0], dtype=dtype), jac_th[0], jac_th[2]])  # palm, left, right
-    active = jnp.asarray(_ACTIVE)[active_set]
-    n_active = jnp.asarray(_N_ACTIVE)[active_set]
-    ia, ib = jnp.asarray(_FIRST)[active_set], jnp.asarray(_SECOND)[active_set]
+    active = jnp.asarray(ACTIVE_CONSTRAINTS)[active_set]
+    n_active = jnp.asarray(N_ACTIVE)[active_set]
+    ia, ib = jnp.asarray(FIRST_ACTIVE)[active_set], jnp.asarray(SECOND_ACTIVE)[active_set]
     ga, gb = grads[ia], grads[ib]
     lam_single = -_safe_div(force @ ga, ga @ ga)
     lam_pair, pair_ok = solve2(jnp.stack([ga, gb], axis=1), -force)
     lam_a = jnp.where(n_active == 2, lam_pair[0], lam_single)
     lam_b = jnp.where(n_active == 2, lam_pair[1], 0.0)
     lam = jnp.zeros(3, dtype).at[ia].add(jnp.where(n_active >= 1, lam_a, 0.0)).at[ib].add(lam_b)
+    return _Multipliers(lam, lam_a, lam_b, pair_ok, ga, gb, ia, ib, active, n_active)
 
-    c = geom.contact_length
-    real = f_tendon + jnp.stack([_safe_div(lam[1], c[0]), 0.0, _safe_div(lam[2], c[2]), 0.0])
 
-    # feasibility
-    has = jnp.stack([jnp.array(True), has_stop(design.stop_left), has_stop(design.stop_right)])
-    g = jnp.stack([p[1] - radius, th[0] - safe_stop(design.stop_left), th[2] - safe_stop(design.stop_right)])
-    inactive_ok = jnp.all(jnp.where(active | ~has, True, g >= -feas_tol))
-    active_ok = jnp.all(jnp.where(active, has & (lam > 0), True)) & jnp.where(n_active == 2, pair_ok, True)
-    collide = fingers_collide(geom, design)
-    feasible = contacts_on_links(geom, design) & inactive_ok & active_ok & jnp.all(real > 0)
-    feasible = feasible & ~(options.reject_collisions & collide)
+def _holding_force(m: _Multipliers, real, c, vertex, dtype):
+    """Holding force of a vertex (MODEL.md section 6): (4,) for +x, -x, +y and the minimum.
 
-    # second-order conditions on the directions the active constraints leave free
-    h_lag = k_g - lam[1] * hess_th[0] - lam[2] * hess_th[2]
-    half_tr = 0.5 * (k_g[0, 0] + k_g[1, 1])
-    disc = half_tr**2 - det2(k_g)
-    eig_min = half_tr - jnp.where(disc > 0, jnp.sqrt(jnp.where(disc > 0, disc, 1.0)), 0.0)
-    tangent = perp(ga) * _safe_div(1.0, safe_norm(ga))
-    margin = jnp.select([n_active == 0, n_active == 1], [eig_min, tangent @ h_lag @ tangent], jnp.minimum(lam_a, lam_b))
-    stable = converged & feasible & (margin > 0)
-
-    # holding force of a vertex (MODEL.md section 6). Under an external load w the
-    # multipliers change linearly, lambda(w) = -G^{-1} (F + w) with G = [g_a, g_b], and so do
-    # the stopped fingers' real forces f1 = f_a + lambda_L / c1. Each such q(w) = q0 + a_q.w
-    # must stay >= 0: H(d) = min over a_q.d < 0 of q0 / (-a_q.d), H_min = min_q q0 / |a_q|.
-    gmat = jnp.stack([ga, gb], axis=1)
+    Under an external load w the multipliers change linearly, lambda(w) = -G^{-1} (F + w) with
+    G = [g_a, g_b], and so do the stopped fingers' real forces f1 = f_a + lambda_L / c1. Each such
+    q(w) = q0 + a_q.w must stay >= 0: H(d) = min over a_q.d < 0 of q0 / (-a_q.d), H_min = min_q q0 / |a_q|.
+    """
+    gmat = jnp.stack([m.ga, m.gb], axis=1)
     e0, e1 = jnp.eye(2, dtype=dtype)
     ginv = jnp.stack([solve2(gmat, e0)[0], solve2(gmat, e1)[0]], axis=1)  # G^{-1}
-    sens = jnp.zeros((3, 2), dtype).at[ia].add(-ginv[0]).at[ib].add(-ginv[1])  # d lambda / d w
-    q0 = jnp.concatenate([lam, real[jnp.array([0, 2])]])
+    sens = jnp.zeros((3, 2), dtype).at[m.ia].add(-ginv[0]).at[m.ib].add(-ginv[1])  # d lambda / d w
+    q0 = jnp.concatenate([m.lam, real[jnp.array([0, 2])]])
     a_q = jnp.concatenate([sens, jnp.stack([_safe_div(1.0, c[0]) * sens[1], _safe_div(1.0, c[2]) * sens[2]])])
-    q_mask = jnp.concatenate([active, active[1:]]) & (n_active == 2)
+    q_mask = jnp.concatenate([m.active, m.active[1:]]) & (m.n_active == 2)
     dirs = jnp.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]], dtype=dtype)
     rate = a_q @ dirs.T  # (5, 3): d q / d s along each direction
     binding = q_mask[:, None] & (rate < 0)
     h_dir = jnp.min(jnp.where(binding, _safe_div(q0[:, None], -jnp.where(binding, rate, -1.0)), jnp.inf), axis=0)
     a_norm = jax.vmap(safe_norm)(a_q)
     h_min = jnp.min(jnp.where(q_mask & (a_norm > 0), _safe_div(q0, a_norm), jnp.inf))
-    vertex = stable & (n_active == 2)
-    holding = jnp.where(vertex, jnp.concatenate([h_dir, h_min[None]]), 0.0)
+    return jnp.where(vertex, jnp.concatenate([h_dir, h_min[None]]), 0.0)
+
+
+def _stability_margin(k_g, hess_th, m: _Multipliers):
+    """Second-order condition on the directions the active constraints leave free (> 0: strict minimum)."""
+    h_lag = k_g - m.lam[1] * hess_th[0] - m.lam[2] * hess_th[2]
+    half_tr = 0.5 * (k_g[0, 0] + k_g[1, 1])
+    disc = half_tr**2 - det2(k_g)
+    eig_min = half_tr - jnp.where(disc > 0, jnp.sqrt(jnp.where(disc > 0, disc, 1.0)), 0.0)
+    tangent = perp(m.ga) * _safe_div(1.0, safe_norm(m.ga))
+    return jnp.select([m.n_active == 0, m.n_active == 1], [eig_min, tangent @ h_lag @ tangent], jnp.minimum(m.lam_a, m.lam_b))
+
+
+def evaluate(position, design: Design, radius, active_set, present, options: SolverOptions):
+    """All properties of one polished candidate (differentiable through ``_implicit_position``)."""
+    dtype = radius.dtype
+    _, feas_tol = tolerances(dtype)
+    converged, res = _converged(position, design, radius, active_set, present)
+    geom_raw = hand_geometry(jax.lax.stop_gradient(position), jax.lax.stop_gradient(design), jax.lax.stop_gradient(radius))
+    # positions that are not usable are replaced by one that is far from every joint,
+    # so that nothing below produces NaN values or NaN gradients
+    far = jnp.stack([jnp.zeros_like(radius), 2 * (radius + design.thickness) + design.l1 + design.l2 + design.base])
+    p = jnp.where(converged, position, jax.lax.stop_gradient(far))
+    p = _implicit_position(p, design, radius, active_set, converged)
+    geom, jac_th, hess_th, k_g, f_tendon = _statics_at(p, design, radius)
+    th, c = geom.theta, geom.contact_length
+    m = _multipliers(f_tendon @ geom.normal, jac_th, active_set, dtype)
+    real = f_tendon + jnp.stack([_safe_div(m.lam[1], c[0]), 0.0, _safe_div(m.lam[2], c[2]), 0.0])
+
+    # feasibility
+    has = jnp.stack([jnp.array(True), has_stop(design.stop_left), has_stop(design.stop_right)])
+    g = jnp.stack([p[1] - radius, th[0] - safe_stop(design.stop_left), th[2] - safe_stop(design.stop_right)])
+    inactive_ok = jnp.all(jnp.where(m.active | ~has, True, g >= -feas_tol))
+    active_ok = jnp.all(jnp.where(m.active, has & (m.lam > 0), True)) & jnp.where(m.n_active == 2, m.pair_ok, True)
+    collide = fingers_collide(geom, design)
+    feasible = contacts_on_links(geom, design) & inactive_ok & active_ok & jnp.all(real > 0)
+    feasible = feasible & ~(options.reject_collisions & collide)
+    margin = _stability_margin(k_g, hess_th, m)
+    stable = converged & feasible & (margin > 0)
 
     # an unconverged iterate counts as a failure of the solver only where a grasp could be
     status = jnp.select(
         [~present, ~converged & contacts_on_links(geom_raw, design), ~feasible],
-        [CANDIDATE_EMPTY, CANDIDATE_NOT_CONVERGED, CANDIDATE_INFEASIBLE],
-        CANDIDATE_OK,
+        [CandidateStatus.EMPTY, CandidateStatus.NOT_CONVERGED, CandidateStatus.INFEASIBLE],
+        CandidateStatus.OK,
     )
     return Equilibria(
-        active_set=active_set,
-        status=status.astype(jnp.int32),
-        stable=stable,
+        active_set=active_set, status=status.astype(jnp.int32), stable=stable,
         unique=stable,  # refined across candidates by the caller
-        outcome=jnp.asarray(_OUTCOME_OF_SET)[active_set],
-        position=jnp.where(converged, p, jax.lax.stop_gradient(position)),
-        theta=th,
-        contact_forces=real,
-        tendon_forces=f_tendon,
-        contact_lengths=c,
-        stop_torques=lam[1:],
-        palm_force=lam[0],
-        stiffness=k_g,
-        Q_k=det2(k_g),
-        stability_margin=margin,
-        holding_force=holding,
-        potential=potential_of_angles(th, design),
-        fingers_collide=collide,
-        residual=res,
+        outcome=jnp.asarray(OUTCOME_OF_SET)[active_set], position=jnp.where(converged, p, jax.lax.stop_gradient(position)),
+        theta=th, contact_forces=real, tendon_forces=f_tendon, contact_lengths=c, stop_torques=m.lam[1:], palm_force=m.lam[0],
+        stiffness=k_g, Q_k=det2(k_g), stability_margin=margin, holding_force=_holding_force(m, real, c, stable & (m.n_active == 2), dtype),
+        potential=potential_of_angles(th, design), fingers_collide=collide, residual=res,
     )
 
 
@@ -650,10 +651,10 @@ def needs_polish(position, active_set, design: Design, radius):
     constraint row of a line is exact, the scanned one refined; 1e-3 keeps their accuracy at
     Newton's), and the closed-form vertices need none.
     """
-    residual_tol, _ = _tolerances(radius.dtype)
+    residual_tol, _ = tolerances(radius.dtype)
     r, ok = residual(position, design, radius, active_set)
     done = ok & jnp.all(jnp.abs(r) < 1e-3 * residual_tol * (1 + radius))
-    return ~done & (active_set < LEFT_RIGHT)
+    return ~done & (active_set < ActiveSet.LEFT_RIGHT)
 
 
 def polish(position, active_set, design: Design, radius, options: SolverOptions):
@@ -685,7 +686,7 @@ def mark_unique(eq: Equilibria, radius) -> Equilibria:
 def equilibria(design: Design, radius, options: SolverOptions = SolverOptions()) -> Equilibria:
     """Search, polish and evaluate every candidate equilibrium of one configuration."""
     sg = jax.lax.stop_gradient
-    positions, codes, present = _seeds(jax.tree_util.tree_map(sg, design), sg(radius), options)
+    positions, codes, present = seeds(jax.tree_util.tree_map(sg, design), sg(radius), options)
     eq = jax.vmap(polish_and_evaluate, in_axes=(0, 0, 0, None, None, None))(positions, codes, present, design, radius, options)
     # a repeat of an earlier slot (same active set, same point) is not listed twice
     return mark_unique(eq, radius)

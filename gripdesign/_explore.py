@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import io
 import math
-import os
 import threading
 import time
 from typing import NamedTuple
@@ -187,12 +186,12 @@ def png(fig) -> bytes:
     return buf.getvalue()
 
 
-def state_of(result, complete: bool) -> dict:
-    """The drawing/readout state of an unbatched analysis: a dict of ``to_dict`` /
-    ``complete_to_dict`` (gripdesign._report) with ``forces`` (link forces, T) added."""
-    from ._report import complete_to_dict, to_dict
+def state_of(result, model) -> dict:
+    """The drawing/readout state of an unbatched analysis: ``model.to_dict(result)`` (``model`` a
+    :class:`gripdesign.GraspModel` or its name) with ``forces`` (link forces, T) added."""
+    from ._model import get_model
 
-    d = complete_to_dict(result) if complete else to_dict(result)
+    d = get_model(model).to_dict(result)
     d["forces"] = d["contact_forces"] if d["contact_forces"] is not None else [None] * 4
     return d
 
@@ -300,11 +299,13 @@ class Explorer:
     def __init__(self, grid="study", warm: bool = True, r1_mm: float = 8.0, tension_N: float = 5.0):
         import ipywidgets as w
 
+        import gripdesign as gd
+
         self.grid = GRIDS[grid] if isinstance(grid, str) else grid
         self.sliders = {k: w.FloatSlider(value=v, min=lo, max=hi, step=st, description=label, continuous_update=False, readout_format=".3g", style={"description_width": "90px"})
                         for k, (label, lo, hi, st, v) in SLIDERS.items()}
         self.stops_on = w.ToggleButton(value=False, description="stops", tooltip="proximal joint stops on / off")
-        self.model = w.ToggleButtons(options=["study", "complete"], value="study", description="model")
+        self.model = w.ToggleButtons(options=list(gd.model_names()), value="study", description="model")
         self.r1 = w.BoundedFloatText(value=r1_mm, min=1e-3, max=1e4, step=0.5, description="r1 [mm]")
         self.tension = w.BoundedFloatText(value=tension_N, min=1e-3, max=1e6, step=0.5, description="T [N]")
         self.hand, self.map = w.Image(format="png"), w.Image(format="png")
@@ -393,11 +394,10 @@ class Explorer:
         """The state dict (:func:`state_of`) of the current model for ``design`` at ``radius``."""
         import gripdesign as gd
 
-        complete = self.model.value == "complete"
-        result = gd.analyze_complete(design, radius) if complete else gd.analyze(design, radius)
-        d = state_of(result, complete)
-        if complete:
-            d["Q_k"] = float(result.Q_k)
+        model = gd.get_model(self.model.value)
+        result = model.analyze(design, radius)
+        d = state_of(result, model)
+        d.setdefault("Q_k", float(result.Q_k))  # the complete model's JSON has no Q_k
         return d
 
     def update(self, *_):
@@ -489,7 +489,7 @@ def notebook_cells() -> list:
     )
     code = (
         "import os\n"
-        "from gripdesign._explore import Explorer\n\n"
+        "from gripdesign import Explorer\n\n"
         "explorer = Explorer(grid=os.environ.get('GRIPDESIGN_EXPLORE_GRID', 'study'), warm=os.environ.get('GRIPDESIGN_EXPLORE_WARM', '1') != '0')\n"
         "explorer.widget"
     )
@@ -503,54 +503,3 @@ def write_notebook(path) -> None:
 
     nb = nbf.new_notebook(cells=notebook_cells(), metadata={"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}})
     nbformat.write(nb, str(path))
-
-
-# ----------------------------------------------------------------------------- gripdesign explore
-
-
-def add_explore_command(sub) -> None:
-    """Register ``gripdesign explore [--port P] [--grid NAME]`` on the CLI's subparsers."""
-    e = sub.add_parser("explore", help="serve the interactive explorer as a web page (Voila; pip install -e \".[explore]\")")
-    e.add_argument("--port", type=int, default=8866, help="port on 127.0.0.1 (default 8866; 0: any free port)")
-    e.add_argument("--grid", choices=tuple(GRIDS), default="study", help="(b_r, rho, O_r) grid of the maps (default study: 10192 analyses per map)")
-    e.set_defaults(func=_cmd_explore)
-
-
-def _free_port(port: int) -> int:
-    """``port`` if it can be bound on 127.0.0.1 (0: a free one), else ``ValueError`` naming --port."""
-    import socket
-
-    if not 0 <= port <= 65535:
-        raise ValueError(f"invalid --port: must be an integer in [0, 65535] (got {port})")
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        try:
-            sock.bind(("127.0.0.1", port))
-        except OSError as exc:
-            raise ValueError(f"invalid --port: cannot listen on 127.0.0.1:{port} ({exc.strerror or exc})") from None
-        return sock.getsockname()[1]
-
-
-def _cmd_explore(args) -> int:
-    import importlib.util
-    import subprocess
-    import sys
-    import tempfile
-    from pathlib import Path
-
-    port = _free_port(args.port)
-    missing = [m for m in ("voila", "ipywidgets", "ipyevents") if importlib.util.find_spec(m) is None]
-    if missing:
-        raise ValueError(f"invalid explore: needs {', '.join(missing)}; install the extra: pip install -e \".[explore]\"")
-    with tempfile.TemporaryDirectory(prefix="gripdesign-explore-") as folder:
-        notebook = Path(folder) / "explorer.ipynb"
-        write_notebook(notebook)
-        env = dict(os.environ, GRIPDESIGN_EXPLORE_GRID=args.grid)
-        cmd = [sys.executable, "-m", "voila", str(notebook), f"--port={port}", "--no-browser", "--Voila.ip=127.0.0.1", "--Voila.port_retries=0"]
-        print(f"gripdesign explorer: http://127.0.0.1:{port}/  (Voila; Ctrl-C stops it)", flush=True)
-        proc = subprocess.Popen(cmd, env=env, cwd=folder)
-        try:
-            return proc.wait()
-        except KeyboardInterrupt:
-            proc.terminate()
-            proc.wait(timeout=30)
-            return 0

@@ -38,7 +38,7 @@ class HandGeometry(NamedTuple):
     domain_ok: jnp.ndarray
 
 
-def _dot(a, b):
+def dot(a, b):
     # written out: under vmap a 2-vector ``@`` becomes a batched dot_general, several times slower on CPU
     return a[0] * b[0] + a[1] * b[1]
 
@@ -56,7 +56,7 @@ def _tangent(d, reach):
     replaced by $|d|$, so $\theta = \phi$; values and gradients stay finite (the position
     is invalid). Returns (a_eff, w, |d|^2, ok).
     """
-    dd = _dot(d, d)
+    dd = dot(d, d)
     s = dd - reach**2
     ok = s > 0
     w = jnp.where(ok, jnp.sqrt(jnp.where(ok, s, 1.0)), 0.0)
@@ -73,27 +73,27 @@ def _proximal(p, half_base, reach):
     a1, w1, dd1, ok1 = _tangent(d1, reach)
     n1 = jnp.stack([d1[0] * a1 + d1[1] * w1, d1[1] * a1 - d1[0] * w1]) / dd1
     u1 = jnp.stack([-n1[1], n1[0]])
-    return n1, u1, _dot(d1, u1), j1, ok1
+    return n1, u1, dot(d1, u1), j1, ok1
 
 
-def _distal(p, j1, n1, u1, l1, l2, reach):
+def distal_link(p, j1, n1, u1, l1, l2, reach):
     """th2, c2, n2, J2, tip and ``ok`` of the distal link of a finger whose proximal link is (J1, n1, u1)."""
     j2 = j1 + l1 * u1
     d2 = p - j2
     a2, w2, dd2, ok2 = _tangent(d2, reach)
     # d2 in link 1's frame: phi2 = atan2(-d2.u1, d2.n1), th2 = phi2 + psi2
-    d2n, d2u = _dot(d2, n1), _dot(d2, u1)
+    d2n, d2u = dot(d2, n1), dot(d2, u1)
     sin2 = (d2n * w2 - d2u * a2) / dd2
     cos2 = (d2n * a2 + d2u * w2) / dd2
     th2 = jnp.arctan2(sin2, cos2)
     n2 = n1 * cos2 - u1 * sin2
     u2 = jnp.stack([-n2[1], n2[0]])
-    c2 = _dot(d2, u2)
+    c2 = dot(d2, u2)
     tip = j2 + l2 * u2
     return th2, c2, n2, j2, tip, ok2
 
 
-def _left_finger(p, half_base, l1, l2, reach):
+def left_finger(p, half_base, l1, l2, reach):
     r"""Angles, contact lengths, normals and joints of the left finger (J1 = (-half_base, 0)).
 
     th1 = atan2(n1_x, n1_y) and th2 = the flexion of link 2 relative to link 1, both in
@@ -102,18 +102,18 @@ def _left_finger(p, half_base, l1, l2, reach):
     """
     n1, u1, c1, j1, ok1 = _proximal(p, half_base, reach)
     th1 = jnp.arctan2(n1[0], n1[1])
-    th2, c2, n2, j2, tip, ok2 = _distal(p, j1, n1, u1, l1, l2, reach)
+    th2, c2, n2, j2, tip, ok2 = distal_link(p, j1, n1, u1, l1, l2, reach)
     return th1, th2, c1, c2, n1, n2, j1, j2, tip, ok1 & ok2
 
 
-def _finger_domain(p, half_base, l1, reach):
-    """Whether the left finger's tangent construction exists at p (``_left_finger``'s ``ok``, cheaply)."""
+def finger_domain(p, half_base, l1, reach):
+    """Whether the left finger's tangent construction exists at p (``left_finger``'s ``ok``, cheaply)."""
     n1, u1, _, j1, ok1 = _proximal(p, half_base, reach)
     d2 = p - (j1 + l1 * u1)
-    return ok1 & (_dot(d2, d2) - reach**2 > 0)
+    return ok1 & (dot(d2, d2) - reach**2 > 0)
 
 
-def _mirror(v):
+def mirror(v):
     return v * jnp.array([-1.0, 1.0], dtype=v.dtype)
 
 
@@ -123,11 +123,11 @@ def hand_geometry(position, design: Design, radius) -> HandGeometry:
     reach = radius + design.thickness
     half = design.base / 2
     fl, fr = finger(design, 0), finger(design, 1)
-    left = _left_finger(p, half, fl.l1, fl.l2, reach)
-    right = _left_finger(_mirror(p), half, fr.l1, fr.l2, reach)
+    left = left_finger(p, half, fl.l1, fl.l2, reach)
+    right = left_finger(mirror(p), half, fr.l1, fr.l2, reach)
     th1, th2, c1, c2, n1, n2, j1, j2, tip_l, ok_l = left
     th3, th4, c3, c4, n3, n4, j3, j4, tip_r, ok_r = right
-    n3, n4, j3, j4, tip_r = (_mirror(v) for v in (n3, n4, j3, j4, tip_r))
+    n3, n4, j3, j4, tip_r = (mirror(v) for v in (n3, n4, j3, j4, tip_r))
     return HandGeometry(
         theta=jnp.stack([th1, th2, th3, th4]),
         contact_length=jnp.stack([c1, c2, c3, c4]),
@@ -150,7 +150,7 @@ def contacts_on_links(geom: HandGeometry, design: Design):
     return geom.domain_ok & jnp.all((c > 0) & (c < link_lengths(design)))
 
 
-def _segment_distance(a, b, c, d):
+def segment_distance(a, b, c, d):
     """Smallest distance between segments ab and cd (planar), NaN-free."""
 
     def point_seg(p, q0, q1):
@@ -184,5 +184,5 @@ def fingers_collide(geom: HandGeometry, design: Design):
     tl, tr = geom.tip
     left = ((j1, j2), (j2, tl))
     right = ((j3, j4), (j4, tr))
-    dists = jnp.stack([_segment_distance(a, b, c, d) for a, b in left for c, d in right])
+    dists = jnp.stack([segment_distance(a, b, c, d) for a, b in left for c, d in right])
     return jnp.min(dists) < 2 * design.thickness

@@ -16,7 +16,8 @@ import numpy as np
 
 from ._analyze import analyze
 from ._design import Design, normalize
-from ._equilibrium import FAILED, OUTCOMES
+from ._json import jsonable
+from .codes import OUTCOMES, Outcome
 
 #: A held run of radii narrower than this (units of r1) is fragile: a radius error of that size leaves it.
 FRAGILE_WINDOW = 0.05
@@ -70,8 +71,7 @@ def contiguous_top(radii, ok) -> float:
 def _design_dict(design: Design) -> dict:
     out = {}
     for k, v in normalize(design)._asdict().items():
-        v = float(np.asarray(v))
-        out[k] = None if not math.isfinite(v) else v
+        out[k] = jsonable(float(np.asarray(v)))
     return out
 
 
@@ -106,7 +106,7 @@ def verify_many(designs, r_min: float = 4.0, r_max: float = 17.0, step: float = 
 
 
 def _verification(design, radii, outcome, margin, fragile, step, window) -> Verification:
-    held = outcome != FAILED
+    held = outcome != Outcome.FAILED
     for i, j in _runs(held):
         if held[i] and (radii[j - 1] - radii[i] + step) < window:
             fragile[i:j] = True
@@ -148,7 +148,7 @@ def verification_to_dict(v: Verification) -> dict:
     """JSON-ready summary of a :class:`Verification` (no per-radius arrays; NaN -> None)."""
 
     def f(x):
-        return None if x is None or not math.isfinite(x) else float(x)
+        return None if x is None else jsonable(float(x))
 
     return {
         "step": v.step,

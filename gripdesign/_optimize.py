@@ -73,10 +73,7 @@ last iterate not always the best).
 from __future__ import annotations
 
 import functools
-import json
 import math
-import sys
-import time
 from typing import NamedTuple
 
 import jax
@@ -84,20 +81,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _aot
+from ._batching import chunked_map
 from ._analyze import FRAGILE_MARGIN, analyze_point, is_fragile, specialize
 from ._design import PROFILE_RANGE, RIGHT_FIELDS, Design, normalize, validate
-from ._equilibrium import (
-    _ACTIVE,
-    _N_ACTIVE,
-    CANDIDATE_EMPTY,
-    CANDIDATE_OK,
-    FAILED,
-    IMMOBILIZED,
-    SolverOptions,
-    _tolerances,
-    equilibria,
-)
+from ._equilibrium import SolverOptions, tolerances, equilibria
+from .codes import ACTIVE_CONSTRAINTS, CandidateStatus, N_ACTIVE, Outcome
 from ._geometry import link_lengths
+from ._model import get_model
 from ._metrics import VERIFY_STEP, longest_run_length, verification_to_dict, verify_many
 from ._robust import Tolerance, draws, parse_tolerance, perturb
 
@@ -105,9 +95,6 @@ from ._robust import Tolerance, draws, parse_tolerance, perturb
 VARIABLES = ("base", "rho", "stop_left", "stop_right", "l1", "l2", "thickness", "k_a", "k_b", "rho_slope") + RIGHT_FIELDS
 #: Objective names.
 OBJECTIVES = ("max-radius", "max-radius-any", "stiffness", "holding", "immobilized-range", "grasp-range", "mean-log-qk", "robust-success", "robust-immobilized")
-#: Grasp models (``--model``) and the objectives each supports.
-MODELS = ("study", "complete")
-COMPLETE_OBJECTIVES = ("stiffness",)
 
 #: Default box of each variable (the study's box for base and rho).
 DEFAULT_BOUNDS = {
@@ -134,16 +121,7 @@ CHUNK = 4
 
 def _chunked(fn, designs: Design, *args):
     """Apply a jitted ``fn(designs (CHUNK,), *args)`` to designs of any batch size; ``args`` are per-design arrays."""
-    s = int(designs.base.shape[0])
-    outs = []
-    for start in range(0, s, CHUNK):
-        take = np.minimum(np.arange(start, start + CHUNK), s - 1)
-        sub = jax.tree_util.tree_map(lambda x: x[take], designs)
-        sub_args = [np.asarray(a)[take] for a in args]
-        out = fn(sub, *sub_args)
-        keep = min(CHUNK, s - start)
-        outs.append(jax.tree_util.tree_map(lambda x: np.asarray(x)[:keep], out))
-    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=0), *outs)
+    return chunked_map(fn, int(designs.base.shape[0]), CHUNK, designs, *(np.asarray(a) for a in args))
 
 
 # ----------------------------------------------------------------------------- margins
@@ -158,16 +136,16 @@ def candidate_margins(eq, design: Design, radius, end_margin=0.0):
     margin positive only where the grasp is also not ``fragile`` (every contact at least ``e`` from
     both ends of its link). Candidates that did not converge get ``-1`` (no gradient).
     """
-    residual_tol, _ = _tolerances(radius.dtype)
+    residual_tol, _ = tolerances(radius.dtype)
     # a converged, feasible candidate of the search (status ok) counts as converged even where its residual sits
     # on the rounding floor next to a joint (c1 -> 0), so that m > 0 exactly where analyze grasps
-    conv = (eq.status == CANDIDATE_OK) | (
-        (eq.status != CANDIDATE_EMPTY) & (eq.residual < residual_tol * (1 + radius)) & jnp.isfinite(eq.residual)
+    conv = (eq.status == CandidateStatus.OK) | (
+        (eq.status != CandidateStatus.EMPTY) & (eq.residual < residual_tol * (1 + radius)) & jnp.isfinite(eq.residual)
     )
     lengths = link_lengths(design)
     c = (eq.contact_lengths - end_margin) / lengths
     c_far = (lengths - eq.contact_lengths - end_margin) / lengths
-    active = jnp.asarray(_ACTIVE)[eq.active_set]  # (n, 3): palm, left, right
+    active = jnp.asarray(ACTIVE_CONSTRAINTS)[eq.active_set]  # (n, 3): palm, left, right
     lam = jnp.concatenate([eq.palm_force[:, None], eq.stop_torques], axis=1)
     g = jnp.stack(
         [
@@ -194,7 +172,7 @@ def grasp_margin(design: Design, radius, options: SolverOptions = SolverOptions(
     eq = equilibria(design, radius, options)
     m = candidate_margins(eq, design, radius, end_margin)
     if vertex_only:
-        m = jnp.where(jnp.asarray(_N_ACTIVE)[eq.active_set] == 2, m, _NO_GRASP)
+        m = jnp.where(jnp.asarray(N_ACTIVE)[eq.active_set] == 2, m, _NO_GRASP)
     k = jnp.argmax(jax.lax.stop_gradient(m))
     return m[k], k
 
@@ -203,7 +181,7 @@ def _margin_of(design, radius, k, options, vertex_only=False, end_margin=0.0):
     eq = equilibria(design, radius, options)
     m = candidate_margins(eq, design, radius, end_margin)
     if vertex_only:
-        m = jnp.where(jnp.asarray(_N_ACTIVE)[eq.active_set] == 2, m, _NO_GRASP)
+        m = jnp.where(jnp.asarray(N_ACTIVE)[eq.active_set] == 2, m, _NO_GRASP)
     return m[k]
 
 
@@ -472,7 +450,7 @@ def _point_values(design, radius, options, penalty, log, log_floor, end_margin=0
     margin penalty of the end-margin-shifted :func:`candidate_margins` points back to it).
     """
     a = analyze_point(design, radius, options)
-    held = a.outcome != FAILED
+    held = a.outcome != Outcome.FAILED
     found = held & ~is_fragile(a.contact_margin, held, end_margin)
     m0 = jnp.max(candidate_margins(a.equilibria, design, radius, end_margin))
     q = a.Q_k
@@ -484,8 +462,8 @@ def _point_values(design, radius, options, penalty, log, log_floor, end_margin=0
     stiff = jnp.where(good, jnp.where(good, qs, 0.0), penalty * jnp.minimum(m0, 0.0))
     # holding
     h = a.holding_force[3]
-    good_h = found & (a.outcome == IMMOBILIZED) & jnp.isfinite(h)
-    m_h = jnp.where(found & (a.outcome != IMMOBILIZED), jnp.minimum(m0, 0.0) - 1e-3, m0)
+    good_h = found & (a.outcome == Outcome.IMMOBILIZED) & jnp.isfinite(h)
+    m_h = jnp.where(found & (a.outcome != Outcome.IMMOBILIZED), jnp.minimum(m0, 0.0) - 1e-3, m0)
     hold = jnp.where(good_h, jnp.where(good_h, h, 0.0), penalty * jnp.minimum(m_h, 0.0))
     # log Q_k, floored; a failure scores the floor plus the margin penalty
     good_l = pos & jnp.isfinite(log_q)
@@ -544,7 +522,7 @@ class Objective(NamedTuple):
     samples   Monte-Carlo samples of the robust objectives (fixed draws from ``seed``)
     seed      their seed
     per_finger  independent errors per finger (see :func:`gripdesign._robust.perturb`)
-    model       "study" (MODEL.md sections 2-6) or "complete" (section 9: the grasp is the end of
+    model       the grasp model (a :class:`gripdesign.GraspModel` or its name): "study" (MODEL.md sections 2-6) or "complete" (section 9: the end of
                 the closing from :func:`gripdesign._complete.default_start`; ``stiffness`` only)
     include_fragile  count ``fragile`` grasps (a contact within ``FRAGILE_MARGIN`` of a link end)
                 as grasped; default False: every objective treats them as failures
@@ -564,7 +542,7 @@ class Objective(NamedTuple):
     samples: int = 16
     seed: int = 0
     per_finger: bool = True
-    model: str = "study"
+    model: object = "study"
     include_fragile: bool = False
 
     @property
@@ -616,23 +594,19 @@ def _range_objective_fn(options: SolverOptions, tau: float, end_margin: float = 
     return jax.jit(jax.vmap(jax.value_and_grad(lambda d, rr: _range_value(d, rr, options, tau, end_margin)), in_axes=(0, None)))
 
 
-def _complete_point_value(design, radius, options: SolverOptions, log: bool, log_floor: float):
-    r"""``stiffness`` of the complete model at one radius: Q_k = det K_g of the grasp the closing reaches.
+def _model_stiffness_value(design, radius, model, options: SolverOptions, log: bool, log_floor: float):
+    r"""``stiffness`` of a model other than the study's at one radius: Q_k = det K_g of its grasp.
 
-    The closing starts at :func:`~gripdesign._complete.default_start` (as ``gripdesign validate``);
-    K_g is :func:`~gripdesign._complete.grasp_stiffness`, differentiated implicitly through the
-    KKT point (the closing itself only picks the point). A radius the closing does not hold,
-    or where K_g is not defined, scores 0 (``log``: the floor), with no gradient: the complete
-    model has no smooth grasp margin across changes of the contact mode.
+    For the complete model the grasp is the end of the closing from
+    :func:`~gripdesign._complete.default_start` (as ``gripdesign validate``), and K_g is
+    :func:`~gripdesign._complete.grasp_stiffness`, differentiated implicitly through the KKT point
+    (the closing itself only picks the point). A radius the model does not hold, or where K_g is
+    not defined, scores 0 (``log``: the floor), with no gradient: such a model has no smooth grasp
+    margin across changes of the contact mode.
     """
-    from ._complete import FAILED as COMPLETE_FAILED
-    from ._complete import CompleteOptions, analyze_complete_point, default_start
-
-    sg = jax.lax.stop_gradient
-    start = default_start(jax.tree_util.tree_map(sg, design), sg(radius))
-    a = analyze_complete_point(design, radius, start, CompleteOptions(study=options))
+    a = model.point(design, radius, options)
     q = a.Q_k
-    held = (a.outcome != COMPLETE_FAILED) & jnp.isfinite(q)
+    held = (a.outcome != Outcome.FAILED) & jnp.isfinite(q)
     if log:
         pos = held & (q > 0)
         return jnp.where(pos, jnp.maximum(jnp.log(jnp.where(pos, q, 1.0)), log_floor), log_floor)
@@ -640,16 +614,16 @@ def _complete_point_value(design, radius, options: SolverOptions, log: bool, log
 
 
 @_aot.kernel_factory
-def _complete_objective_fn(options: SolverOptions, log: bool, log_floor: float):
-    """jit: complete-model ``stiffness`` (S,) and gradient for designs (S,) and radii (n,).
+def _model_stiffness_fn(model, options: SolverOptions, log: bool, log_floor: float):
+    """jit: ``stiffness`` (S,) of ``model`` and its gradient for designs (S,) and radii (n,).
 
-    Forward mode (one tangent per design field): reverse mode cannot transpose the closing's
-    loops, although no derivative flows through them.
+    Forward mode (one tangent per design field): reverse mode cannot transpose the complete
+    model's closing loops, although no derivative flows through them.
     """
 
     def value_and_grad(d, rr):
         def f(d_):
-            v = jnp.mean(jax.vmap(lambda r: _complete_point_value(d_, r, options, log, log_floor))(rr))
+            v = jnp.mean(jax.vmap(lambda r: _model_stiffness_value(d_, r, model, options, log, log_floor))(rr))
             return v, v
 
         g, v = jax.jacfwd(f, has_aux=True)(d)
@@ -658,15 +632,91 @@ def _complete_objective_fn(options: SolverOptions, log: bool, log_floor: float):
     return jax.jit(jax.vmap(value_and_grad, in_axes=(0, None)))
 
 
-def check_model(model: str, terms) -> str:
-    """``model`` if every objective term supports it; else ``ValueError`` naming ``model``."""
-    if model not in MODELS:
-        raise ValueError(f"invalid model: must be study or complete (got {model!r})")
-    if model == "complete":
-        bad = [n for n, _ in terms if n not in COMPLETE_OBJECTIVES]
-        if bad:
-            raise ValueError(f"invalid model: complete supports the objectives {', '.join(COMPLETE_OBJECTIVES)} (got {', '.join(bad)})")
+def check_model(model, terms):
+    """The model object of ``model`` (name or object) if it supports every objective term; else ``ValueError`` naming ``model``."""
+    model = get_model(model)
+    bad = [n for n, _ in terms if n not in model.objectives or (model.name, n) not in _EVALUATORS]
+    if bad:
+        raise ValueError(f"invalid model: {model.name} supports the objectives {', '.join(model.objectives)} (got {', '.join(bad)})")
     return model
+
+
+def _radii(objective):
+    return jnp.asarray(objective.radii, jnp.float64)
+
+
+def _eval_max_radius(designs, objective):
+    v, g, _ = max_radius(designs, objective.search._replace(end_margin=objective.end_margin), objective.options)
+    return v, g
+
+
+def _eval_max_radius_any(designs, objective):
+    v, g, _ = max_radius_any(designs, objective.search._replace(end_margin=objective.end_margin), objective.options)
+    return v, g
+
+
+def _eval_grasp_range(designs, objective):
+    res = grasp_interval(designs, objective.search._replace(end_margin=objective.end_margin), objective.options)
+    return jnp.asarray(res.length), res.gradient
+
+
+def _eval_robust(name):
+    def run(designs, o):
+        z = draws(jax.random.PRNGKey(int(o.seed)), (int(o.samples),), o.per_finger)
+        fn = _robust_objective_fn(o.options, o.tol, bool(o.per_finger), float(o.tau), name == "robust-immobilized", o.end_margin)
+        return _chunked(lambda d, rr=_radii(o): fn(d, rr, z), designs)
+
+    return run
+
+
+def _eval_immobilized_range(designs, o):
+    a, b, n = o.range_radii
+    fn = _range_objective_fn(o.options, o.tau, o.end_margin)
+    return _chunked(lambda d, rr=jnp.linspace(a, b, int(n)): fn(d, rr), designs)
+
+
+def _eval_point(name):
+    """``stiffness``, ``holding`` or ``mean-log-qk`` of the study model: one column of the shared point program."""
+    col = ("stiffness", "holding", "mean-log-qk").index(name)
+
+    def run(designs, o):
+        rr = jnp.asarray(dist_nodes(o.dist) if name == "mean-log-qk" else o.radii, jnp.float64)
+        fn = _point_objective_fn(o.options, o.penalty, o.log, float(o.log_floor), o.end_margin)
+        v, g = _chunked(lambda d: fn(d, rr), designs)
+        return v[:, col], jax.tree_util.tree_map(lambda x: x[:, col], g)
+
+    return run
+
+
+def _eval_model_stiffness(designs, o):
+    fn = _model_stiffness_fn(get_model(o.model), o.options, bool(o.log), float(o.log_floor))
+    return _chunked(lambda d, rr=_radii(o): fn(d, rr), designs)
+
+
+#: (model name, objective name) -> evaluator(designs, objective) -> (values (S,), gradient Design of (S,)).
+_EVALUATORS = {
+    ("study", "max-radius"): _eval_max_radius,
+    ("study", "max-radius-any"): _eval_max_radius_any,
+    ("study", "grasp-range"): _eval_grasp_range,
+    ("study", "robust-success"): _eval_robust("robust-success"),
+    ("study", "robust-immobilized"): _eval_robust("robust-immobilized"),
+    ("study", "immobilized-range"): _eval_immobilized_range,
+    **{("study", n): _eval_point(n) for n in ("stiffness", "holding", "mean-log-qk")},
+    ("complete", "stiffness"): _eval_model_stiffness,
+}
+
+
+def register_objective(model_name: str, objective: str, evaluator=None):
+    """Make ``optimize`` evaluate ``objective`` for the model registered as ``model_name``.
+
+    ``evaluator(designs, objective) -> (values, gradient)`` takes normalized designs (fields (S,))
+    and the :class:`Objective`; the default is the generic point stiffness (mean Q_k of
+    ``model.point`` over ``objective.radii``, forward-mode gradient). The model must also list
+    ``objective`` in its ``objectives``.
+    """
+    if objective not in OBJECTIVES:
+        raise ValueError(f"invalid objective: {objective!r} is not one of {', '.join(OBJECTIVES)}")
+    _EVALUATORS[(model_name, objective)] = _eval_model_stiffness if evaluator is None else evaluator
 
 
 def evaluate(designs: Design, objective: Objective):
@@ -674,39 +724,9 @@ def evaluate(designs: Design, objective: Objective):
     designs = jax.tree_util.tree_map(lambda x: jnp.atleast_1d(jnp.asarray(x, jnp.float64)), designs)
     total = jnp.zeros_like(designs.base)
     grad = jax.tree_util.tree_map(jnp.zeros_like, designs)
-    end = objective.end_margin
-    search = objective.search._replace(end_margin=end)
+    model = get_model(objective.model)
     for name, w in objective.terms:
-        if objective.model == "complete":  # check_model: stiffness only
-            rr = jnp.asarray(objective.radii, jnp.float64)
-            fn = _complete_objective_fn(objective.options, bool(objective.log), float(objective.log_floor))
-            v, g = _chunked(lambda d, fn=fn, rr=rr: fn(d, rr), designs)
-        elif name == "max-radius":
-            v, g, _ = max_radius(designs, search, objective.options)
-        elif name == "max-radius-any":
-            v, g, _ = max_radius_any(designs, search, objective.options)
-        elif name == "grasp-range":
-            res = grasp_interval(designs, search, objective.options)
-            v, g = jnp.asarray(res.length), res.gradient
-        elif name in ("robust-success", "robust-immobilized"):
-            rr = jnp.asarray(objective.radii, jnp.float64)
-            z = draws(jax.random.PRNGKey(int(objective.seed)), (int(objective.samples),), objective.per_finger)
-            fn = _robust_objective_fn(objective.options, objective.tol, bool(objective.per_finger), float(objective.tau), name == "robust-immobilized", end)
-            v, g = _chunked(lambda d, fn=fn, rr=rr, z=z: fn(d, rr, z), designs)
-        else:
-            if name == "immobilized-range":
-                a, b, n = objective.range_radii
-                rr = jnp.linspace(a, b, int(n))
-                fn = _range_objective_fn(objective.options, objective.tau, end)
-                v, g = _chunked(lambda d, fn=fn, rr=rr: fn(d, rr), designs)
-            else:
-                nodes = dist_nodes(objective.dist) if name == "mean-log-qk" else objective.radii
-                rr = jnp.asarray(nodes, jnp.float64)
-                fn = _point_objective_fn(objective.options, objective.penalty, objective.log, float(objective.log_floor), end)
-                col = ("stiffness", "holding", "mean-log-qk").index(name)
-                v, g = _chunked(lambda d, fn=fn, rr=rr: fn(d, rr), designs)
-                v = v[:, col]
-                g = jax.tree_util.tree_map(lambda x, col=col: x[:, col], g)
+        v, g = _EVALUATORS[(model.name, name)](designs, objective)
         total = total + w * v
         grad = jax.tree_util.tree_map(lambda a, b: a + w * b, grad, g)
     return total, grad
@@ -801,7 +821,7 @@ def _update_fn(optimizer_name: str, learning_rate: float, steps: int, decay: flo
     import optax
 
     lr = learning_rate if decay >= 1 else optax.cosine_decay_schedule(learning_rate, max(steps, 1), alpha=decay)
-    opt = _make_optimizer(optimizer_name, lr)
+    opt = make_optimizer(optimizer_name, lr)
 
     def update(u, state, gu, scale):
         updates, state = opt.update(-gu, state, u)  # maximize
@@ -821,7 +841,7 @@ def _evaluate_u(u, lo, hi, template, vary, objective):
     return np.asarray(v), np.where(np.isfinite(gu), gu, 0.0)
 
 
-def _make_optimizer(name: str, learning_rate: float):
+def make_optimizer(name: str, learning_rate: float):
     import optax
 
     makers = {"adam": optax.adam, "sgd": optax.sgd, "adamw": optax.adamw, "rmsprop": optax.rmsprop, "adabelief": optax.adabelief}
@@ -830,7 +850,7 @@ def _make_optimizer(name: str, learning_rate: float):
     return makers[name](learning_rate)
 
 
-def _check_profile_box(design: Design, box: dict) -> None:
+def check_profile_box(design: Design, box: dict) -> None:
     """Refuse a box in which some finger's torque ratio rho + rho_slope * th2 reaches 0 on [0, pi]."""
 
     def low(name):
@@ -859,7 +879,7 @@ MAX_SCAN_RADII = 2001
 MAX_VERIFY_RADII = 100001
 
 
-def _check_dist(dist) -> tuple:
+def check_dist(dist) -> tuple:
     try:
         a, b, n = dist
         a, b = float(a), float(b)
@@ -876,7 +896,7 @@ def _check_dist(dist) -> tuple:
     return (a, b, int(n))
 
 
-def _check_positive_int(name, v, minimum=1, maximum=None):
+def check_positive_int(name, v, minimum=1, maximum=None):
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < minimum:
         raise ValueError(f"invalid {name}: must be an integer >= {minimum} (got {v!r})")
     if maximum is not None and v > maximum:
@@ -884,39 +904,12 @@ def _check_positive_int(name, v, minimum=1, maximum=None):
 
 
 def optimize(
-    objective="max-radius",
-    vary=("base", "rho"),
-    bounds=None,
-    *,
-    design: Design | None = None,
-    starts: int = 16,
-    steps: int = 40,
-    learning_rate: float = 0.03,
-    decay: float = 0.1,
-    optimizer: str = "adam",
-    radii=(8.0,),
-    log: bool = False,
-    penalty: float = 1.0,
-    search: RadiusSearch = RadiusSearch(),
-    options: SolverOptions = SolverOptions(),
-    range_radii=(4.0, 12.0, 41),
-    dist=(6.0, 10.0, 8),
-    log_floor: float = math.log(1e-4),
-    tol=Tolerance(radius=0.2),
-    samples: int = 16,
-    robust_seed: int = 0,
-    per_finger: bool = True,
-    model: str = "study",
-    include_fragile: bool = False,
-    verify_step: float = VERIFY_STEP,
-    seed: int = 0,
-    init=None,
-    gtol: float = 1e-4,
-    ftol: float = 1e-6,
-    patience: int = 5,
-    backtrack: bool = True,
-    drop: float = 0.01,
-    progress=None,
+    objective="max-radius", vary=("base", "rho"), bounds=None, *, design: Design | None = None, starts: int = 16, steps: int = 40,
+    learning_rate: float = 0.03, decay: float = 0.1, optimizer: str = "adam", radii=(8.0,), log: bool = False, penalty: float = 1.0,
+    search: RadiusSearch = RadiusSearch(), options: SolverOptions = SolverOptions(), range_radii=(4.0, 12.0, 41), dist=(6.0, 10.0, 8),
+    log_floor: float = math.log(1e-4), tol=Tolerance(radius=0.2), samples: int = 16, robust_seed: int = 0, per_finger: bool = True,
+    model="study", include_fragile: bool = False, verify_step: float = VERIFY_STEP, seed: int = 0, init=None, gtol: float = 1e-4,
+    ftol: float = 1e-6, patience: int = 5, backtrack: bool = True, drop: float = 0.01, progress=None,
 ) -> OptimizeResult:
     """Maximize ``objective`` over the variables ``vary`` in the box ``bounds``.
 
@@ -938,8 +931,8 @@ def optimize(
                 objectives (``max-radius``, ``max-radius-any``, ``grasp-range`` alone) the design
                 reported is the start whose *verified* value is best, so a gap narrower than the
                 scan step cannot make an optimum
-    model       "study" or "complete" (MODEL.md section 9; objective ``stiffness`` only, see
-                :func:`_complete_point_value`)
+    model       a :class:`gripdesign.GraspModel` or its name, "study" or "complete" (MODEL.md section 9; objective ``stiffness`` only, see
+                :func:`_model_stiffness_value`)
     dist, log_floor     radius distribution (a, b, n) and log Q_k floor of ``mean-log-qk``
     tol, samples, robust_seed, per_finger   tolerances (:class:`~gripdesign._robust.Tolerance` or
                 ``"radius=0.2,base=0.05"``), Monte-Carlo samples, their seed and per-finger errors
@@ -953,91 +946,114 @@ def optimize(
     terms = parse_objective(objective) if isinstance(objective, str) else tuple(objective)
     vary = parse_vary(vary)
     model = check_model(model, terms)
-    if isinstance(bounds, dict):
-        items = [f"{k}={lo}:{hi}" for k, (lo, hi) in bounds.items()]
-    else:
-        items = bounds
-    box = parse_bounds(items, vary)
+    box = parse_bounds([f"{k}={lo}:{hi}" for k, (lo, hi) in bounds.items()] if isinstance(bounds, dict) else bounds, vary)
     if init is None:
-        _check_positive_int("starts", starts)
-    _check_positive_int("steps", steps, 0)
+        check_positive_int("starts", starts)
+    check_positive_int("steps", steps, 0)
     if not (isinstance(learning_rate, (int, float)) and math.isfinite(learning_rate) and learning_rate > 0):
         raise ValueError(f"invalid learning_rate: must be a finite number > 0 (got {learning_rate!r})")
-    radii = tuple(float(r) for r in np.atleast_1d(np.asarray(radii, dtype=float)))
-    needs_radius = any(n in ("stiffness", "holding", "robust-success", "robust-immobilized") for n, _ in terms)
-    if needs_radius:
-        if not radii or not all(math.isfinite(r) and r > 0 for r in radii):
-            raise ValueError(f"invalid radius: must be finite numbers > 0 (got {radii!r})")
+    radii = _check_radii(radii, terms)
     design = Design() if design is None else design
     validate(design)
-    _check_profile_box(design, box)
+    check_profile_box(design, box)
     tol = parse_tolerance(tol)
-    _check_positive_int("samples", samples)
-    dist = _check_dist(dist) if any(n == "mean-log-qk" for n, _ in terms) else tuple(dist)
+    check_positive_int("samples", samples)
+    dist = check_dist(dist) if any(n == "mean-log-qk" for n, _ in terms) else tuple(dist)
     robust = any(n.startswith("robust-") for n, _ in terms)
     if (any(n in RIGHT_FIELDS for n in vary) or (robust and per_finger)):
         options = options._replace(asymmetric=True)
     # a varied stop must exist in the template
-    fill = {n: 0.5 * (box[n][0] + box[n][1]) for n in vary}
-    template = normalize(design._replace(**fill))
+    template = normalize(design._replace(**{n: 0.5 * (box[n][0] + box[n][1]) for n in vary}))
     lo = np.asarray([box[n][0] for n in vary], dtype=float)
     hi = np.asarray([box[n][1] for n in vary], dtype=float)
+    u0 = _initial_points(init, starts, seed, vary, lo, hi)
+    obj = Objective(
+        terms=terms, radii=radii, log=bool(log), penalty=float(penalty), range_radii=tuple(range_radii), search=search, options=options,
+        dist=dist, log_floor=float(log_floor), tol=tol, samples=int(samples), seed=int(robust_seed), per_finger=bool(per_finger),
+        model=model, include_fragile=bool(include_fragile),
+    )
+    if not (isinstance(verify_step, (int, float)) and math.isfinite(verify_step) and verify_step >= 0):
+        raise ValueError(f"invalid verify-step: must be a finite number >= 0 (got {verify_step!r})")
+    opt, update = _update_fn(optimizer, float(learning_rate), int(steps), float(decay))
+    run = _ascend(u0, lo, hi, template, vary, obj, opt, update, _Stopping(int(steps), gtol, ftol, patience, backtrack, drop), progress)
+    best = (run.best_v, run.best_u, run.best_g)
+    verification = None
+    if verify_step > 0 and model.verifiable:
+        *best, verification = _verified_best(obj, design, vary, lo, hi, run.start_v, run.start_u, run.start_g, best, float(verify_step))
+    return _result(model, terms, design, vary, lo, hi, u0, run, best, verification)
+
+
+def _check_radii(radii, terms) -> tuple:
+    """The radii of the point objectives as floats; ValueError naming ``radius`` where one is needed and not > 0."""
+    radii = tuple(float(r) for r in np.atleast_1d(np.asarray(radii, dtype=float)))
+    if any(n in ("stiffness", "holding", "robust-success", "robust-immobilized") for n, _ in terms):
+        if not radii or not all(math.isfinite(r) and r > 0 for r in radii):
+            raise ValueError(f"invalid radius: must be finite numbers > 0 (got {radii!r})")
+    return radii
+
+
+def _initial_points(init, starts, seed, vary, lo, hi):
+    """Start points in box-normalized units (starts, n_vars): ``init`` checked, or a Latin hypercube from ``seed``."""
     if init is not None:
         x0 = np.atleast_2d(np.asarray(init, dtype=float))
         if x0.shape[1] != len(vary):
             raise ValueError(f"invalid init: must have {len(vary)} columns (got shape {x0.shape})")
         if np.any(x0 < np.asarray(lo)) or np.any(x0 > np.asarray(hi)):
             raise ValueError("invalid init: start points must lie inside the bounds")
-        u0 = (x0 - np.asarray(lo)) / np.asarray(hi - lo)
-    else:
-        rng = np.random.default_rng(seed)
-        # stratified (Latin hypercube) starts
-        u0 = np.stack([(rng.permutation(starts) + rng.uniform(size=starts)) / starts for _ in vary], axis=1)
-    obj = Objective(
-        terms=terms,
-        radii=radii,
-        log=bool(log),
-        penalty=float(penalty),
-        range_radii=tuple(range_radii),
-        search=search,
-        options=options,
-        dist=dist,
-        log_floor=float(log_floor),
-        tol=tol,
-        samples=int(samples),
-        seed=int(robust_seed),
-        per_finger=bool(per_finger),
-        model=model,
-        include_fragile=bool(include_fragile),
-    )
-    if not (isinstance(verify_step, (int, float)) and math.isfinite(verify_step) and verify_step >= 0):
-        raise ValueError(f"invalid verify-step: must be a finite number >= 0 (got {verify_step!r})")
-    opt, update = _update_fn(optimizer, float(learning_rate), int(steps), float(decay))
-    lo, hi = np.asarray(lo), np.asarray(hi)
+        return (x0 - np.asarray(lo)) / np.asarray(hi - lo)
+    rng = np.random.default_rng(seed)
+    # stratified (Latin hypercube) starts
+    return np.stack([(rng.permutation(starts) + rng.uniform(size=starts)) / starts for _ in vary], axis=1)
+
+
+class _Stopping(NamedTuple):
+    """Step limit, convergence test and cliff backtracking of :func:`_ascend` (see :func:`optimize`)."""
+
+    steps: int
+    gtol: float
+    ftol: float
+    patience: int
+    backtrack: bool
+    drop: float
+
+
+class _Ascent(NamedTuple):
+    """What :func:`_ascend` found: the best point over all starts and steps, each start's best, the traces."""
+
+    best_v: float
+    best_u: np.ndarray
+    best_g: np.ndarray
+    start_v: np.ndarray
+    start_u: np.ndarray
+    start_g: np.ndarray
+    history: list
+    grad_norm: list
+    values: list
+    converged: bool
+    done: int
+    u: np.ndarray
+
+
+def _ascend(u0, lo, hi, template, vary, obj, opt, update, stop: _Stopping, progress) -> _Ascent:
+    """Projected gradient ascent of every start at once (box-normalized units), with cliff backtracking."""
     u = jnp.asarray(u0, dtype=jnp.float64)
     state = jax.vmap(opt.init)(u)
     n = u.shape[0]
     best_v, best_u, best_g = -np.inf, np.asarray(u[0]), np.zeros(len(vary))
     start_v, start_u, start_g = np.full(n, -np.inf), np.asarray(u).copy(), np.zeros((n, len(vary)))
     history, grad_norm, values = [], [], []
-    calm = np.zeros(n, dtype=int)
-    scale = np.ones(n)
-    prev = None
-    converged = False
-    done = 0
+    calm, scale, prev, converged, done = np.zeros(n, dtype=int), np.ones(n), None, False, 0
     keep_u, keep_state, keep_v, keep_g = None, None, None, None
-    for k in range(steps + 1):
+    for k in range(stop.steps + 1):
         u_now = np.asarray(u)
         v, gu = _evaluate_u(u_now, lo, hi, template, vary, obj)
         v = np.where(np.isfinite(v), v, -np.inf)
-        if keep_u is not None and backtrack:
+        if keep_u is not None and stop.backtrack:
             # a step that falls off a cliff (the objective drops by more than ``drop``) is
             # undone and that start's step size halved: iterates settle on the cliff edge
-            fell = v < keep_v - drop * (1 + np.abs(keep_v))
+            fell = v < keep_v - stop.drop * (1 + np.abs(keep_v))
             scale = np.where(fell, 0.5 * scale, np.minimum(1.0, 1.25 * scale))
-            u_now = np.where(fell[:, None], keep_u, u_now)
-            v = np.where(fell, keep_v, v)
-            gu = np.where(fell[:, None], keep_g, gu)
+            u_now, v, gu = np.where(fell[:, None], keep_u, u_now), np.where(fell, keep_v, v), np.where(fell[:, None], keep_g, gu)
             state = jax.tree_util.tree_map(lambda a, b: jnp.where(fell.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), keep_state, state)
             u = jnp.asarray(u_now)
         # projected gradient: components pushing out of the box at an active bound vanish
@@ -1047,10 +1063,8 @@ def optimize(
         if v[i] > best_v:
             best_v, best_u, best_g = float(v[i]), u_now[i], gu[i]
         better = v > start_v
-        start_v = np.where(better, v, start_v)
-        start_u = np.where(better[:, None], u_now, start_u)
-        start_g = np.where(better[:, None], gu, start_g)
-        if k == steps:  # the last iterate is scored, not updated
+        start_v, start_u, start_g = np.where(better, v, start_v), np.where(better[:, None], u_now, start_u), np.where(better[:, None], gu, start_g)
+        if k == stop.steps:  # the last iterate is scored, not updated
             break
         values.append(v)
         history.append(float(np.max(v)))
@@ -1059,41 +1073,29 @@ def optimize(
         if progress is not None:
             progress(k + 1, float(best_v), float(pgn[i]))
         if prev is not None:
-            small = np.abs(v - prev) <= ftol * (1 + np.abs(v))
-            calm = np.where(small, calm + 1, 0)
+            calm = np.where(np.abs(v - prev) <= stop.ftol * (1 + np.abs(v)), calm + 1, 0)
         prev = v
-        if np.all((pgn < gtol) | (calm >= patience) | (scale < 1e-3)):
+        if np.all((pgn < stop.gtol) | (calm >= stop.patience) | (scale < 1e-3)):
             converged = True
             break
         keep_u, keep_state, keep_v, keep_g = u_now, state, v, gu
         u, state = update(u, state, jnp.asarray(gu), jnp.asarray(scale)[:, None])
-    verification = None
-    if verify_step > 0 and model == "study":
-        best_v, best_u, best_g, verification = _verified_best(
-            obj, design, vary, lo, hi, start_v, start_u, start_g, (best_v, best_u, best_g), float(verify_step)
-        )
-    v_best, g_best = best_v, best_g[None]
+    return _Ascent(best_v, best_u, best_g, start_v, start_u, start_g, history, grad_norm, values, converged, done, np.asarray(u))
+
+
+def _result(model, terms, design, vary, lo, hi, u0, run: _Ascent, best, verification) -> OptimizeResult:
+    """The :class:`OptimizeResult` of the best point ``best`` = (value, u, gradient in u)."""
+    v_best, best_u, best_g = best
     x_best = np.asarray(lo) + best_u * np.asarray(hi - lo)
-    g_x = np.asarray(g_best)[0] / np.asarray(hi - lo)
+    g_x = np.asarray(best_g[None])[0] / np.asarray(hi - lo)
     final_design = design._replace(**{nm: float(x_best[j]) for j, nm in enumerate(vary)})
-    out = {}
-    for name, val in final_design._asdict().items():
-        out[name] = None if val is None else float(val)
+    out = {name: None if val is None else float(val) for name, val in final_design._asdict().items()}
     name = ",".join(f"{a}:{b:g}" if len(terms) > 1 or b != 1 else a for a, b in terms)
     return OptimizeResult(
-        model=model,
-        objective=name,
-        design=out,
-        value=float(v_best),
-        gradient={nm: float(g_x[j]) for j, nm in enumerate(vary)},
-        history=history,
-        grad_norm=grad_norm,
-        values=np.asarray(values).reshape(len(values), n),
-        starts=np.asarray(lo) + u0 * np.asarray(hi - lo),
-        final=np.asarray(lo) + np.asarray(u) * np.asarray(hi - lo),
-        converged=converged,
-        steps=done,
-        verification=verification,
+        model=model.name, objective=name, design=out, value=float(v_best), gradient={nm: float(g_x[j]) for j, nm in enumerate(vary)},
+        history=run.history, grad_norm=run.grad_norm, values=np.asarray(run.values).reshape(len(run.values), len(u0)),
+        starts=np.asarray(lo) + u0 * np.asarray(hi - lo), final=np.asarray(lo) + run.u * np.asarray(hi - lo),
+        converged=run.converged, steps=run.done, verification=verification,
     )
 
 
@@ -1129,180 +1131,3 @@ def _verified_best(obj: Objective, design, vary, lo, hi, start_v, start_u, start
     k = int(np.argmax(start_v[keep]))
     return float(start_v[keep[k]]), start_u[keep[k]], start_g[keep[k]], verification_to_dict(checks[k])
 
-
-# ----------------------------------------------------------------------------- CLI
-
-
-def add_optimize_command(subparsers) -> None:
-    """Register ``gripdesign optimize`` on an argparse subparsers object."""
-    p = subparsers.add_parser("optimize", help="gradient-based design optimization")
-    p.add_argument("--objective", required=True, help=f"one of {', '.join(OBJECTIVES)}, or a weighted sum NAME:W,NAME:W")
-    p.add_argument("--vary", required=True, help=f"comma-separated variables from {', '.join(VARIABLES)}")
-    p.add_argument("--bounds", nargs="*", default=[], metavar="NAME=LO:HI", help="box bounds (defaults: the study's box)")
-    p.add_argument("--starts", type=int, default=16, help="number of starts (default 16)")
-    p.add_argument("--steps", type=int, default=40, help="step limit (default 40)")
-    p.add_argument("--lr", type=float, default=0.03, help="learning rate in box-normalized units (default 0.03)")
-    p.add_argument("--optimizer", default="adam", help="optax optimizer: adam (default), sgd, adamw, rmsprop, adabelief")
-    p.add_argument("--radius", type=float, nargs="+", default=[8.0], help="object radius/radii for stiffness and holding (default 8)")
-    p.add_argument("--log", action="store_true", help="stiffness as log Q_k")
-    p.add_argument("--base", type=float, default=6.0, help="fixed base where not varied (default 6)")
-    p.add_argument("--rho", type=float, default=1.0, help="fixed rho where not varied (default 1)")
-    p.add_argument("--rho-slope", type=float, default=0.0, help="fixed torque-ratio slope where not varied: rho(th2) = rho + rho_slope*th2 (default 0)")
-    p.add_argument("--stops", type=float, nargs=2, metavar=("LEFT", "RIGHT"), help="fixed proximal joint stops [rad]")
-    p.add_argument("--l1", type=float, default=12.0)
-    p.add_argument("--l2", type=float, default=12.0)
-    p.add_argument("--thickness", type=float, default=0.5)
-    p.add_argument("--ka", type=float, default=0.0)
-    p.add_argument("--kb", type=float, default=0.0)
-    p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
-    p.add_argument("--r-range", type=float, nargs=2, default=[4.0, 17.0], metavar=("MIN", "MAX"), help="radius window of max-radius, max-radius-any and grasp-range, and of the dense check; max-radius is the top of the range held from MIN (default 4 17)")
-    p.add_argument("--r-step", type=float, default=0.25, help="radius scan step of max-radius and grasp-range (default 0.25)")
-    p.add_argument("--r-dist", type=float, nargs=3, default=[6.0, 10.0, 8], metavar=("LO", "HI", "N"), help="mean-log-qk: radius uniform on [LO, HI], N midpoint nodes (default 6 10 8)")
-    p.add_argument("--log-floor", type=float, default=math.log(1e-4), help="mean-log-qk: floor of log Q_k, the score of a failed radius (default log 1e-4)")
-    p.add_argument("--tol", default="radius=0.2", help="robust-*: standard deviations NAME=STD,... of radius, base, l1, l2, rho, rho_slope, stop (default radius=0.2)")
-    p.add_argument("--samples", type=int, default=16, help="robust-*: Monte-Carlo samples per radius (default 16)")
-    p.add_argument("--robust-seed", type=int, default=0, help="robust-*: seed of the Monte-Carlo draws (default 0)")
-    p.add_argument("--same-errors", action="store_true", help="robust-*: both fingers get the same errors (default: independent per finger)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--include-fragile", action="store_true", help="count fragile grasps (a contact within FRAGILE_MARGIN of a link end) as grasped")
-    p.add_argument("--verify-step", type=float, default=VERIFY_STEP, help="radius step of the dense check of every start's best design over --r-range (default 0.01; 0: off)")
-    p.add_argument("--model", default="study", help="study (default) or complete (MODEL.md section 9: the grasp the closing reaches; objective stiffness only)")
-    p.set_defaults(func=handler)
-
-
-def _search_from_args(args) -> RadiusSearch:
-    """The radius window and scan of ``--r-range``/``--r-step`` (and a valid ``--verify-step``); ValueError naming the flag."""
-    if not (math.isfinite(args.verify_step) and args.verify_step >= 0):
-        raise ValueError(f"invalid verify-step: must be a finite number >= 0 (got {args.verify_step})")
-    r_lo, r_hi = args.r_range
-    if not (math.isfinite(r_lo) and math.isfinite(r_hi) and 0 < r_lo < r_hi):
-        raise ValueError(f"invalid r-range: need 0 < MIN < MAX (got {r_lo} {r_hi})")
-    if not (math.isfinite(args.r_step) and 0 < args.r_step <= r_hi - r_lo):
-        raise ValueError(f"invalid r-step: must be > 0 and at most MAX - MIN (got {args.r_step})")
-    n_scan = int(math.ceil((r_hi - r_lo) / args.r_step - 1e-9)) + 1
-    if n_scan > MAX_SCAN_RADII:
-        raise ValueError(f"invalid r-step: at most {MAX_SCAN_RADII} scan radii, so >= (MAX - MIN) / {MAX_SCAN_RADII - 1} = {(r_hi - r_lo) / (MAX_SCAN_RADII - 1):.4g} (got {args.r_step})")
-    if args.verify_step > 0 and (r_hi - r_lo) / args.verify_step + 1 > MAX_VERIFY_RADII:
-        raise ValueError(
-            f"invalid verify-step: at most {MAX_VERIFY_RADII} checked radii, so 0 (off) or >= (MAX - MIN) / {MAX_VERIFY_RADII - 1} = {(r_hi - r_lo) / (MAX_VERIFY_RADII - 1):.4g} (got {args.verify_step})"
-        )
-    return RadiusSearch(r_min=r_lo, r_max=r_hi, n_scan=n_scan)
-
-
-def handler(args) -> int:
-    """Run ``gripdesign optimize``; 0 on success, 2 (one line on stderr) on bad input."""
-    try:
-        model = getattr(args, "model", "study")
-        left, right = args.stops if args.stops else (None, None)
-        design = Design(
-            base=args.base,
-            rho=args.rho,
-            l1=args.l1,
-            l2=args.l2,
-            thickness=args.thickness,
-            k_a=args.ka,
-            k_b=args.kb,
-            stop_left=left,
-            stop_right=right,
-            rho_slope=args.rho_slope,
-        )
-        terms = parse_objective(args.objective)
-        check_model(model, terms)  # before the progress line (optimize checks it too)
-        vary = parse_vary(args.vary)
-        _check_profile_box(design, parse_bounds(args.bounds, vary))
-        _check_positive_int("starts", args.starts, maximum=MAX_STARTS)
-        _check_positive_int("steps", args.steps, 0)
-        _check_positive_int("seed", args.seed, 0)
-        validate(design)
-        tol = parse_tolerance(args.tol)
-        _check_positive_int("samples", args.samples, maximum=MAX_SAMPLES)
-        dist = _check_dist((args.r_dist[0], args.r_dist[1], args.r_dist[2]))
-        if not math.isfinite(args.log_floor):
-            raise ValueError(f"invalid log-floor: must be a finite number (got {args.log_floor})")
-        for r in args.radius:  # checked whether or not the objective uses it: a NaN is never accepted silently
-            if not (math.isfinite(r) and r > 0):
-                raise ValueError(f"invalid radius: must be finite numbers > 0 (got {r!r})")
-        _make_optimizer(args.optimizer, 1.0)
-        if not (math.isfinite(args.lr) and args.lr > 0):
-            raise ValueError(f"invalid lr: must be a finite number > 0 (got {args.lr})")
-        search = _search_from_args(args)
-        t0 = time.time()
-
-        def progress(k, best, g):
-            print(f"step {k:4d}/{args.steps}  best {best:.6g}  |grad| {g:.3g}  ({time.time() - t0:.0f} s)", file=sys.stderr, flush=True)
-
-        print(f"optimizing {args.objective} over {','.join(vary)} with {args.starts} starts (first step compiles)...", file=sys.stderr, flush=True)
-        res = optimize(
-            terms,
-            vary,
-            args.bounds,
-            design=design,
-            starts=args.starts,
-            steps=args.steps,
-            learning_rate=args.lr,
-            optimizer=args.optimizer,
-            radii=tuple(args.radius),
-            log=args.log,
-            seed=args.seed,
-            search=search,
-            progress=progress,
-            dist=dist,
-            log_floor=args.log_floor,
-            tol=tol,
-            samples=args.samples,
-            robust_seed=args.robust_seed,
-            per_finger=not args.same_errors,
-            model=model,
-            include_fragile=args.include_fragile,
-            verify_step=args.verify_step,
-        )
-    except ValueError as exc:
-        print(f"gripdesign: error: {exc}", file=sys.stderr)
-        return 2
-    if args.json:
-        print(json.dumps(result_to_dict(res), allow_nan=False))
-    else:
-        print(format_result(res))
-    return 0
-
-
-def _finite(x):
-    return x if x is None or math.isfinite(x) else None
-
-
-def result_to_dict(res: OptimizeResult) -> dict:
-    return {
-        "objective": res.objective,
-        "design": {k: _finite(v) for k, v in res.design.items()},
-        "value": _finite(res.value),
-        "gradient": {k: _finite(v) for k, v in res.gradient.items()},
-        "history": [_finite(v) for v in res.history],
-        "grad_norm": [_finite(v) for v in res.grad_norm],
-        "converged": bool(res.converged),
-        "steps": res.steps,
-        "model": res.model,
-        "verification": res.verification,
-    }
-
-
-def format_result(res: OptimizeResult) -> str:
-    lines = [f"objective    {res.objective} ({res.model} model)", f"value        {res.value:.6g}"]
-    lines.append("design       " + ", ".join(f"{k} = {'none' if v is None else f'{v:.4f}'}" for k, v in res.design.items()))
-    lines.append("gradient     " + ", ".join(f"d/d{k} = {v:.4g}" for k, v in res.gradient.items()))
-    lines.append(f"steps        {res.steps} ({'converged' if res.converged else 'step limit reached'})")
-    if res.history:
-        lines.append(f"history      first {res.history[0]:.6g} -> last {res.history[-1]:.6g}")
-    v = res.verification
-    if v is not None:
-        head = f"verified     radius {v['r_min']:g} .. {v['r_max']:g} step {v['step']:g}"
-        if v.get("verified_value") is not None:
-            head += f": verified value {v['verified_value']:.4g}"
-        lines.append(head + f"; contiguous top {_fmt_r(v['contiguous_max_radius'])} (without fragile {_fmt_r(v['contiguous_max_radius_robust'])}), largest held {_fmt_r(v['max_radius_any'])}")
-        for iv in v["intervals"]:
-            m = "" if iv["min_margin"] is None else f"  min margin {iv['min_margin']:.3f}"
-            lines.append(f"             [{iv['lo']:6.2f}, {iv['hi']:6.2f}]  {iv['kind']}{m}")
-    return "\n".join(lines)
-
-
-def _fmt_r(x):
-    return "none" if x is None else f"{x:.2f}"

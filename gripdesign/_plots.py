@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._design import Design, normalize
-from ._equilibrium import ACTIVE_SET_NAMES, OUTCOMES
+from .codes import ACTIVE_SET_NAMES, OUTCOMES
 from ._geometry import hand_geometry
 
 # Okabe-Ito: distinguishable with the common colour-vision deficiencies
@@ -110,3 +110,45 @@ def draw_figure(design: Design, radius, path, result=None):
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def plot_acquisition(design: Design, radius, region: dict, out=None, ax=None, title=None):
+    """Map of the acquisition region (matplotlib): each start coloured by the contact mode it ends in."""
+    import matplotlib
+
+    if ax is None:
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(6, 5))
+    modes = region["mode"]
+    held = region["held"]
+    valid = region["outcome"] >= 0
+    names = sorted({m for m in modes.ravel() if m})
+    code = np.full(modes.shape, np.nan)
+    code[valid & ~held] = 0
+    for k, name in enumerate(names):
+        code[(modes == name) & held] = k + 1
+    colours = ["#bbbbbb"] + [OKABE_ITO[(k + 1) % len(OKABE_ITO)] for k in range(len(names))]
+    xs, ys = region["xs"], region["ys"]
+    ax.pcolormesh(xs, ys, np.ma.masked_invalid(code), cmap=ListedColormap(colours), vmin=-0.5, vmax=len(names) + 0.5, shading="nearest")
+    from matplotlib.patches import Patch
+
+    handles = [Patch(color=colours[0], label="not held")] + [Patch(color=colours[k + 1], label=n) for k, n in enumerate(names)]
+    d = normalize(design)
+    half = float(d.base) / 2
+    ax.plot([-half, half], [0, 0], "k-", lw=3)
+    ax.set_xlabel("start x0 [r1]")
+    ax.set_ylabel("start y0 [r1]")
+    ax.set_aspect("equal")
+    ax.legend(handles=handles, fontsize=7, loc="upper right")
+    ax.set_title(title or f"acquisition region: O_r = {float(radius):g}, b_r = {float(d.base):g}, rho = {float(d.rho):g}")
+    if own:
+        fig.tight_layout()
+        if out is not None:
+            fig.savefig(out, dpi=120)
+        plt.close(fig)
+    return ax

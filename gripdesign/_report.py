@@ -2,39 +2,27 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ._analyze import Analysis
-from ._complete import COMPLETE_OUTCOMES, END_NAMES, FAR_END, INSIDE, LINK_NAMES, contact_mode, study_contact_mode
-from ._equilibrium import ACTIVE_SET_NAMES, HOLDING_DIRECTIONS, IMMOBILIZED, OUTCOMES, STATUSES
-
-
-def _clean(x):
-    """Nested lists of floats with NaN/inf turned into None (strict JSON)."""
-    a = np.asarray(x)
-    if a.ndim == 0:
-        v = a.item()
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        return v
-    return [_clean(v) for v in a]
+from ._complete import END_NAMES, LINK_NAMES, contact_mode, study_contact_mode
+from ._json import jsonable
+from .codes import ACTIVE_SET_NAMES, COMPLETE_OUTCOMES, HOLDING_DIRECTIONS, OUTCOMES, STATUSES, ContactEnd, Outcome
 
 
 def _record(outcome, position, theta, contact_forces, contact_lengths, stop_torques, palm_force, stiffness, q_k, holding):
-    immobilized = int(outcome) == IMMOBILIZED
+    immobilized = int(outcome) == Outcome.IMMOBILIZED
     return {
         "outcome": OUTCOMES[int(outcome)],
-        "position": _clean(position),
-        "theta": _clean(theta),
-        "contact_forces": _clean(contact_forces),
-        "contact_lengths": _clean(contact_lengths),
-        "stop_torques": _clean(stop_torques),
-        "palm_force": _clean(palm_force),
-        "stiffness": _clean(stiffness),
-        "Q_k": _clean(q_k),
-        "holding_force": {k: _clean(v) for k, v in zip(HOLDING_DIRECTIONS, np.asarray(holding))} if immobilized else None,
+        "position": jsonable(position),
+        "theta": jsonable(theta),
+        "contact_forces": jsonable(contact_forces),
+        "contact_lengths": jsonable(contact_lengths),
+        "stop_torques": jsonable(stop_torques),
+        "palm_force": jsonable(palm_force),
+        "stiffness": jsonable(stiffness),
+        "Q_k": jsonable(q_k),
+        "holding_force": {k: jsonable(v) for k, v in zip(HOLDING_DIRECTIONS, np.asarray(holding))} if immobilized else None,
     }
 
 
@@ -81,7 +69,7 @@ def to_dict(result: Analysis) -> dict:
         )
         rec["converged"] = True
         rec["active_set"] = ACTIVE_SET_NAMES[int(eq.active_set[i])]
-        rec["potential"] = _clean(eq.potential[i])
+        rec["potential"] = jsonable(eq.potential[i])
         rec["fingers_collide"] = bool(eq.fingers_collide[i])
         rec["selected"] = bool(i == int(result.selected))
         listed.append(rec)
@@ -94,16 +82,16 @@ def to_dict(result: Analysis) -> dict:
         rec["link_forces"] = _link_forces(eq.contact_forces[i])
     out["converged"] = bool(result.converged)
     out["status"] = STATUSES[int(result.status)]
-    out["potential"] = _clean(result.potential)
+    out["potential"] = jsonable(result.potential)
     out["fingers_collide"] = bool(result.fingers_collide)
-    out["link_end_distances"] = _clean(result.link_end_distances)
-    out["contact_margin"] = _clean(result.contact_margin)
+    out["link_end_distances"] = jsonable(result.link_end_distances)
+    out["contact_margin"] = jsonable(result.contact_margin)
     out["fragile"] = bool(result.fragile)
     return out
 
 
 def _link_forces(forces) -> dict:
-    return {name: _clean(f) for name, f in zip(LINK_NAMES, np.asarray(forces))}
+    return {name: jsonable(f) for name, f in zip(LINK_NAMES, np.asarray(forces))}
 
 
 def _complete_record(eq, i=None) -> dict:
@@ -114,17 +102,17 @@ def _complete_record(eq, i=None) -> dict:
     return {
         "outcome": COMPLETE_OUTCOMES[int(pick(eq.outcome))],
         "contact_mode": contact_mode(active, ends),
-        "position": _clean(pick(eq.position)),
-        "theta": _clean(pick(eq.theta)),
+        "position": jsonable(pick(eq.position)),
+        "theta": jsonable(pick(eq.theta)),
         "link_forces": _link_forces(pick(eq.link_forces)),
-        "contact_forces": _clean(pick(eq.link_forces)),
-        "palm_force": _clean(pick(eq.palm_force)),
-        "stop_torques": _clean(pick(eq.stop_torques)),
-        "contact_lengths": _clean(pick(eq.contact_lengths)),
-        "tips": [bool(active[k] and int(ends[k]) == FAR_END and k in (1, 3)) for k in range(4)],
-        "contact_ends": [None if not active[k] or int(ends[k]) == INSIDE else END_NAMES[k][int(ends[k]) - 1] for k in range(4)],
-        "potential": _clean(pick(eq.potential)),
-        "stability_margin": _clean(pick(eq.stability_margin)),
+        "contact_forces": jsonable(pick(eq.link_forces)),
+        "palm_force": jsonable(pick(eq.palm_force)),
+        "stop_torques": jsonable(pick(eq.stop_torques)),
+        "contact_lengths": jsonable(pick(eq.contact_lengths)),
+        "tips": [bool(active[k] and int(ends[k]) == ContactEnd.FAR_END and k in (1, 3)) for k in range(4)],
+        "contact_ends": [None if not active[k] or int(ends[k]) == ContactEnd.INSIDE else END_NAMES[k][int(ends[k]) - 1] for k in range(4)],
+        "potential": jsonable(pick(eq.potential)),
+        "stability_margin": jsonable(pick(eq.stability_margin)),
         "stable": stable,
         "fingers_collide": bool(pick(eq.fingers_collide)),
     }
@@ -141,7 +129,7 @@ def complete_to_dict(result) -> dict:
     status, equilibria (distinct stable equilibria found, same keys, plus selected) and
     lowest_potential (index into equilibria of the lowest-V one).
     """
-    from ._complete import CLOSING_STATUSES
+    from .codes import CLOSING_STATUSES
 
     if np.ndim(result.outcome) != 0:
         raise ValueError("complete_to_dict takes one (design, radius) result; index a batched result first")
@@ -154,7 +142,7 @@ def complete_to_dict(result) -> dict:
     out["tips"] = first["tips"] if held else [False] * 4
     out["fingers_collide"] = bool(result.fingers_collide)
     out["model"] = "complete"
-    out["start"] = _clean(result.start)
+    out["start"] = jsonable(result.start)
     out["closing"] = {"status": CLOSING_STATUSES[int(result.closing_status)], "steps": int(result.closing_steps)}
     listed, best = [], None
     for i in np.flatnonzero(np.asarray(eq.unique)):

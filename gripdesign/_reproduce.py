@@ -276,7 +276,7 @@ def study6(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None):
     """Study 6 (issue #17): for b_r in ``grids.stop_bases`` and rho in the study's range, the stop pair
     (stop_left, stop_right) on the grid ``grids.stops`` x ``grids.stops`` (plus the study's pairs)
     that immobilizes the widest range of O_r in ``grids.radii``, and the firmest one."""
-    import json
+    from ._json import dumps
 
     import pandas as pd
 
@@ -294,7 +294,7 @@ def study6(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None):
     best.to_csv(out / "study6_stop_pairs.csv", index=False)
     summary = dict(stops=grids.stops, radii=grids.radii, bases=list(grids.stop_bases), rhos=grids.rhos, points=int(len(df)),
                    claim=equal_vs_unequal(df), best=_best_summary(best))
-    (out / "study6_summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False, default=float))
+    (out / "study6_summary.json").write_text(dumps(summary, indent=1))
     _study6_figure(out / "study6_stop_map.png", table, best, grids)
     files = [out / "study6_stop_map.png", out / "study6_stop_pairs.csv", out / "study6_stop_map.csv", out / "study6_summary.json"]
     return files, df

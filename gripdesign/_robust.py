@@ -36,9 +36,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._analyze import analyze, broadcast_inputs
+from ._analyze import broadcast_inputs
+from ._model import get_model
 from ._design import Design, finger, validate
-from ._equilibrium import FAILED, IMMOBILIZED, NOT_CONVERGED, SolverOptions
+from ._equilibrium import SolverOptions
+from .codes import Outcome, Status
 
 
 class Tolerance(NamedTuple):
@@ -186,6 +188,7 @@ def robustness(
     per_finger: bool = True,
     options: SolverOptions | None = None,
     offset: int = 0,
+    model="study",
 ) -> Robustness:
     """Probability of a successful and of an immobilizing grasp under the tolerances ``tol``.
 
@@ -195,7 +198,8 @@ def robustness(
     its index, not on the batch around it (a chunked sweep passes each chunk's first row as ``offset``).
     With all tolerances 0 every sample is the nominal point and the probabilities are exactly
     0 or 1, the nominal outcome. A sample whose search is inconclusive (``not_converged``)
-    counts as not grasped and is also counted in ``not_converged``.
+    counts as not grasped and is also counted in ``not_converged``. ``model``: the
+    :class:`gripdesign.GraspModel` (or its name) that analyses the samples.
     """
     tol = parse_tolerance(tol)
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
@@ -211,11 +215,11 @@ def robustness(
     keys = jax.vmap(lambda i: jax.random.fold_in(root, i))(jnp.arange(n_pts, dtype=jnp.uint32) + np.uint32(offset))
     z = jax.vmap(lambda k: draws(k, (samples,), per_finger, r.dtype))(keys)  # (P, samples, k)
     pd_, pr = perturb(flat_d, flat_r, tol, z, per_finger)
-    a = analyze(pd_, pr, options=options)
+    a = get_model(model).analyze(pd_, pr, options=options)
     outcome = np.asarray(a.outcome)
     status = np.asarray(a.status)
-    ok = outcome != FAILED
-    imm = outcome == IMMOBILIZED
+    ok = outcome != Outcome.FAILED
+    imm = outcome == Outcome.IMMOBILIZED
     p_s = ok.mean(axis=1)
     p_i = imm.mean(axis=1)
 
@@ -230,7 +234,7 @@ def robustness(
         p_immobilized=back(p_i),
         se_success=back(se(p_s)),
         se_immobilized=back(se(p_i)),
-        not_converged=back((status == NOT_CONVERGED).sum(axis=1)),
+        not_converged=back((status == Status.NOT_CONVERGED).sum(axis=1)),
         n=int(samples),
     )
 
@@ -239,9 +243,9 @@ def robustness(
 SWEEP_COLUMNS = ("p_success", "se_success", "p_immobilized", "se_immobilized", "robust_not_converged")
 
 
-def robust_columns(design: Design, radius, samples: int, tol, seed: int = 0, offset: int = 0, options: SolverOptions | None = None) -> dict:
+def robust_columns(design: Design, radius, samples: int, tol, seed: int = 0, offset: int = 0, options: SolverOptions | None = None, model="study") -> dict:
     """The :data:`SWEEP_COLUMNS` of a sweep's rows (1-D design fields and radius), from :func:`robustness`."""
-    r = robustness(design, radius, tol, samples=samples, seed=seed, options=options, offset=offset)
+    r = robustness(design, radius, tol, samples=samples, seed=seed, options=options, offset=offset, model=model)
     return {
         "p_success": r.p_success,
         "se_success": r.se_success,

@@ -33,11 +33,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._analyze import analyze_flat, bucket_size, specialize
+from ._analyze import specialize
+from ._batching import bucket_size
 from ._metrics import contiguous_top
 from ._parts import PartStore, StorageError, outcome_counts
-from ._design import NO_STOP, RIGHT_FIELDS, Design, normalize, validate
-from ._equilibrium import ACTIVE_SET_NAMES, OUTCOMES, STATUSES, SolverOptions
+from ._design import NO_STOP, RIGHT_FIELDS, Design, validate
+from ._equilibrium import SolverOptions
+from ._model import get_model
+from .codes import STATUSES
 
 #: Input columns of a sweep table (the design fields and the object radius).
 #: The right-finger columns (issue #8) are NaN (an empty cell) where that finger equals the left.
@@ -269,67 +272,16 @@ RESULT_COLUMNS = (
 )
 
 
-def _row_fields(a) -> dict:
-    """The scalar columns of a batch of Analysis results (arrays of the batch length; numpy or jax)."""
-    a = jax.tree_util.tree_map(np.asarray, a)
-    eq = a.equilibria
-    sel = np.maximum(a.selected, 0)
-    active = np.take_along_axis(eq.active_set, sel[:, None], axis=1)[:, 0]
-    out = {
-        "outcome_code": a.outcome,
-        "status_code": a.status,
-        "active_set_code": np.where(a.selected >= 0, active, -1),
-        "x": a.position[:, 0],
-        "y": a.position[:, 1],
-        "potential": a.potential,
-        "palm_force": a.palm_force,
-        "stop_torque_left": a.stop_torques[:, 0],
-        "stop_torque_right": a.stop_torques[:, 1],
-        "K_xx": a.stiffness[:, 0, 0],
-        "K_xy": a.stiffness[:, 0, 1],
-        "K_yy": a.stiffness[:, 1, 1],
-        "Q_k": a.Q_k,
-        "H_+x": a.holding_force[:, 0],
-        "H_-x": a.holding_force[:, 1],
-        "H_+y": a.holding_force[:, 2],
-        "H_min": a.holding_force[:, 3],
-        "fingers_collide": a.fingers_collide,
-        "n_stable": np.sum(eq.unique, axis=1),
-        "contact_margin": a.contact_margin,
-        "fragile": a.fragile,
-    }
-    for i in range(4):
-        out[f"theta{i + 1}"] = a.theta[:, i]
-        out[f"f{i + 1}"] = a.contact_forces[:, i]
-        out[f"c{i + 1}"] = a.contact_lengths[:, i]
-    return out
-
-
-def _analyze_rows(rows, chunk_size, options, dtype):
-    n = len(rows["radius"])
-    idx = np.minimum(np.arange(chunk_size), n - 1)  # pad with the last row
-    fields = {k: rows[k][idx] for k in INPUT_COLUMNS}
-    d = normalize(Design(**{k: fields[k] for k in INPUT_COLUMNS if k != "radius"}), dtype)
-    r = jnp.asarray(fields["radius"], dtype=d.base.dtype)
-    # the same compiled function as ``analyze`` for this batch size; rows are cut on the host
-    res = _row_fields(analyze_flat(d, r, options, True))
-    return {k: np.asarray(v)[:n] for k, v in res.items()}
-
-
-def _frame(rows, fields):
+def _frame(rows, cols: dict, model):
+    """The DataFrame of one chunk: its input rows, then the model's result columns (codes as categories)."""
     import pandas as pd
 
     data = {k: rows[k] for k in INPUT_COLUMNS}
     for k in ("stop_left", "stop_right"):
         data[k] = np.where(np.isfinite(data[k]), data[k], np.nan)  # no stop -> empty cell
-    data["outcome"] = pd.Categorical.from_codes(fields["outcome_code"], OUTCOMES)
-    data["status"] = pd.Categorical.from_codes(fields["status_code"], STATUSES)
-    data["converged"] = fields["status_code"] == 0
-    names = np.asarray(("none",) + ACTIVE_SET_NAMES)
-    data["active_set"] = names[fields["active_set_code"] + 1]
-    for k in RESULT_COLUMNS:
-        if k in fields:
-            data[k] = fields[k]
+    categories = {"outcome": model.outcomes, "status": STATUSES}
+    for k, v in cols.items():
+        data[k] = pd.Categorical.from_codes(v, categories[k]) if k in categories else v
     return pd.DataFrame(data)
 
 
@@ -352,7 +304,7 @@ class ChunkJob(NamedTuple):
     options: SolverOptions
     dtype: str
     robust: tuple | None
-    model: str
+    model: object
     parts: str | None
     spec: str
 
@@ -364,18 +316,14 @@ def compute_chunk(job: ChunkJob):
     """The table rows of one chunk (a pandas DataFrame of ``stop - start`` rows)."""
     rows = job.rows()
     dtype = jnp.dtype(job.dtype)
-    if job.model == "complete":
-        from ._complete import CompleteOptions, sweep_frame
-
-        copts = CompleteOptions(reject_collisions=job.options.reject_collisions, study=job.options)
-        return sweep_frame(rows, 0, job.stop - job.start, copts, dtype)
-    frame = _frame(rows, _analyze_rows(rows, job.chunk_size, job.options, dtype))
+    design = Design(**{k: rows[k] for k in INPUT_COLUMNS if k != "radius"})
+    model = job.model.for_solver(job.options)
+    frame = _frame(rows, model.table_columns(design, rows["radius"], job.chunk_size, dtype), model)
     if job.robust is not None:
         from ._robust import robust_columns
 
         samples, tol, seed = job.robust
-        design = Design(**{k: rows[k] for k in INPUT_COLUMNS if k != "radius"})
-        extra = robust_columns(design, rows["radius"], samples, tol, seed, offset=job.start, options=job.options)
+        extra = robust_columns(design, rows["radius"], samples, tol, seed, offset=job.start, options=job.options, model=job.model)
         for k, v in extra.items():
             frame[k] = v
     return frame
@@ -419,7 +367,7 @@ class SweepPlan(NamedTuple):
     options: SolverOptions
     dtype: str
     robust: tuple | None
-    model: str
+    model: object
     spec: str
 
     def job(self, index: int, parts=None) -> ChunkJob:
@@ -434,8 +382,8 @@ class SweepPlan(NamedTuple):
 def _robust_spec(robust, tol, robust_seed, model):
     if not robust:
         return None
-    if model == "complete":
-        raise ValueError("invalid robust: Monte-Carlo columns need model='study'")
+    if not model.monte_carlo:
+        raise ValueError(f"invalid robust: the {model.name} model has no Monte-Carlo columns (use model='study')")
     from ._robust import parse_tolerance
 
     if isinstance(robust, bool) or not isinstance(robust, (int, np.integer)) or robust < 0:
@@ -448,18 +396,17 @@ def plan_sweep(radius=None, base=None, rho=None, stops=None, *, table=None, chun
     """Validate a sweep's arguments (those of :func:`sweep`) and fix its chunks; no work is done.
 
     Chunks hold ``chunk_size`` points, or for a smaller sweep the next compiled batch size
-    (:func:`gripdesign._analyze.bucket_size`) unless ``exact_chunks``, rounded up to a multiple
+    (:func:`gripdesign._batching.bucket_size`) unless ``exact_chunks``, rounded up to a multiple
     of the JAX device count; the last chunk is padded with its last row.
     """
-    options = SolverOptions() if options is None else options
+    model = get_model(model)
+    options = model.solver_options if options is None else options
     if isinstance(chunk_size, bool) or int(chunk_size) < 1:
         raise ValueError(f"invalid chunk_size: must be an integer >= 1 (got {chunk_size})")
     source = _source(radius, base, rho, stops, table, fixed)
     if not options.asymmetric and not _symmetric(source):
         options = options._replace(asymmetric=True)  # off-axis free grasps (see analyze)
     options = specialize(options, source.column("stop_left"), source.column("stop_right"))
-    if model not in ("study", "complete"):
-        raise ValueError(f"invalid model: must be 'study' or 'complete' (got {model!r})")
     robust_spec = _robust_spec(robust, tol, robust_seed, model)
     dtype = jnp.result_type(float) if dtype is None else jnp.dtype(dtype)
     n = source.n
@@ -468,7 +415,7 @@ def plan_sweep(radius=None, base=None, rho=None, stops=None, *, table=None, chun
     size = int(chunk_size) if exact_chunks else bucket_size(n, cap=int(chunk_size))
     size = -(-size // n_dev) * n_dev  # a multiple of the device count
     robust_key = None if robust_spec is None else [robust_spec[0], list(robust_spec[1]), robust_spec[2]]
-    spec = _spec_hash(source, size, options, dtype, robust_key) + ("" if model == "study" else "-complete")
+    spec = _spec_hash(source, size, options, dtype, robust_key) + model.spec_tag
     return SweepPlan(source, n, size, -(-n // size), options, str(np.dtype(dtype)), robust_spec, model, spec)
 
 
@@ -543,8 +490,9 @@ def sweep(
     row i always draws the same samples): p_success, se_success, p_immobilized,
     se_immobilized (binomial standard errors) and robust_not_converged.
 
-    ``model="complete"``: rows of the complete contact model (MODEL.md section 9, from the default
-    start; columns of :func:`gripdesign._complete.sweep_frame`).
+    ``model``: a :class:`gripdesign.GraspModel` or its name; ``"complete"`` (:data:`gripdesign.COMPLETE`)
+    gives rows of the complete contact model (MODEL.md section 9, from the default start; columns of
+    :meth:`gripdesign.CompleteModel.table_columns`). ``options=None``: the model's own search settings.
     """
     plan = plan_sweep(radius, base, rho, stops, table=table, chunk_size=chunk_size, options=options, dtype=dtype, exact_chunks=exact_chunks,
                       robust=robust, tol=tol, robust_seed=robust_seed, model=model, **fixed)
@@ -615,17 +563,12 @@ def _parts_summary(plan: SweepPlan, store, counts: list) -> dict:
     return dict(points=plan.n, parts=plan.n_chunks, folder=str(store.dir), outcomes=total)
 
 
-def assemble_frames(frames: list, model: str = "study"):
+def assemble_frames(frames: list, model="study"):
     """One table of the chunks' frames, in order, with the outcome/status categories of ``model``."""
     import pandas as pd
 
     df = pd.concat(frames, ignore_index=True)
-    if model == "complete":
-        from ._complete import COMPLETE_OUTCOMES
-
-        outcomes = COMPLETE_OUTCOMES
-    else:
-        outcomes = OUTCOMES
+    outcomes = get_model(model).outcomes
     for k in ("outcome", "status"):
         df[k] = pd.Categorical(df[k], categories=outcomes if k == "outcome" else STATUSES)
     return df

@@ -444,12 +444,12 @@ def sweep_args(args, fixed: dict, stops):
 def render(args, d: dict, table: str, design, radius: float, units: Units | None) -> str:
     """What ``analyze`` prints: the JSON of ``d`` (with a ``units`` block when ``units``) or the
     table (with the physical lines below it)."""
-    import json
+    from ._json import dumps
 
     if args.json:
         if units is not None:
             d = dict(d, units=units_block(d, units, radius, design))
-        return json.dumps(d, allow_nan=False)
+        return dumps(d)
     return table if units is None else "\n".join([table, *physical_lines(d, units, radius)])
 
 

@@ -39,10 +39,7 @@ closing that ends elsewhere. docs/validation.md has the measured agreement.
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import sys
 import time
 from dataclasses import asdict, dataclass
 
@@ -510,55 +507,13 @@ def _design_of(case):
     return Design(**{k: case[k] for k in keys if k in case})
 
 
-def _finite(x):
-    x = float(x)
-    return x if math.isfinite(x) else None
+def model_results(cases: list[dict], model="study") -> list[dict]:
+    """The grasp of every case by ``model`` (a :class:`gripdesign.GraspModel` or its name; one
+    batched call), as the plain dicts of its ``case_records``: for ``"complete"`` the closing from
+    the same open pose as the simulation, with its ``contact_mode``."""
+    from ._model import get_model
 
-
-def model_results(cases: list[dict], model: str = "study") -> list[dict]:
-    """:func:`gripdesign.analyze` of every case (one batched call), as plain dicts.
-
-    ``model="complete"``: the complete contact model's grasp (:func:`gripdesign.analyze_complete`,
-    the closing from the same open pose as the simulation), with its ``contact_mode``.
-    """
-    if model == "complete":
-        return _complete_results(cases)
-    if model != "study":
-        raise ValueError(f"invalid model: must be 'study' or 'complete' (got {model!r})")
-    from ._analyze import analyze
-    from ._equilibrium import ACTIVE_SET_NAMES, OUTCOMES
-
-    a = analyze(*_case_design(cases))
-    out = []
-    a = {k: np.asarray(v) for k, v in a._asdict().items() if k != "equilibria"} | {"eq": a.equilibria}
-    eq = {k: np.asarray(v) for k, v in a["eq"]._asdict().items()}
-    for i in range(len(cases)):
-        outcome = OUTCOMES[int(a["outcome"][i])]
-        stable = []
-        for j in np.flatnonzero(eq["unique"][i]):
-            stable.append(
-                dict(
-                    outcome=OUTCOMES[int(eq["outcome"][i, j])],
-                    active_set=ACTIVE_SET_NAMES[int(eq["active_set"][i, j])],
-                    position=eq["position"][i, j].tolist(),
-                    theta=eq["theta"][i, j].tolist(),
-                    potential=float(eq["potential"][i, j]),
-                    selected=bool(j == int(a["selected"][i])),
-                )
-            )
-        held = outcome != "failed"
-        out.append(
-            dict(
-                outcome=outcome,
-                position=a["position"][i].tolist() if held else None,
-                theta=a["theta"][i].tolist() if held else None,
-                holding_force=[_finite(h) for h in a["holding_force"][i][:3]] if outcome == "immobilized" else None,
-                fingers_collide=bool(a["fingers_collide"][i]),
-                converged=bool(a["converged"][i]),
-                stable_equilibria=stable,
-            )
-        )
-    return out
+    return get_model(model).case_records(*_case_design(cases))
 
 
 def _case_design(cases):
@@ -574,51 +529,6 @@ def _case_design(cases):
     for k, dflt in (("l1", 12.0), ("l2", 12.0), ("thickness", 0.5), ("k_a", 0.0), ("k_b", 0.0)):
         fields[k] = col(k, dflt)
     return Design(**fields), col("radius")
-
-
-def _complete_results(cases: list[dict]) -> list[dict]:
-    """The complete model's grasp of every case (the closing from the simulation's open pose)."""
-    from ._complete import COMPLETE_OUTCOMES, analyze_complete, contact_mode
-
-    design, radius = _case_design(cases)
-    a = analyze_complete(design, radius)
-    eq = _tree_numpy(a.equilibria)
-    a = _tree_numpy(a)
-    out = []
-    for i in range(len(cases)):
-        outcome = COMPLETE_OUTCOMES[int(a.outcome[i])]
-        held = outcome != "failed"
-        stable = []
-        for j in np.flatnonzero(eq.unique[i]):
-            stable.append(
-                dict(
-                    outcome=COMPLETE_OUTCOMES[int(eq.outcome[i, j])],
-                    active_set=contact_mode(eq.active[i, j], eq.ends[i, j]),
-                    position=eq.position[i, j].tolist(),
-                    theta=eq.theta[i, j].tolist(),
-                    potential=float(eq.potential[i, j]),
-                    selected=bool(j == 0 and held),
-                )
-            )
-        out.append(
-            dict(
-                outcome=outcome,
-                position=a.position[i].tolist() if held else None,
-                theta=a.theta[i].tolist() if held else None,
-                holding_force=None,
-                fingers_collide=bool(a.fingers_collide[i]),
-                converged=bool(a.converged[i]),
-                contact_mode=contact_mode(a.active[i], a.ends[i]) if held else None,
-                stable_equilibria=stable,
-            )
-        )
-    return out
-
-
-def _tree_numpy(tree):
-    import jax
-
-    return jax.tree_util.tree_map(np.asarray, tree)
 
 
 def _errors(model_pos, model_th, sim):
@@ -708,12 +618,15 @@ def run_validation(
     """Sample ``n`` cases (or take ``cases``), analyse them with ``model`` ("study" or "complete"), simulate them; the JSON report."""
     if cases is None:
         cases = sample_cases(n, seed)
+    from ._model import get_model
+
+    model = get_model(model)
     t0 = time.perf_counter()
-    models = model_results(cases, model)
+    results = model_results(cases, model)
     t_model = time.perf_counter() - t0
     records = []
-    for i, (case, model) in enumerate(zip(cases, models)):
-        records.append(compare_case(case, model, settings, tol))
+    for i, (case, result) in enumerate(zip(cases, results)):
+        records.append(compare_case(case, result, settings, tol))
         if progress is not None:
             progress(i, records[-1])
     n_agree = sum(r["agree"] for r in records)
@@ -724,7 +637,7 @@ def run_validation(
     held = [r for r in records if r["model_pose"] is not None]
     return dict(
         n=len(records),
-        model=model,
+        model=model.name,
         seed=seed,
         agreement=n_agree / len(records) if records else float("nan"),
         agreed=n_agree,
@@ -769,80 +682,3 @@ def format_report(report: dict) -> str:
 
 #: Most cases one ``validate`` run samples (each is a MuJoCo closing of about a second; the samples are drawn up front).
 MAX_CASES = 100000
-
-
-def _check_args(args):
-    """One error line naming the bad parameter, or None."""
-    if not isinstance(args.n, int) or not 1 <= args.n <= MAX_CASES:
-        return f"invalid --n: must be an integer in [1, {MAX_CASES}] (got {args.n!r})"
-    if not isinstance(args.seed, int) or args.seed < 0:
-        return f"invalid --seed: must be an integer >= 0 (got {args.seed!r})"
-    for name in ("tol_position", "tol_angle", "t_max"):
-        v = getattr(args, name)
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            return f"invalid --{name.replace('_', '-')}: must be a finite number > 0 (got {v!r})"
-    return None
-
-
-def handler(args) -> int:
-    """``gripdesign validate``: print the per-case table and agreement rate (or ``--json``); exit status."""
-    problem = _check_args(args)
-    if problem is not None:
-        print(f"gripdesign validate: error: {problem}", file=sys.stderr)
-        return 2
-    try:
-        import mujoco  # noqa: F401
-    except ImportError:
-        print(MISSING_MUJOCO, file=sys.stderr)
-        return 2
-    settings = SimSettings(t_max=float(args.t_max), closing=args.closing)
-    tol = Tolerances(position=float(args.tol_position), angle=float(args.tol_angle))
-    progress = None
-    if not args.json and not args.quiet:
-        progress = lambda i, r: print(f"  case {i + 1}/{args.n}: {r['model_outcome']} / {r['simulated_outcome']}", file=sys.stderr, flush=True)  # noqa: E731
-    report = run_validation(args.n, args.seed, settings, tol, progress=progress, model=getattr(args, "model", "study"))
-    if args.json:
-        print(json.dumps(_jsonable(report), allow_nan=False))
-    else:
-        print(format_report(report))
-    return 0
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        x = float(x)
-        return x if math.isfinite(x) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
-
-
-def add_validate_command(subparsers) -> argparse.ArgumentParser:
-    """Register ``validate`` on an argparse subparsers object; its ``func`` is :func:`handler`."""
-    p = subparsers.add_parser(
-        "validate",
-        help="check the model against a MuJoCo simulation of sampled designs",
-        description="Simulate sampled designs in MuJoCo (fingers closing from the open pose) and compare with the model.",
-    )
-    p.add_argument("--n", type=int, default=50, help="number of sampled cases (>= 1, default 50)")
-    p.add_argument("--seed", type=int, default=0, help="seed of numpy.random.default_rng (>= 0, default 0)")
-    p.add_argument("--json", action="store_true", help="print one JSON object: n, agreement, cases, ...")
-    p.add_argument("--tol-position", type=float, default=Tolerances.position, help="position tolerance, units of r1 (default 0.02)")
-    p.add_argument("--tol-angle", type=float, default=Tolerances.angle, help="joint angle tolerance, rad (default 0.01)")
-    p.add_argument("--t-max", type=float, default=SimSettings.t_max, help="simulated time limit of a closing (default 400)")
-    p.add_argument(
-        "--closing",
-        choices=("conform", "free"),
-        default=SimSettings.closing,
-        help="conform (default): the disc is held while the fingers close onto it, then let go; free: the disc is free from the start",
-    )
-    p.add_argument("--model", choices=("study", "complete"), default="study", help="study (default): the four-contact model; complete: MODEL.md section 9")
-    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
-    p.set_defaults(func=handler)
-    return p

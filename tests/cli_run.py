@@ -3,12 +3,11 @@
 import io
 from contextlib import redirect_stderr, redirect_stdout
 
-from gripdesign.cli import build_parser
+from gripdesign.cli import main
 
 
 def run(argv):
-    args = build_parser().parse_args(argv)
     out, err = io.StringIO(), io.StringIO()
     with redirect_stdout(out), redirect_stderr(err):
-        rc = args.func(args)
+        rc = main(argv)
     return rc, out.getvalue(), err.getvalue()

@@ -61,7 +61,7 @@ def test_reproduces_study_equilibria(batch):
             k = np.flatnonzero(eq.stable[i] & (np.max(np.abs(eq.q[i] - q_study), axis=1) < 1e-9))
             assert k.size, (CASES[i], outcome)
             k = k[0]
-            assert C.COMPLETE_OUTCOMES[int(eq.outcome[i, k])] == outcome
+            assert gd.COMPLETE_OUTCOMES[int(eq.outcome[i, k])] == outcome
             np.testing.assert_allclose(eq.link_forces[i, k], seq.contact_forces[i, j], rtol=1e-8, atol=1e-11)
             np.testing.assert_allclose(eq.palm_force[i, k], seq.palm_force[i, j], atol=1e-10)
             np.testing.assert_allclose(eq.stop_torques[i, k], seq.stop_torques[i, j], atol=1e-10)
@@ -69,7 +69,7 @@ def test_reproduces_study_equilibria(batch):
             # K_g: the reduced Hessian with the fingers following their link contacts is the
             # study's Hessian of V(p), for every outcome (palm and stops are supports in both)
             np.testing.assert_allclose(eq.stiffness[i, k], seq.stiffness[i, j], rtol=1e-7, atol=1e-9)
-            assert np.all(eq.ends[i, k] == C.INSIDE)
+            assert np.all(eq.ends[i, k] == gd.ContactEnd.INSIDE)
             compared.add(outcome)
     assert {"four_point", "five_point", "immobilized"} <= compared
 
@@ -133,7 +133,7 @@ def test_float32_option():
     a32 = C.analyze_complete(design, radius, dtype=jnp.float32)
     assert a32.position.dtype == jnp.float32
     np.testing.assert_array_equal(a32.outcome, a64.outcome)
-    assert [C.COMPLETE_OUTCOMES[int(o)] for o in a32.outcome] == ["four_point", "other_grasp"]
+    assert [gd.COMPLETE_OUTCOMES[int(o)] for o in a32.outcome] == ["four_point", "other_grasp"]
     np.testing.assert_allclose(a32.position, a64.position, atol=1e-4)
     np.testing.assert_allclose(a32.link_forces, a64.link_forces, atol=1e-4)
 
@@ -144,15 +144,15 @@ def test_closing_reaches_the_study_grasp(batch):
     a, s, _, _ = batch
     n = 0
     for i in range(len(CASES)):
-        if C.COMPLETE_OUTCOMES[int(a.outcome[i])] in gd.OUTCOMES[:4]:
-            assert gd.OUTCOMES[int(s.outcome[i])] == C.COMPLETE_OUTCOMES[int(a.outcome[i])]
+        if gd.COMPLETE_OUTCOMES[int(a.outcome[i])] in gd.OUTCOMES[:4]:
+            assert gd.OUTCOMES[int(s.outcome[i])] == gd.COMPLETE_OUTCOMES[int(a.outcome[i])]
             np.testing.assert_allclose(a.position[i], s.position[i], atol=1e-9)
             np.testing.assert_allclose(a.theta[i], s.theta[i], atol=1e-9)
             np.testing.assert_allclose(a.link_forces[i], s.contact_forces[i], rtol=1e-8, atol=1e-11)
             n += 1
     assert n >= 5
     # the calibration point (MODEL.md section 8) to the printed digits
-    assert C.COMPLETE_OUTCOMES[int(a.outcome[0])] == "four_point"
+    assert gd.COMPLETE_OUTCOMES[int(a.outcome[0])] == "four_point"
     np.testing.assert_allclose(a.theta[0], [0.39, 1.61, 0.39, 1.61], atol=5e-3)
     np.testing.assert_allclose(a.link_forces[0], [0.0412, 0.0914, 0.0412, 0.0914], atol=1e-4)
 
@@ -162,7 +162,7 @@ def test_liftoff_case_is_a_three_contact_grasp(batch):
     a, s, _, _ = batch
     i, r, b, rho, l1 = 1, 7.6, 8.0, 1.3, 12.0
     assert gd.OUTCOMES[int(s.outcome[i])] == "failed"  # the study's criterion
-    assert C.COMPLETE_OUTCOMES[int(a.outcome[i])] == "other_grasp" and a.converged[i]
+    assert gd.COMPLETE_OUTCOMES[int(a.outcome[i])] == "other_grasp" and a.converged[i]
     assert C.contact_mode(a.active[i], a.ends[i]) == "link2 + link4 + palm"
     assert a.stability_margin[i] > 1e-3
     f = a.link_forces[i]

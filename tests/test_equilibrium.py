@@ -139,7 +139,8 @@ def test_batch_equals_per_point_and_shapes():
 
 def test_jit_equals_eager():
     """The per-candidate pipeline (Newton polish + evaluation) eagerly and jitted, and the whole search."""
-    from gripdesign._equilibrium import LEFT_RIGHT, _newton, evaluate, residual
+    from gripdesign._equilibrium import _newton, evaluate, residual
+    from gripdesign.codes import ActiveSet
 
     opts = gd.SolverOptions()
     d = normalize(gd.Design(base=4.0, rho=1.6, **S1))
@@ -147,8 +148,8 @@ def test_jit_equals_eager():
     start = jnp.asarray([0.1, 7.3])
 
     def pipeline(p0):
-        p = _newton(lambda q: residual(q, d, r, LEFT_RIGHT), p0, 6)
-        return evaluate(p, d, r, LEFT_RIGHT, True, opts)
+        p = _newton(lambda q: residual(q, d, r, ActiveSet.LEFT_RIGHT), p0, 6)
+        return evaluate(p, d, r, ActiveSet.LEFT_RIGHT, True, opts)
 
     with jax.disable_jit():
         eager = pipeline(start)
@@ -166,7 +167,7 @@ def test_compacted_batch_equals_per_point_kernel():
     scattered back); the per-point kernel ``analyze_point`` under ``vmap`` polishes every slot.
     Both must give the same candidates, grasp and status for every case."""
     from gripdesign._analyze import broadcast_inputs, specialize
-    from gripdesign._equilibrium import CANDIDATE_EMPTY
+    from gripdesign.codes import CandidateStatus
 
     stop = lambda d, k: -np.inf if d._asdict()[k] is None else d._asdict()[k]  # noqa: E731
     designs = gd.Design(
@@ -187,7 +188,7 @@ def test_compacted_batch_equals_per_point_kernel():
     np.testing.assert_array_equal(ea.status, eb.status)
     np.testing.assert_array_equal(ea.stable, eb.stable)
     np.testing.assert_array_equal(ea.unique, eb.unique)
-    full = np.asarray(ea.status) != CANDIDATE_EMPTY
+    full = np.asarray(ea.status) != CandidateStatus.EMPTY
     assert full.any() and (~full).any()
     for name in ("position", "theta", "contact_forces", "Q_k", "potential", "stop_torques", "palm_force"):
         np.testing.assert_allclose(np.asarray(getattr(ea, name))[full], np.asarray(getattr(eb, name))[full], rtol=1e-9, atol=1e-12, err_msg=name)

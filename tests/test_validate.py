@@ -10,7 +10,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 from gripdesign import _validate as val  # noqa: E402
-from gripdesign.cli import build_parser  # noqa: E402
+from gripdesign.cli import build_parser, main  # noqa: E402
 
 # one case per kind; four cases share one compilation of the batched analysis
 CASES = [
@@ -93,6 +93,7 @@ def test_cli_json(capsys):
     assert args.func(args) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["n"] == 3 and 0 <= out["agreement"] <= 1 and len(out["cases"]) == 3
+    assert out["model"] == "study"  # the model's name (it once held the last case's record)
     case = out["cases"][0]
     for key in ("inputs", "model_outcome", "simulated_outcome", "position_error", "angle_error", "agree", "disagreement"):
         assert key in case
@@ -100,8 +101,7 @@ def test_cli_json(capsys):
 
 @pytest.mark.parametrize("argv,name", [(["--n", "0"], "--n"), (["--n", "-3"], "--n"), (["--seed", "-1"], "--seed"), (["--tol-position", "0"], "--tol-position")])
 def test_cli_bad_input(capsys, argv, name):
-    args = build_parser().parse_args(["validate", *argv])
-    assert args.func(args) == 2
+    assert main(["validate", *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and name in err[0]
 
@@ -115,6 +115,5 @@ def test_cli_without_mujoco(capsys, monkeypatch):
         return real_import(name, *a, **k)
 
     monkeypatch.setattr(builtins, "__import__", no_mujoco)
-    args = build_parser().parse_args(["validate", "--n", "2"])
-    assert args.func(args) == 2
-    assert capsys.readouterr().err.strip() == val.MISSING_MUJOCO
+    assert main(["validate", "--n", "2"]) == 2
+    assert capsys.readouterr().err.strip() == f"gripdesign: error: {val.MISSING_MUJOCO}"

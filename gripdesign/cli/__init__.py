@@ -1,0 +1,51 @@
+"""Command line: ``gripdesign analyze | sweep | reproduce | draw | optimize | validate | explore``.
+
+One module per command (each registers its parser and its ``run``); one error path for all of
+them, here: a ``ValueError`` (a bad input, raised before any work starts) prints one line
+``gripdesign: error: ...`` and exits 2; a :class:`gripdesign._parts.StorageError` (a part or the
+table could not be written, e.g. a full disk) prints one line and exits 1, the finished parts
+kept for a resume.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import analyze, explore, optimize, sweep, validate
+from ._args import check_out, design_from_args, finger_fields
+
+__all__ = ["build_parser", "main", "check_out", "design_from_args", "finger_fields"]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit status 2
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``gripdesign`` parser with every command's subparser."""
+    parser = _Parser(prog="gripdesign", description="Grasp analysis and design of underactuated two-fingered hands.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for command in (analyze, sweep, optimize, validate, explore):
+        command.register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Run one command; its exit status (0, 1 for a storage fault, 2 for bad input)."""
+    from .._parts import StorageError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as exc:
+        print(f"gripdesign: error: {exc}", file=sys.stderr)
+        return 2
+    except StorageError as exc:
+        print(f"gripdesign: error: {exc.strerror or exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

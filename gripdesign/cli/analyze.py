@@ -1,0 +1,55 @@
+"""``gripdesign analyze`` and ``gripdesign draw``: one design at one radius."""
+
+from __future__ import annotations
+
+from ._args import add_design_args, check_out, design_from_args, model_choices
+
+
+def register(sub) -> None:
+    p = sub.add_parser("analyze", help="grasp outcome of one design and object radius")
+    add_design_args(p)
+    p.add_argument("--reject-collisions", action="store_true", help="treat positions where the fingers overlap as invalid")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--model", choices=model_choices(), default="study", help="study (default): four-contact model; complete: MODEL.md section 9")
+    p.add_argument("--start", type=float, nargs=2, metavar=("X", "Y"), help="--model complete: disc start of the closing process (default: x = 0 above the palm)")
+    p.set_defaults(func=run_analyze)
+    d = sub.add_parser("draw", help="draw one equilibrium to scale (PNG)")
+    add_design_args(d)
+    d.add_argument("--out", required=True, help="output .png file")
+    d.set_defaults(func=run_draw)
+
+
+def run_analyze(args) -> int:
+    from .._design import validate
+    from .._model import get_model
+    from .._units import render
+
+    design = design_from_args(args)
+    validate(design, args.radius)
+    model = get_model(args.model).rejecting_collisions(args.reject_collisions)
+    start = None if args.start is None else tuple(args.start)
+    result = model.analyze(design, args.radius, start=start)
+    print(render(args, model.to_dict(result), model.format_table(result), design, args.radius, args.units))
+    return 0
+
+
+#: Longest length ``draw`` accepts (units of r1): a figure that spans 1e300 r1 cannot hold a 12 r1 link.
+DRAW_MAX_LENGTH = 1e6
+
+
+def run_draw(args) -> int:
+    from .._design import validate
+    from .._plots import draw_figure
+
+    if not str(args.out).lower().endswith(".png"):
+        raise ValueError(f"invalid --out: must end in .png (got {args.out!r})")
+    check_out(args.out)
+    design = design_from_args(args)
+    validate(design, args.radius)
+    for name in ("radius", "base", "l1", "l2", "thickness", "l1_right", "l2_right"):
+        v = args.radius if name == "radius" else getattr(design, name)
+        if v is not None and float(v) > DRAW_MAX_LENGTH:  # beyond it matplotlib's transforms turn singular
+            raise ValueError(f"invalid {name}: a drawing to scale needs every length <= {DRAW_MAX_LENGTH:g} (units of r1) (got {float(v):g})")
+    draw_figure(design, args.radius, args.out)
+    print(f"drawing -> {args.out}")
+    return 0
