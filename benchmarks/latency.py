@@ -3,7 +3,10 @@
 For every command: ``no cache`` (``GRIPDESIGN_CACHE=0``: what every call cost before the
 persistent cache), ``cold`` (a fresh, empty ``GRIPDESIGN_CACHE_DIR``), ``warm`` (the same
 command again on that folder; the fastest of ``--repeat`` runs) and ``warm, other design``
-(another design/radius on the same folder: it must not recompile).  The two baselines,
+(another design/radius on the same folder: it must not recompile), all with the warm answer
+server off (``GRIPDESIGN_SERVER=0``: every call in its own process).  Then ``served``: the same
+command answered by the warm server (``gripdesign/cli/_server.py``), after one call has started it
+on the warm folder (fastest of ``--repeat``), and ``served, other design``.  The two baselines,
 ``python -c "import jax; ..."`` and ``python -c "import gripdesign"``, are timed the same way.
 
     python benchmarks/latency.py [--quick] [--commands analyze,draw] [--repeat 2] [--json PATH]
@@ -54,11 +57,17 @@ COMMANDS = {
                  GD + ["optimize", "--objective", "max-radius", "--vary", "base,rho", "--starts", "16", "--steps", "5", "--seed", "1"]),
 }
 SLOW = ("analyze-complete", "optimize")
+#: Commands the warm answer server answers (gripdesign/cli/_server.py SERVED).
+SERVED = ("analyze", "draw", "optimize")
 BASELINES = ("import-jax", "import-gripdesign")
 
 
-def _env(cache_dir: str | None) -> dict:
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION_CACHE", "JAX_PERSISTENT_CACHE", "GRIPDESIGN_CACHE"))}
+def _env(cache_dir: str | None, server: str | None = None) -> dict:
+    """The environment of one timed process; ``server``: a private TMPDIR whose answer server it may use."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION_CACHE", "JAX_PERSISTENT_CACHE", "GRIPDESIGN_CACHE", "GRIPDESIGN_SERVER"))}
+    env["GRIPDESIGN_SERVER"] = "0" if server is None else "1"
+    if server is not None:
+        env["TMPDIR"], env["GRIPDESIGN_SERVER_IDLE"] = server, "600"
     if cache_dir is None:
         env["GRIPDESIGN_CACHE"] = "0"
     else:
@@ -66,9 +75,9 @@ def _env(cache_dir: str | None) -> dict:
     return env
 
 
-def _time(argv, cache_dir) -> dict:
+def _time(argv, cache_dir, server=None) -> dict:
     t = time.perf_counter()
-    proc = subprocess.run(argv, capture_output=True, text=True, env=_env(cache_dir), cwd=tempfile.gettempdir())
+    proc = subprocess.run(argv, capture_output=True, text=True, env=_env(cache_dir, server), cwd=tempfile.gettempdir())
     wall = time.perf_counter() - t
     row = {"seconds": round(wall, 3), "rc": proc.returncode}
     if proc.returncode:
@@ -103,9 +112,40 @@ def measure(name: str, repeat: int) -> dict:
             res["warm_other"] = _time(other, root)
             res["new_entries_other"] = _entries(root) - before
         res["cache_bytes"] = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(root) for f in fs)
+        if argv[:3] == GD and argv[3] in SERVED:
+            _served(res, argv, other, root, repeat, name)
         return res
     finally:
         shutil.rmtree(root, ignore_errors=True)
+
+
+def _control(what: str, cache_dir: str, server: str):
+    code = "import json; from gripdesign.cli import _server; print(json.dumps(_server.control(%r)))" % what
+    r = subprocess.run([PY, "-c", code], capture_output=True, text=True, env=_env(cache_dir, server))
+    return json.loads(r.stdout.strip().splitlines()[-1]) if r.returncode == 0 and r.stdout.strip() else None
+
+
+def _served(res: dict, argv, other, root: str, repeat: int, name: str) -> None:
+    """``served`` / ``served_other``: the command answered by a warm server on the warm folder ``root``."""
+    server = tempfile.mkdtemp(prefix="gripdesign-latency-server-")
+    try:
+        print(f"{name}: starting a server", file=sys.stderr, flush=True)
+        res["starts_server"] = _time(argv, root, server)
+        t0 = time.perf_counter()
+        while _control("stats", root, server) is None and time.perf_counter() - t0 < 300:
+            time.sleep(0.5)
+        res["server_ready_s"] = round(time.perf_counter() - t0, 1)
+        runs = []
+        for i in range(repeat):
+            print(f"{name}: served {i + 1}/{repeat}", file=sys.stderr, flush=True)
+            runs.append(_time(argv, root, server))
+        res["served_runs"] = [r["seconds"] for r in runs]
+        res["served"] = min(runs, key=lambda w: (w["rc"] != 0, w["seconds"]))
+        if other is not None:
+            res["served_other"] = _time(other, root, server)
+        res["server_stats"] = _control("stop", root, server)
+    finally:
+        shutil.rmtree(server, ignore_errors=True)
 
 
 def _cell(res, key):
@@ -118,8 +158,8 @@ def _cell(res, key):
 def table(results: dict) -> str:
     base = results.get("import-gripdesign", {}).get("warm", {}).get("seconds")
     lines = [
-        "| command | no cache [s] | cold [s] | warm [s] | warm, other design [s] | warm - import gripdesign [s] |",
-        "|---|---:|---:|---:|---:|---:|",
+        "| command | no cache [s] | cold [s] | warm, own process [s] | warm, other design [s] | warm - import [s] | served [s] | served, other design [s] | served - import [s] |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for name, res in results.items():
         extra = "-"
@@ -128,7 +168,11 @@ def table(results: dict) -> str:
         other = _cell(res, "warm_other")
         if res.get("new_entries_other"):
             other += f" ({res['new_entries_other']} new entries)"
-        lines.append(f"| `{res['command']}` | {_cell(res, 'no_cache')} | {_cell(res, 'cold')} | {_cell(res, 'warm')} | {other} | {extra} |")
+        served = "-"
+        if base is not None and res.get("served", {}).get("rc") == 0:
+            served = f"{res['served']['seconds'] - base:+.2f}"
+        lines.append(f"| `{res['command']}` | {_cell(res, 'no_cache')} | {_cell(res, 'cold')} | {_cell(res, 'warm')} | {other} | {extra} "
+                     f"| {_cell(res, 'served')} | {_cell(res, 'served_other')} | {served} |")
     return "\n".join(lines)
 
 

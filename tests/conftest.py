@@ -25,6 +25,10 @@ os.environ.setdefault("GRIPDESIGN_CACHE_DIR", str(Path(__file__).resolve().paren
 if os.environ.get("GRIPDESIGN_TEST_OPT", "0") != "1" and "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
 
+# No warm answer server (gripdesign/cli/_server.py) for the suite's CLI subprocesses: each would
+# start one in the background. tests/test_server.py switches it on for its own processes.
+os.environ.setdefault("GRIPDESIGN_SERVER", "0")
+
 import jax
 
 jax.config.update("jax_enable_x64", True)

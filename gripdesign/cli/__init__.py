@@ -15,7 +15,7 @@ import sys
 from . import analyze, explore, optimize, sweep, validate
 from ._args import check_out, design_from_args, finger_fields
 
-__all__ = ["build_parser", "main", "check_out", "design_from_args", "finger_fields"]
+__all__ = ["build_parser", "main", "run_command", "check_out", "design_from_args", "finger_fields"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -33,7 +33,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """Run one command; its exit status (0, 1 for a storage fault, 2 for bad input)."""
+    """The ``gripdesign`` command: its exit status (0, 1 for a storage fault, 2 for bad input).
+
+    Run from the command line (``argv`` None), ``analyze``, ``draw`` and ``optimize`` are answered
+    by a warm server when one is running, and start one otherwise (:mod:`gripdesign.cli._server`;
+    ``GRIPDESIGN_SERVER=0``: never). With an explicit ``argv`` the command always runs here.
+    """
+    if argv is not None:
+        return run_command(argv)
+    from . import _server
+
+    argv = sys.argv[1:]
+    rc = _server.try_serve(argv)
+    if rc is None:
+        rc = run_command(argv)
+        _server.start_in_background(argv)
+    return rc
+
+
+def run_command(argv) -> int:
+    """Parse ``argv`` and run the command in this process (the one error path of every command)."""
     from .._parts import StorageError
 
     args = build_parser().parse_args(argv)

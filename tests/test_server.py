@@ -1,0 +1,78 @@
+"""The warm answer server of the command line (gripdesign/cli/_server.py, issue #19).
+
+Real processes, as a user runs them: the first ``gripdesign analyze`` answers itself and starts a
+server; the next ones are answered by it, byte for byte as a process of their own would answer
+(stdout, stderr and exit status), in the caller's working directory; bad input still gives exit 2
+and one line; ``GRIPDESIGN_SERVER=0`` neither uses nor starts one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+pytestmark = pytest.mark.slow
+
+
+def _env(tmp_path, on=True):
+    env = dict(os.environ, TMPDIR=str(tmp_path), GRIPDESIGN_SERVER="1" if on else "0", GRIPDESIGN_SERVER_IDLE="120")
+    return env
+
+
+def _cli(args, env, cwd):
+    return subprocess.run([sys.executable, "-m", "gripdesign", *args], env=env, cwd=cwd, capture_output=True, text=True, timeout=600)
+
+
+def _control(what, env):
+    code = f"from gripdesign.cli import _server; import json; print(json.dumps(_server.control({what!r})))"
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def _wait_for_server(env, timeout=300):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        stats = _control("stats", env)
+        if stats is not None:
+            return stats
+        time.sleep(1.0)
+    raise AssertionError("no server came up")
+
+
+def test_second_call_is_answered_by_the_server_exactly_as_by_itself(tmp_path):
+    env = _env(tmp_path)
+    args = ["analyze", "--radius", "8.2", "--base", "6", "--rho", "1", "--json"]
+    try:
+        first = _cli(args, env, tmp_path)  # answers itself, then starts the server
+        assert first.returncode == 0, first.stderr
+        assert _wait_for_server(env)["served"] == 0
+        served = _cli(args, env, tmp_path)
+        assert _control("stats", env)["served"] == 1
+        assert (served.returncode, served.stdout, served.stderr) == (first.returncode, first.stdout, first.stderr)
+        local = _cli(args, _env(tmp_path, on=False), tmp_path)
+        assert json.loads(served.stdout) == json.loads(local.stdout)
+        # bad input: exit 2, one line naming the parameter, through the server too
+        bad = _cli(["analyze", "--radius", "-1", "--base", "6", "--rho", "1"], env, tmp_path)
+        assert bad.returncode == 2 and bad.stdout == "" and len(bad.stderr.strip().splitlines()) == 1 and "radius" in bad.stderr
+        usage = _cli(["analyze", "--radius", "8"], env, tmp_path)  # argparse's own error (no --base)
+        assert usage.returncode == 2 and "error" in usage.stderr
+        # a relative output path is the caller's: the drawing lands in the caller's folder
+        (tmp_path / "here").mkdir()
+        drawn = _cli(["draw", "--radius", "8", "--base", "6", "--rho", "1", "--out", "g.png"], env, tmp_path / "here")
+        assert drawn.returncode == 0 and (tmp_path / "here" / "g.png").stat().st_size > 1000
+        assert _control("stats", env)["served"] == 4
+    finally:
+        _control("stop", env)
+
+
+def test_switched_off_no_server_is_started(tmp_path):
+    env = _env(tmp_path, on=False)
+    r = _cli(["analyze", "--radius", "8", "--base", "6", "--rho", "1", "--json"], env, tmp_path)
+    assert r.returncode == 0
+    time.sleep(2.0)
+    assert not list(tmp_path.glob("gripdesign-*/server-*.sock"))
