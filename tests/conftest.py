@@ -34,3 +34,44 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import gripdesign  # noqa: E402,F401  (turns the cache on before any test compiles)
+
+
+# --- the two workers' balance ------------------------------------------------------------------
+# With ``--dist loadfile`` (README, .ci/run) xdist hands out whole files, by default the files with
+# the most *tests* first (its ``--loadscope-reorder``): test_fuzz.py's 478 fast tests went first
+# and the compile-heavy files came in alphabetical order, so one worker could be left with a heavy
+# file at the end while the other sat idle. Instead the files go out heaviest first (CPU seconds of
+# a cold-cache run, benchmarks/README.md "Test suite"), which is longest-processing-time-first
+# list scheduling over the two workers; files not named here follow in collection order. Only the
+# order changes: every test still runs, in its file's own order.
+HEAVY_FIRST = (
+    "test_optimize.py",
+    "test_profile.py",
+    "test_complete.py",
+    "test_properties.py",
+    "test_readme.py",
+    "test_beyond.py",
+    "test_equilibrium.py",
+    "test_kernels.py",
+    "test_gradients.py",
+    "test_cache.py",
+    "test_sweep.py",
+    "test_asymmetric.py",
+    "test_cli.py",
+    "test_reproduce.py",
+    "test_explorer.py",
+    "test_fuzz.py",
+    "test_storage.py",
+    "test_distributed.py",
+)
+
+
+def pytest_configure(config):
+    # the controller schedules in the workers' collection order (below), not by test count
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: i for i, name in enumerate(HEAVY_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file's tests keep their order

@@ -37,7 +37,10 @@ def test_rows_equal_per_point_analyze(table):
 
 
 def test_chunked_equals_unchunked(table):
-    whole = sweep(**GRID, chunk_size=64)  # one chunk
+    # one chunk: 42 points in the 128-lane bucket, a batch size that analyze compiles anyway (a
+    # chunk size of its own, such as 64, cost a compile of the stop-search kernel for this test alone)
+    whole = sweep(**GRID, chunk_size=128)
+    assert len(whole) == N
     pd.testing.assert_frame_equal(table, whole)
 
 
