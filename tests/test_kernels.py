@@ -46,13 +46,20 @@ def test_tangency_and_contact_lengths(design):
         np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, rtol=1e-14)
 
 
+# Jitted once for every design, point and FD step (the design and radius are traced arguments): op by
+# op, K_g (a Hessian) cost ~0.5 s of CPU a call here; jit == eager is test_jit_matches_eager_and_vmap_shapes.
+_STIFFNESS = jax.jit(gd.stiffness)
+_NET_FORCE = jax.jit(gd.net_force)
+_GRAD_POTENTIAL = jax.jit(jax.grad(gd.potential))
+
+
 @pytest.mark.parametrize("design", DESIGNS)
 def test_force_is_minus_gradient_of_potential(design):
     radius = 6.5
     d, pts = _valid_points(design, radius, 8, 1)
     for p in pts:
-        f = gd.net_force(jnp.asarray(p), d, radius)
-        grad_v = jax.grad(gd.potential)(jnp.asarray(p), d, radius)
+        f = _NET_FORCE(jnp.asarray(p), d, radius)
+        grad_v = _GRAD_POTENTIAL(jnp.asarray(p), d, radius)
         np.testing.assert_allclose(f, -grad_v, rtol=1e-10, atol=1e-12)
 
 
@@ -62,22 +69,25 @@ def test_stiffness_symmetric_and_matches_finite_differences(design):
     d, pts = _valid_points(design, radius, 4, 2)
     h = 1e-5
     for p in pts:
-        k = np.asarray(gd.stiffness(jnp.asarray(p), d, radius))
+        k = np.asarray(_STIFFNESS(jnp.asarray(p), d, radius))
         np.testing.assert_allclose(k, k.T, rtol=1e-10, atol=1e-12)
         fd = np.empty((2, 2))
         for j in range(2):
             e = np.zeros(2)
             e[j] = h
-            fd[:, j] = -(np.asarray(gd.net_force(jnp.asarray(p + e), d, radius)) - np.asarray(gd.net_force(jnp.asarray(p - e), d, radius))) / (2 * h)
+            fd[:, j] = -(np.asarray(_NET_FORCE(jnp.asarray(p + e), d, radius)) - np.asarray(_NET_FORCE(jnp.asarray(p - e), d, radius))) / (2 * h)
         np.testing.assert_allclose(k, fd, rtol=1e-5, atol=1e-7)
 
 
 def test_check_grads_closed_form_kernels():
+    # the kernels jitted: one program per derivative, shared by both points (op by op, check_grads'
+    # first- and second-order jvp/vjp evaluations cost 19-23 s of CPU, jitted ~16 s)
     d, pts = _valid_points(DESIGNS[3], 7.0, 2, 3)
+    force, pot = _NET_FORCE, jax.jit(gd.potential)
     for p in pts:
-        check_grads(lambda q: gd.net_force(q, d, 7.0), (jnp.asarray(p),), order=2, modes=("fwd", "rev"))
-        check_grads(lambda q: gd.potential(q, d, 7.0), (jnp.asarray(p),), order=2, modes=("fwd", "rev"))
-        check_grads(lambda b, r: gd.net_force(jnp.asarray(p), d._replace(base=b, rho=r), 7.0), (d.base, d.rho), order=1)
+        check_grads(lambda q: force(q, d, 7.0), (jnp.asarray(p),), order=2, modes=("fwd", "rev"))
+        check_grads(lambda q: pot(q, d, 7.0), (jnp.asarray(p),), order=2, modes=("fwd", "rev"))
+        check_grads(lambda b, r: force(jnp.asarray(p), d._replace(base=b, rho=r), 7.0), (d.base, d.rho), order=1)
 
 
 def test_gradient_finite_at_singular_geometry():
