@@ -9,6 +9,8 @@
   rho_slope and both stops drawn),
 - every field of :func:`gripdesign.analyze_complete` on 300 random points (half with stops),
 - the JSON of ``gripdesign analyze --json`` on 20 designs (10 study, 10 complete model),
+- gradients through the implicit differentiation: d Q_k / d (b_r, rho, O_r) of the study model
+  at 6 points (two of them on stops) and of the complete model at 3 points (forward mode),
 - every column (names, order, dtype, values) of two sweep tables: the study model on
   O_r 4:12:0.5 x b_r 2:14:3 x rho 0.5:2:0.5 x stop pairs {none, (0.4, 0.35)}, and the complete
   model on O_r 5:11:2 x b_r 4:10:3 x rho 0.75:1.5:0.75.
@@ -56,6 +58,32 @@ def _sweep_leaves(prefix: str, df) -> dict:
     for c in df.columns:
         v = df[c].to_numpy()
         out[f"{prefix}.{c}"] = v.astype(str) if v.dtype == object or str(df[c].dtype) == "category" else v
+    return out
+
+
+def _gradients(gd) -> dict:
+    import jax
+    import jax.numpy as jnp
+    from gripdesign import _complete
+    from gripdesign._design import normalize
+
+    def study(b, rho, r, sl, sr):
+        return gd.analyze_point(gd.Design(base=b, rho=rho, stop_left=sl, stop_right=sr), r).Q_k
+
+    def complete(b, rho, r):
+        d = normalize(gd.Design(base=b, rho=rho))
+        sg = jax.lax.stop_gradient
+        start = _complete.default_start(jax.tree_util.tree_map(sg, d), sg(r))
+        return gd.analyze_complete_point(d, r, start).Q_k
+
+    pts = [(6.0, 1.0, 8.0), (4.0, 1.6, 7.0), (9.0, 0.8, 6.0), (3.0, 1.2, 5.0), (4.0, 1.6, 7.0), (6.0, 1.4, 7.0)]
+    stops = [(gd.NO_STOP,) * 2] * 4 + [(0.40, 0.35), (0.60, 0.55)]
+    g = jax.jit(jax.vmap(jax.grad(study, argnums=(0, 1, 2))))
+    cols = [jnp.asarray(c) for c in zip(*[p + s for p, s in zip(pts, stops)])]
+    out = {"grad_study": np.stack([np.asarray(x) for x in g(*cols)], axis=1)}
+    gc = jax.jit(jax.vmap(jax.jacfwd(complete, argnums=(0, 1, 2))))
+    cp = [jnp.asarray(c) for c in zip(*[(6.0, 1.0, 8.0), (8.0, 1.3, 7.6), (4.0, 1.2, 6.0)])]
+    out["grad_complete"] = np.stack([np.asarray(x) for x in gc(*cp)], axis=1)
     return out
 
 
@@ -119,6 +147,7 @@ def dump(path: str) -> None:
     print("complete: 300 points", file=sys.stderr)
     out.update(_sweep_leaves("sweep_study", gd.sweep("4:12:0.5", "2:14:3", "0.5:2:0.5", stop_left=[gd.NO_STOP, 0.4], stop_right=[gd.NO_STOP, 0.35], progress=False)))
     out.update(_sweep_leaves("sweep_complete", gd.sweep("5:11:2", "4:10:3", "0.75:1.5:0.75", model="complete", progress=False)))
+    out.update(_gradients(gd))
     cli = [dict(argv=argv, **_cli_json(argv)) for argv in _cli_cases()]
     np.savez_compressed(path, __cli__=np.array(json.dumps(cli)), **out)
     print(f"{len(out)} arrays, {len(cli)} CLI objects -> {path}", file=sys.stderr)

@@ -79,7 +79,7 @@ from ._design import Design, has_stop, normalize, safe_stop, validate
 from ._equilibrium import Equilibria, SolverOptions, tolerances, equilibria, slot_count
 from .codes import ACTIVE_CONSTRAINTS, CandidateStatus, ClosingStatus, ContactEnd, Outcome, Status
 from ._geometry import segment_distance
-from ._linalg import det2, safe_norm
+from ._numerics import det2, implicit_root, safe_norm, solve_dense
 from ._statics import potential_of_angles
 
 try:  # per-finger parameters (issue 8) where the design has them
@@ -380,23 +380,6 @@ def _active_set_solve(q, lam, active, design, radius, options):
     return jax.lax.fori_loop(0, options.active_set_rounds + 1, round_, (z, active))
 
 
-@functools.partial(jax.custom_jvp, nondiff_argnums=(5,))
-def _implicit_kkt(z, active, design, radius, ok, options):
-    return z
-
-
-@_implicit_kkt.defjvp
-def _implicit_kkt_jvp(options, primals, tangents):
-    # dz/dxi = -(dr/dz)^{-1} dr/dxi at the solved KKT point: one linear solve, no unrolled Newton
-    z, active, design, radius, ok = primals
-    _, _, d_design, d_radius, _ = tangents
-    fun = lambda w, d, r: _kkt_system(w, active, d, r, options)  # noqa: E731
-    jac = jax.jacfwd(fun)(z, design, radius)
-    _, r_dot = jax.jvp(lambda d, r: fun(z, d, r), (design, radius), (d_design, d_radius))
-    dz = jnp.linalg.solve(jac, -r_dot)
-    return z, jnp.where(ok & jnp.all(jnp.isfinite(dz)), dz, 0.0)
-
-
 # ----------------------------------------------------------------------------- evaluation
 
 
@@ -548,7 +531,8 @@ def _evaluate(z, active, present_slot, design, radius, options):
     scale = 1.0 + radius + design.l1 + design.l2
     converged = present_slot & jnp.isfinite(res) & (res < 10 * residual_tol * scale)
     z = jnp.where(converged, z, jax.lax.stop_gradient(jnp.where(jnp.isfinite(z), z, 0.0)))
-    z = _implicit_kkt(z, active, design, radius, converged, options)
+    # dz/dxi = -(dr/dz)^{-1} dr/dxi at the solved KKT point: one linear solve, no unrolled Newton
+    z = implicit_root(functools.partial(_kkt_system, options=options), solve_dense, z, converged, active, design, radius)
     q, lam = z[:6], jnp.where(active, z[6:], 0.0)
     g, present = constraints(q, design, radius, options)
     inactive_ok = jnp.all(jnp.where(present & ~active, g >= -feas_tol, True))

@@ -38,7 +38,7 @@ import numpy as np
 
 from ._design import Design, finger, has_stop, safe_stop
 from ._geometry import HandGeometry, distal_link, dot, finger_domain, left_finger, mirror, contacts_on_links, fingers_collide, hand_geometry
-from ._linalg import det2, perp, safe_norm, solve2
+from ._numerics import det2, implicit_root, perp, safe_norm, solve2
 from ._statics import finger_forces, potential_of_angles, resultant, tendon_forces
 from .codes import ACTIVE_CONSTRAINTS, FIRST_ACTIVE, N_ACTIVE, OUTCOME_OF_SET, SECOND_ACTIVE, ActiveSet, CandidateStatus
 
@@ -442,23 +442,9 @@ def seeds(design: Design, radius, options: SolverOptions):
     return jnp.concatenate(positions), jnp.asarray(np.concatenate(codes), dtype=jnp.int32), jnp.concatenate(present)
 
 
-@jax.custom_jvp
-def _implicit_position(position, design, radius, active_set, ok):
-    return position
-
-
-@_implicit_position.defjvp
-def _implicit_position_jvp(primals, tangents):
-    position, design, radius, active_set, ok = primals
-    _, d_design, d_radius, _, _ = tangents
-
-    def fun(p, d, r):
-        return residual(p, d, r, active_set)[0]
-
-    jac = jax.jacfwd(fun)(position, design, radius)
-    _, r_dot = jax.jvp(lambda d, r: fun(position, d, r), (design, radius), (d_design, d_radius))
-    dp, solvable = solve2(jac, -r_dot)
-    return position, jnp.where(ok & solvable, dp, 0.0)
+def _position_residual(position, design, radius, active_set):
+    """r_A(p): the residual whose root :func:`evaluate` differentiates implicitly (:func:`implicit_root`)."""
+    return residual(position, design, radius, active_set)[0]
 
 
 class Equilibria(NamedTuple):
@@ -602,7 +588,7 @@ def _stability_margin(k_g, hess_th, m: _Multipliers):
 
 
 def evaluate(position, design: Design, radius, active_set, present, options: SolverOptions):
-    """All properties of one polished candidate (differentiable through ``_implicit_position``)."""
+    """All properties of one polished candidate (the position differentiated implicitly: :func:`implicit_root`)."""
     dtype = radius.dtype
     _, feas_tol = tolerances(dtype)
     converged, res = _converged(position, design, radius, active_set, present)
@@ -611,7 +597,7 @@ def evaluate(position, design: Design, radius, active_set, present, options: Sol
     # so that nothing below produces NaN values or NaN gradients
     far = jnp.stack([jnp.zeros_like(radius), 2 * (radius + design.thickness) + design.l1 + design.l2 + design.base])
     p = jnp.where(converged, position, jax.lax.stop_gradient(far))
-    p = _implicit_position(p, design, radius, active_set, converged)
+    p = implicit_root(_position_residual, solve2, p, converged, design, radius, active_set)
     geom, jac_th, hess_th, k_g, f_tendon = _statics_at(p, design, radius)
     th, c = geom.theta, geom.contact_length
     m = _multipliers(f_tendon @ geom.normal, jac_th, active_set, dtype)

@@ -133,7 +133,7 @@ def start_in_background(argv: list) -> None:
     import subprocess
 
     try:
-        subprocess.Popen([sys.executable, "-m", "gripdesign.cli._server", str(path)], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+        subprocess.Popen([sys.executable, "-m", "gripdesign.cli._server", str(path), json.dumps(argv)], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                          stderr=subprocess.DEVNULL, cwd="/", start_new_session=True, close_fds=True)
     except OSError:
         pass  # no server: every call keeps running in its own process
@@ -239,22 +239,32 @@ def _answer(conn) -> None:
             pass
 
 
-def _warm() -> None:
-    """Load the kernels of a first ``analyze`` (the single-point bucket, with and without stops)."""
+def _warm(first: list) -> None:
+    """Load the kernels of a first ``analyze`` (the single-point bucket, with and without stops), and
+    those of ``first``, the call that started this server, when it is an ``analyze`` (e.g. of the
+    complete model); ``draw`` also needs matplotlib. Nothing is written anywhere."""
     import contextlib
     import io
 
     from . import run_command
 
+    calls = [["analyze", "--radius", "8", "--base", "6", "--rho", "1", "--json", *extra] for extra in ([], ["--stops", "0.4", "0.35"])]
+    if first[:1] == ["analyze"]:
+        calls.append(first)
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-        for extra in ([], ["--stops", "0.4", "0.35"]):
+        for argv in calls:
             try:
-                run_command(["analyze", "--radius", "8", "--base", "6", "--rho", "1", "--json", *extra])
-            except Exception:  # noqa: BLE001 - warming is best effort
+                run_command(argv)
+            except BaseException:  # noqa: BLE001 - warming is best effort (a relative --design path, ...)
                 pass
+        if first[:1] == ["draw"]:
+            import matplotlib
+
+            matplotlib.use("Agg")
+            import matplotlib.pyplot  # noqa: F401
 
 
-def serve(path: Path, idle_s: float) -> None:
+def serve(path: Path, idle_s: float, first: list = ()) -> None:
     """Listen on ``path`` until ``idle_s`` seconds pass without a request (one server per path)."""
     import fcntl
 
@@ -266,7 +276,7 @@ def serve(path: Path, idle_s: float) -> None:
     except OSError:
         return  # another server holds this name
     try:
-        _warm()  # before listening: a call meanwhile answers itself rather than wait for the warm-up
+        _warm(list(first))  # before listening: a call meanwhile answers itself rather than wait for the warm-up
         path.unlink(missing_ok=True)  # a stale socket of a server that died
         sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         old = os.umask(0o177)
@@ -293,5 +303,5 @@ def serve(path: Path, idle_s: float) -> None:
         lock.close()
 
 
-if __name__ == "__main__":  # python -m gripdesign.cli._server SOCKET
-    serve(Path(sys.argv[1]), float(os.environ.get("GRIPDESIGN_SERVER_IDLE", "900")))
+if __name__ == "__main__":  # python -m gripdesign.cli._server SOCKET [ARGV-JSON of the call that started it]
+    serve(Path(sys.argv[1]), float(os.environ.get("GRIPDESIGN_SERVER_IDLE", "900")), json.loads(sys.argv[2]) if len(sys.argv) > 2 else [])
