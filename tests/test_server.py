@@ -76,3 +76,20 @@ def test_switched_off_no_server_is_started(tmp_path):
     assert r.returncode == 0
     time.sleep(2.0)
     assert not list(tmp_path.glob("gripdesign-*/server-*.sock"))
+
+
+def test_two_first_calls_at_once_start_one_server_and_agree(tmp_path):
+    env = _env(tmp_path)
+    args = [sys.executable, "-m", "gripdesign", "analyze", "--radius", "7.5", "--base", "5", "--rho", "1.2", "--json"]
+    try:
+        procs = [subprocess.Popen(args, env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+        outs = [p.communicate(timeout=600) for p in procs]
+        assert [p.returncode for p in procs] == [0, 0], [o[1] for o in outs]
+        assert json.loads(outs[0][0]) == json.loads(outs[1][0])
+        stats = _wait_for_server(env)
+        time.sleep(3.0)  # a second server would have given up on the lock by now
+        assert len(list(tmp_path.glob("gripdesign-*/server-*.sock"))) == 1
+        served = _cli(args[3:], env, tmp_path)
+        assert json.loads(served.stdout) == json.loads(outs[0][0]) and _control("stats", env)["served"] == stats["served"] + 1
+    finally:
+        _control("stop", env)
