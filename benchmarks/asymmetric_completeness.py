@@ -7,11 +7,15 @@ compared with every one that ``tests/brute.py:free_equilibria`` finds on a dense
 proximal contact lengths (c1, c3) (no code of the solver's search is used there).
 
     python benchmarks/asymmetric_completeness.py                 # 512 designs without stops, 512 with
-    python benchmarks/asymmetric_completeness.py --n 64 --quick  # a smoke run
+    python benchmarks/asymmetric_completeness.py --n 64          # a smoke run
     python benchmarks/asymmetric_completeness.py --json docs/figures/asymmetric_completeness.json
+    python benchmarks/asymmetric_completeness.py --grids 256 512 1024 --grid-designs 128 --convergence-only
 
 A brute-force equilibrium is *found* if the solver lists one within 1e-6 (1 + O_r) (max norm,
 units of r1); a solver equilibrium the brute force lacks is an *extra*. Target: 0 misses.
+``--grids`` also checks the brute force itself: the first ``--grid-designs`` designs of each
+setting are brute-forced at every resolution given, and the equilibria each finds are
+compared with those of the first (same match tolerance).
 """
 
 from __future__ import annotations
@@ -97,6 +101,32 @@ def run(n: int, seed: int, stops: bool, grid: int):
     return rows, dict(solver_s=t1 - t0, brute_s=t2 - t1)
 
 
+def grid_convergence(designs, radii, grids, chunk=32):
+    """The brute force at every resolution in ``grids`` on the same designs, compared with the first.
+
+    Returns per grid the total found, the time, and the equilibria it finds that the first lacks
+    (``only``) and that it lacks of the first's (``lacks``), each with its design index.
+    """
+    found, times = {}, {}
+    for g in grids:
+        t0 = time.perf_counter()
+        found[g] = [e for c in range(0, len(designs), chunk) for e in free_equilibria(designs[c : c + chunk], radii[c : c + chunk], n=g)]
+        times[g] = time.perf_counter() - t0
+
+    def unmatched(a, b):
+        out = []
+        for i, r in enumerate(radii):
+            other = np.array([e["position"] for e in b[i]]).reshape(-1, 2)
+            for e in a[i]:
+                if not (len(other) and np.min(np.max(np.abs(other - e["position"]), axis=1)) < MATCH_TOL * (1 + r)):
+                    out.append(dict(index=i, radius=float(r), position=e["position"], eig_min=e["eig_min"]))
+        return out
+
+    ref = found[grids[0]]
+    return {str(g): dict(total=sum(map(len, found[g])), brute_s=times[g], only=unmatched(found[g], ref), lacks=unmatched(ref, found[g]))
+            for g in grids}
+
+
 def summary(rows):
     total = sum(len(r["brute"]) for r in rows)
     missed = sum(len(r["missed"]) for r in rows)
@@ -123,13 +153,29 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--grid", type=int, default=256, help="brute-force samples per contact length")
     ap.add_argument("--setting", choices=("both", "no_stops", "stops"), default="both")
+    ap.add_argument("--grids", type=int, nargs="+", default=None, help="brute-force resolutions to compare with each other")
+    ap.add_argument("--grid-designs", type=int, default=128, help="designs per setting for --grids (the first of the set)")
+    ap.add_argument("--convergence-only", action="store_true", help="with --grids: skip the solver comparison")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     report = dict(n=args.n, seed=args.seed, grid=args.grid, match_tol=MATCH_TOL, settings={})
     for name, stops in (("no_stops", False), ("stops", True)):
         if args.setting not in ("both", name):
             continue
-        rows, times = run(args.n, args.seed + (1000 if stops else 0), stops, args.grid)
+        seed = args.seed + (1000 if stops else 0)
+        if args.grids:
+            designs, radii = random_designs(args.n, seed, stops)
+            m = min(args.grid_designs, args.n)
+            conv = grid_convergence(designs[:m], radii[:m], args.grids)
+            report.setdefault("grid_convergence", {})[name] = dict(designs=m, grids=conv)
+            for g, c in conv.items():
+                print(f"{name} grid {g}: {c['total']} equilibria on {m} designs ({c['brute_s']:.1f} s), "
+                      f"{len(c['only'])} not at grid {args.grids[0]}, {len(c['lacks'])} of grid {args.grids[0]} missing")
+                for e in c["only"] + c["lacks"]:
+                    print(f"  design {e['index']} O_r={e['radius']:.3f} p={np.round(e['position'], 6).tolist()} eig_min={e['eig_min']:.3g}")
+            if args.convergence_only:
+                continue
+        rows, times = run(args.n, seed, stops, args.grid)
         s = summary(rows)
         print(f"{name}: {s}  ({times['solver_s']:.1f} s solver, {times['brute_s']:.1f} s brute force)")
         for r in rows:

@@ -2,7 +2,7 @@ r"""Seeds for free (four-point) equilibria of hands whose fingers are not mirror
 
 A free equilibrium solves $F(p) = 0$ in the object centre $p = (x, y)$. With
 mirror-image fingers $F_x(0, y) = 0$ identically, so the free set is found by
-bracketing $F_y$ along the axis $x = 0$ (``_equilibrium._seeds``). With different
+bracketing $F_y$ along the axis $x = 0$ (``_equilibrium.seeds``). With different
 fingers (lengths, torque-ratio profiles or springs per finger) the curve
 $\Gamma = \{F_x = 0\}$ leaves the axis and so does the grasp.
 
@@ -16,9 +16,14 @@ $\Gamma$, or lands where a track that moved less already is, is restarted from a
 $F_x$ scan across the valid x-range at that height (uniform samples plus samples crowded at
 the edges of the two holes, where a proximal force has a pole); one with no root left goes
 on iterating. Along each track it brackets sign changes of $F_y$ (first those between heights
-the track followed continuously), refines each bracket by bisection in $s$ (re-solving $x$
-from both ends' $x$ at every step, the secant point last), takes 6 damped 2-D Newton steps on
-$F$, and returns the results as seeds; the caller polishes them in 2-D.
+the track followed continuously). Where a track reaches a branch that no track held one
+height lower (or loses one), the branch's end is refined by bisection in height: a branch can
+enter the domain between two heights through a hole edge, and $F_y$ can change sign between
+that entry and its first sample; the sign change between the refined end and the sample is a
+bracket too (after the continuous ones). It refines each bracket by bisection in $s$
+(re-solving $x$ from both ends' $x$ at every step, or from them moved round their nearer
+joint, the secant point last), takes 6 damped 2-D Newton steps on $F$, and returns the
+results as seeds; the caller polishes them in 2-D.
 
 Why this finds them: at a stable free equilibrium $K_g = -\partial F/\partial p$ is
 positive definite, so $\partial F_x/\partial x = -K_{xx} < 0$ there and $\Gamma$ is locally a
@@ -33,10 +38,13 @@ continuation or axis start, 3 Newton steps) missed 10 of 111 grasps on two devel
 of 512 designs; the misses and their causes: Newton steps too few where $\Gamma$ moves fast
 in $x$ next to a joint (no $F_y$ bracket with both ends on $\Gamma$), a second branch of
 $\Gamma$ that neither start reached, a root between a hole edge and the first x-sample, and
-a branch entering the domain between two heights.
+a branch entering the domain between two heights (near the axis, and through a hole edge with
+the $F_y$ sign change below the branch's first sample).
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -53,6 +61,8 @@ _TRACKS = 3
 _X_SAMPLES_PER_TRACK = 8
 #: Newton steps in x per start and height (3 left samples off Gamma where it moves fast in x).
 _NEWTON = 6
+#: Bisection steps in height per domain entry or exit of a branch of Gamma.
+_EDGE_ITERS = 24
 
 
 def _force(p, design, radius):
@@ -138,14 +148,9 @@ def _track_step(x_prev, on_prev, y, design, radius, x_range, x_max, iters: int):
     same track's previous one (a bracket in F_y needs that).
     """
     t = x_prev.shape[0]
-    tol = 10 * jnp.sqrt(jnp.finfo(y.dtype).eps)
     solve = jax.vmap(lambda x0: _solve_x(x0, y, design, radius, iters, x_max))
-
-    def on_curve(f, ok):
-        return ok & (jnp.abs(f[:, 0]) <= tol * (1 + jnp.abs(f[:, 1])))
-
     xc, fc, okc = solve(x_prev)
-    onc = on_curve(fc, okc)
+    onc = _on_gamma(fc, okc)
     # where two tracks land on one point, the one that was on Gamma before and moved least keeps
     # it (a Newton run can jump to a neighbouring branch; the other track is restarted)
     moved = jnp.abs(xc - x_prev) + jnp.where(on_prev, 0.0, 4 * x_max)
@@ -160,10 +165,108 @@ def _track_step(x_prev, on_prev, y, design, radius, x_range, x_max, iters: int):
     # a track neither kept nor restarted goes on iterating from where its continuation stopped
     xs, fs, oks = solve(jnp.where(assigned, roots[order[jnp.clip(rank, 0, t - 1)]], xc))
     taken = jnp.any(keep[None, :] & (jnp.abs(xs[:, None] - xc[None, :]) <= 1e-6 * (1 + radius)), axis=1)
-    ons = on_curve(fs, oks) & ~taken
+    ons = _on_gamma(fs, oks) & ~taken
     x = jnp.where(keep, xc, xs)
     f = jnp.where(keep[:, None], fc, fs)
     return x, f, keep | ons, keep | (~assigned & ons)
+
+
+def _transport(x, y0, y1, half):
+    r"""x at height y1 on the circle round the nearer proximal joint through (x, y0): the start that keeps that contact length.
+
+    A branch of $\Gamma$ next to a hole edge $|p - J| = O_r + t$ (a proximal contact near its
+    joint) moves with the edge; its x at the old height can lie inside the hole at the new one.
+    """
+    joint = jnp.where(jnp.abs(x + half) < jnp.abs(x - half), -half, half)
+    d = x - joint
+    return joint + jnp.sign(d) * jnp.sqrt(jnp.maximum(d**2 + y0**2 - y1**2, 0.0))
+
+
+def _on_gamma(f, ok):
+    """Whether F (..., 2) lies on Gamma: |F_x| within the on-curve tolerance of |F_y| (and defined)."""
+    tol = 10 * jnp.sqrt(jnp.finfo(f.dtype).eps)
+    return ok & (jnp.abs(f[..., 0]) <= tol * (1 + jnp.abs(f[..., 1])))
+
+
+def _land(y, starts, first: int, design, radius, iters: int, x_max):
+    """x on Gamma at height y from ``starts`` (m,): the best of the first ``first`` landings if it is on Gamma, else the best of the rest.
+
+    Returns (x, F_y (NaN off Gamma), on).
+    """
+    x, f, ok = jax.vmap(lambda z: _solve_x(z, y, design, radius, iters, x_max))(starts)
+    on = _on_gamma(f, ok)
+    score = jnp.where(ok, jnp.abs(f[:, 0]), jnp.inf)
+    b1 = jnp.argmin(score[:first])
+    b2 = first + jnp.argmin(score[first:])
+    best = jnp.where(on[b1] | ~on[b2], b1, b2)
+    return x[best], jnp.where(on[best], f[best, 1], jnp.nan), on[best]
+
+
+class _EdgeState(NamedTuple):
+    """Bisection in height towards the domain edge of one branch of Gamma."""
+
+    s_on: jax.Array  # height parameter where the branch was followed (x_on, F_y h_on)
+    x_on: jax.Array
+    h_on: jax.Array
+    s_off: jax.Array  # where it was not
+
+
+def _branch_edge(s_on, x_on, h_on, s_off, gap, height, design, radius, iters: int, x_max):
+    r"""The height parameter nearest ``s_off`` to which the branch of Gamma through (x_on, height(s_on)) is followed: (s, x, F_y).
+
+    A branch can enter (or leave) the domain between two sampled heights, through a hole edge
+    where a proximal contact length is 0 and the force's numerator vanishes there too; the
+    F_y sign change can lie between that entry and the first sample on the branch. Bisection
+    in s: a midpoint counts if a solve from the last point transported round its nearer joint
+    (or from that point itself) lands on Gamma within ``gap`` of either start (not on another branch).
+    """
+    half = design.base / 2
+
+    def body(_, st: _EdgeState):
+        m = 0.5 * (st.s_on + st.s_off)
+        y = height(m)
+        x0 = jnp.stack([_transport(st.x_on, height(st.s_on), y, half), st.x_on])
+        x, h, on = _land(y, x0, 1, design, radius, 2 * iters, x_max)
+        on = on & (jnp.min(jnp.abs(x - x0)) <= gap)
+        return _EdgeState(jnp.where(on, m, st.s_on), jnp.where(on, x, st.x_on), jnp.where(on, h, st.h_on), jnp.where(on, st.s_off, m))
+
+    st = jax.lax.fori_loop(0, _EDGE_ITERS, body, _EdgeState(s_on, x_on, h_on, s_off))
+    return st.s_on, st.x_on, st.h_on
+
+
+def _edge_events(s, y, xs, ok, cont, spacing, half, k: int):
+    """The first ``k`` heights where a track reaches a branch that no track held one height lower (entries), or loses one (exits).
+
+    Two points at neighbouring heights are on one branch if they are within a scan spacing,
+    directly or after :func:`_transport`. Returns the (anchor, other) height indices (k,) each,
+    the track (k,) and found (k,).
+    """
+    t = xs.shape[1]
+    up = _transport(xs[:-1], y[:-1, None], y[1:, None], half)  # (n-1, T): the points at j moved to j+1
+    dist = jnp.minimum(jnp.abs(xs[1:, :, None] - xs[:-1, None, :]), jnp.abs(xs[1:, :, None] - up[:, None, :]))
+    near = dist <= jnp.maximum(spacing[:-1], spacing[1:])[:, None, None]  # (n-1, T at j+1, T at j)
+    # entry: on Gamma at j+1 by a restart, nothing on Gamma at j near it; exit: the converse
+    entry = ok[1:] & ~cont[1:] & ~jnp.any(ok[:-1, None, :] & near, axis=2)
+    exit_ = ok[:-1] & ~jnp.any(ok[1:, :, None] & near, axis=1)
+    flat = jnp.concatenate([entry.reshape(-1), exit_.reshape(-1)])
+    idx = jnp.nonzero(flat, size=k, fill_value=0)[0]
+    found = flat[idx] & (jnp.arange(k) < jnp.sum(flat))
+    is_exit = idx >= entry.size
+    r = idx % entry.size
+    j, tr = r // t, r % t
+    return jnp.where(is_exit, j, j + 1), jnp.where(is_exit, j + 1, j), tr, found & (s[-1] > s[0])
+
+
+def _edge_brackets(s, xs, h, ok, cont, spacing, height, design, radius, k: int, iters: int, x_max):
+    """F_y brackets (a, b, x_a, x_b, found) (k,) each between a branch's first (or last) sample and its refined domain edge."""
+    anchor, other, tr, found = _edge_events(s, jax.vmap(height)(s), xs, ok, cont, spacing, design.base / 2, k)
+    xa = xs[anchor, tr]
+    ha = h[anchor, tr]
+    se, xe, he = jax.vmap(lambda a, x, hh, b, g: _branch_edge(a, x, hh, b, g, height, design, radius, iters, x_max))(
+        s[anchor], xa, ha, s[other], spacing[anchor]
+    )
+    found = found & (he * ha < 0)
+    return se, s[anchor], xe, xa, found
 
 
 def off_axis_free_seeds(design: Design, radius, n: int, k: int, bisect_iters: int, newton_iters: int = _NEWTON):
@@ -201,22 +304,37 @@ def off_axis_free_seeds(design: Design, radius, n: int, k: int, bisect_iters: in
     def step(carry, si):
         y = height(si)
         x, f, on, cont = _track_step(*carry, y, design, radius, x_range(y), x_max, newton_iters)
-        return (x, on), (x, f[:, 1], on, cont)
+        lo, hi = x_range(y)
+        return (x, on), (x, f[:, 1], on, cont, (hi - lo) / (_X_SAMPLES_PER_TRACK * _TRACKS))
 
     start = (jnp.zeros(_TRACKS, dtype), jnp.zeros(_TRACKS, bool))
-    _, (xs, h, ok, cont) = jax.lax.scan(step, start, s)  # (n, T) each
+    _, (xs, h, ok, cont, spacing) = jax.lax.scan(step, start, s)  # (n, T) each, spacing (n,)
     # F_y changes sign along one track between two heights; first those it followed continuously,
+    # then those between a branch's domain edge (refined in height) and its first or last sample,
     # then those across a restart (the restart may have landed on the same branch)
     bracket = jax.vmap(_sign_brackets, in_axes=1, out_axes=1)(h, ok) & (c_hi > s_lo)
-    flat = jnp.concatenate([(bracket & cont[1:]).reshape(-1), (bracket & ~cont[1:]).reshape(-1)])
+    edge = _edge_brackets(s, xs, h, ok, cont, spacing, height, design, radius, k, newton_iters, x_max)
+    j, tr = jnp.arange(bracket.size) // _TRACKS, jnp.arange(bracket.size) % _TRACKS
+    grid = (s[j], s[j + 1], xs[j, tr], xs[j + 1, tr])
+    cand = [jnp.concatenate([g, e, g]) for g, e in zip(grid, edge[:4])]
+    flat = jnp.concatenate([(bracket & cont[1:]).reshape(-1), edge[4], (bracket & ~cont[1:]).reshape(-1)])
     idx = jnp.nonzero(flat, size=k, fill_value=0)[0]
     found = flat[idx] & (jnp.arange(k) < jnp.sum(flat))
-    idx = idx % bracket.size
-    j, tr = idx // _TRACKS, idx % _TRACKS
     seeds = jax.vmap(lambda a, b, xa, xb: _refine(a, b, xa, xb, height, design, radius, bisect_iters, newton_iters, x_max))(
-        s[j], s[j + 1], xs[j, tr], xs[j + 1, tr]
+        *(c[idx] for c in cand)
     )
     return seeds, found & jnp.all(jnp.isfinite(seeds), axis=1)
+
+
+class _BracketState(NamedTuple):
+    """An F_y bracket [a, b] in the height parameter, with x on Gamma and F_y at both ends."""
+
+    a: jax.Array
+    b: jax.Array
+    xa: jax.Array
+    xb: jax.Array
+    ha: jax.Array
+    hb: jax.Array
 
 
 def _refine(a, b, xa, xb, height, design, radius, bisect_iters: int, iters: int, x_max):
@@ -224,36 +342,37 @@ def _refine(a, b, xa, xb, height, design, radius, bisect_iters: int, iters: int,
 
     At each step x is re-solved on Gamma from both ends' x (the better landing is kept: the
     straight line between them can cross a hole of the tangent construction's domain where
-    Gamma bends round a joint); the seed is the secant point of $F_y$ in the final bracket.
+    Gamma bends round a joint); where neither lands on Gamma, from both ends' x transported
+    round their nearer joints (a branch next to a hole edge moves with it). The seed is the
+    secant point of $F_y$ in the final bracket.
     """
+    half = design.base / 2
 
-    tol = 10 * jnp.sqrt(jnp.finfo(radius.dtype).eps)
-
-    def at(si, x0, x1):
-        x, f, ok = jax.vmap(lambda z: _solve_x(z, height(si), design, radius, iters, x_max))(jnp.stack([x0, x1]))
-        best = jnp.argmin(jnp.where(ok, jnp.abs(f[:, 0]), jnp.inf))
+    def at(si, st: _BracketState):
+        y = height(si)
+        moved = [_transport(st.xa, height(st.a), y, half), _transport(st.xb, height(st.b), y, half)]
         # F_y off Gamma says nothing about the bracket: NaN (the bracket is kept)
-        on = ok[best] & (jnp.abs(f[best, 0]) <= tol * (1 + jnp.abs(f[best, 1])))
-        return x[best], jnp.where(on, f[best, 1], jnp.nan)
+        x, hm, _ = _land(y, jnp.stack([st.xa, st.xb, *moved]), 2, design, radius, iters, x_max)
+        return x, hm
 
-    ha, hb = at(a, xa, xa)[1], at(b, xb, xb)[1]
+    st = _BracketState(a, b, xa, xb, jnp.nan, jnp.nan)
+    st = st._replace(ha=at(a, st._replace(xb=xa, b=a))[1], hb=at(b, st._replace(xa=xb, a=b))[1])
 
-    def body(_, st):
-        a, b, xa, xb, ha, hb = st
-        m = 0.5 * (a + b)
-        xm, hm = at(m, xa, xb)
-        left = ha * hm <= 0  # the root is in [a, m]
-        right = ha * hm > 0
+    def body(_, st: _BracketState):
+        m = 0.5 * (st.a + st.b)
+        xm, hm = at(m, st)
+        left = st.ha * hm <= 0  # the root is in [a, m]
+        right = st.ha * hm > 0
         # an undefined midpoint (NaN) keeps the bracket: neither end moves
-        return (
-            jnp.where(right, m, a), jnp.where(left, m, b), jnp.where(right, xm, xa), jnp.where(left, xm, xb),
-            jnp.where(right, hm, ha), jnp.where(left, hm, hb),
+        return _BracketState(
+            jnp.where(right, m, st.a), jnp.where(left, m, st.b), jnp.where(right, xm, st.xa), jnp.where(left, xm, st.xb),
+            jnp.where(right, hm, st.ha), jnp.where(left, hm, st.hb),
         )
 
-    a, b, xa, xb, ha, hb = jax.lax.fori_loop(0, bisect_iters, body, (a, b, xa, xb, ha, hb))
-    w = jnp.where(jnp.isfinite(ha) & jnp.isfinite(hb) & (ha != hb), ha / jnp.where(ha != hb, ha - hb, 1.0), 0.5)
-    m = a + jnp.clip(w, 0.0, 1.0) * (b - a)
-    xm, _ = at(m, xa, xb)
+    st = jax.lax.fori_loop(0, bisect_iters, body, st)
+    w = jnp.where(jnp.isfinite(st.ha) & jnp.isfinite(st.hb) & (st.ha != st.hb), st.ha / jnp.where(st.ha != st.hb, st.ha - st.hb, 1.0), 0.5)
+    m = st.a + jnp.clip(w, 0.0, 1.0) * (st.b - st.a)
+    xm, _ = at(m, st)
     return _polish2(jnp.stack([xm, height(m)]), design, radius, iters)
 
 

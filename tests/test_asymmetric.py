@@ -1,7 +1,8 @@
 """Issue #18: the off-axis free-grasp search for asymmetric hands, one regression case per diagnosed miss.
 
 Each case is a random asymmetric design (rounded) whose stable free equilibrium the search
-of commit 716d776 missed, or that an intermediate fix lost. The expected position comes
+of commit 716d776 missed, that an intermediate fix lost, or that the search of b06e521 missed
+on a held-out set (``branch_entry``). The expected position comes
 from the brute force of ``tests/brute.py`` (a dense grid in the proximal contact lengths,
 polished by 2-D Newton) and is checked here again, independently of the solver: F = 0,
 every contact on its link, every contact force > 0, K_g positive definite.
@@ -45,6 +46,12 @@ CASES = [
     # the track landed on the grasp's branch by a restart, not by continuation: such brackets count too
     ("restart_bracket", 5.617992, dict(base=3.847757, l1=13.846582, l2=12.814503, rho=1.944145, k_a=0.007655, l1_right=10.435663,
                                       l2_right=11.464708, k_a_right=0.0), (0.438108338638, 5.934913489772)),
+    # a branch of Gamma enters the domain between two sampled heights through the edge of the hole
+    # round J3 (c3 -> 0 where the right proximal force's numerator vanishes too; at the grasp
+    # c3 = 0.0023); its F_y sign change lies between that entry and the first height sampled on the
+    # branch: the entry is refined in height (the second held-out set's miss, seed 200 design 466)
+    ("branch_entry", 7.184014, dict(base=5.327929, l1=13.717605, l2=13.344611, rho=1.731299, k_b=0.021003, l1_right=12.275842,
+                                   l2_right=12.861973, rho_right=1.798826, k_a_right=0.032033), (0.130255203759, 7.254267264544)),
 ]
 
 
