@@ -241,27 +241,29 @@ def _answer(conn) -> None:
 
 def _warm(first: list) -> None:
     """Load the kernels of a first ``analyze`` (the single-point bucket, with and without stops), and
-    those of ``first``, the call that started this server, when it is an ``analyze`` (e.g. of the
-    complete model); ``draw`` also needs matplotlib. Nothing is written anywhere."""
+    those of ``first``, the call that started this server (run again with its output discarded; a
+    ``draw`` into a scratch file). Nothing of the user's is written."""
     import contextlib
     import io
 
     from . import run_command
 
     calls = [["analyze", "--radius", "8", "--base", "6", "--rho", "1", "--json", *extra] for extra in ([], ["--stops", "0.4", "0.35"])]
-    if first[:1] == ["analyze"]:
+    scratch = tempfile.mkdtemp(prefix="gripdesign-warm-")
+    if first[:1] in (["analyze"], ["optimize"]):
         calls.append(first)
+    elif first[:1] == ["draw"] and "--out" in first[:-1]:  # the same drawing, into a scratch file
+        i = first.index("--out")
+        calls.append(first[: i + 1] + [os.path.join(scratch, "warm.png")] + first[i + 2:])
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         for argv in calls:
             try:
                 run_command(argv)
             except BaseException:  # noqa: BLE001 - warming is best effort (a relative --design path, ...)
                 pass
-        if first[:1] == ["draw"]:
-            import matplotlib
+    import shutil
 
-            matplotlib.use("Agg")
-            import matplotlib.pyplot  # noqa: F401
+    shutil.rmtree(scratch, ignore_errors=True)
 
 
 def serve(path: Path, idle_s: float, first: list = ()) -> None:
