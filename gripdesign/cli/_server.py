@@ -250,8 +250,10 @@ def _warm(first: list) -> None:
 
     calls = [["analyze", "--radius", "8", "--base", "6", "--rho", "1", "--json", *extra] for extra in ([], ["--stops", "0.4", "0.35"])]
     scratch = tempfile.mkdtemp(prefix="gripdesign-warm-")
-    if first[:1] in (["analyze"], ["optimize"]):
+    if first[:1] == ["analyze"]:
         calls.append(first)
+    elif first[:1] == ["optimize"]:  # one step compiles what every step runs (the batches have a fixed size)
+        calls.append(first + ["--steps", "1"])
     elif first[:1] == ["draw"] and "--out" in first[:-1]:  # the same drawing, into a scratch file
         i = first.index("--out")
         calls.append(first[: i + 1] + [os.path.join(scratch, "warm.png")] + first[i + 2:])
