@@ -55,6 +55,7 @@ HEAVY_FIRST = (
     "test_kernels.py",
     "test_gradients.py",
     "test_cache.py",
+    "test_server.py",  # mostly waits on its CLI and server processes: better early, beside CPU-bound work, than last
     "test_sweep.py",
     "test_asymmetric.py",
     "test_cli.py",
