@@ -19,9 +19,35 @@ import pytest
 pytestmark = pytest.mark.slow
 
 
+@pytest.fixture
+def tmp_path(tmp_path_factory):
+    """A short private folder: a Unix socket path must stay under ~100 characters (pytest's own
+    ``tmp_path`` can be longer; the library then falls back to /tmp, which the tests would share)."""
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    folder = Path(tempfile.mkdtemp(prefix="gds-", dir="/tmp"))
+    yield folder
+    shutil.rmtree(folder, ignore_errors=True)
+
+
 def _env(tmp_path, on=True):
     env = dict(os.environ, TMPDIR=str(tmp_path), GRIPDESIGN_SERVER="1" if on else "0", GRIPDESIGN_SERVER_IDLE="120")
     return env
+
+
+def test_socket_path_stays_short_under_a_long_temporary_folder(tmp_path, monkeypatch):
+    from gripdesign.cli import _server
+
+    long = tmp_path / ("x" * 120)
+    long.mkdir()
+    monkeypatch.setenv("TMPDIR", str(long))
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", None)  # gettempdir() reads TMPDIR again
+    path = _server.socket_path()
+    assert path is not None and len(str(path)) <= _server.MAX_SOCKET_PATH and str(path).startswith("/tmp/gripdesign-")
 
 
 def _cli(args, env, cwd):
@@ -34,7 +60,7 @@ def _control(what, env):
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-def _wait_for_server(env, timeout=300):
+def _wait_for_server(env, timeout=120):
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
         stats = _control("stats", env)

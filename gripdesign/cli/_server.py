@@ -57,17 +57,27 @@ def _key() -> str:
     return h.hexdigest()[:20]
 
 
+#: Longest Unix socket path (sun_path holds 108 bytes on Linux, 104 on macOS, with the final NUL).
+MAX_SOCKET_PATH = 100
+
+
 def socket_path() -> Path | None:
-    """The server socket of this setup, in a per-user folder of mode 0700 (None if that cannot be had)."""
-    folder = Path(tempfile.gettempdir()) / f"gripdesign-{os.getuid()}"
-    try:
-        folder.mkdir(mode=0o700, exist_ok=True)
-        st = folder.stat()
-    except OSError:
-        return None
-    if st.st_uid != os.getuid() or st.st_mode & 0o077:
-        return None  # someone else's folder, or one others may enter: never talk through it
-    return folder / f"server-{_key()}.sock"
+    """The server socket of this setup, in a per-user folder of mode 0700 under the temporary folder
+    (``/tmp`` where that path would be too long for a socket); None if no such folder can be had."""
+    name = f"server-{_key()}.sock"
+    for base in (tempfile.gettempdir(), "/tmp"):
+        folder = Path(base) / f"gripdesign-{os.getuid()}"
+        if len(str(folder / name)) > MAX_SOCKET_PATH:
+            continue
+        try:
+            folder.mkdir(mode=0o700, exist_ok=True)
+            st = folder.stat()
+        except OSError:
+            return None
+        if st.st_uid != os.getuid() or st.st_mode & 0o077:
+            return None  # someone else's folder, or one others may enter: never talk through it
+        return folder / name
+    return None
 
 
 def _connect(path: Path, timeout: float):
