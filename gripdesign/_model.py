@@ -17,6 +17,7 @@ class GraspModel(Protocol):
 
     name            registry key and ``--model`` value; also the JSON ``model`` field
     outcomes        outcome names, index = code (:class:`gripdesign.Outcome`)
+    columns         the sweep table's result columns, in order (after the input columns)
     objectives      the ``optimize`` objectives it supports
     verifiable      ``optimize`` may run the dense radius check (:func:`gripdesign.verify_many`)
     monte_carlo     a sweep may add Monte-Carlo robustness columns (:func:`gripdesign.robustness`)
@@ -25,6 +26,7 @@ class GraspModel(Protocol):
 
     name: str
     outcomes: tuple
+    columns: tuple
     objectives: tuple
     verifiable: bool
     monte_carlo: bool
@@ -47,7 +49,7 @@ class GraspModel(Protocol):
         """This model, treating positions where the fingers overlap as invalid when ``reject``."""
 
     def table_columns(self, design, radius, chunk_size: int, dtype) -> dict:
-        """Result columns of a sweep table for 1-D inputs (numpy; ``outcome``/``status`` as codes)."""
+        """The ``columns`` of a sweep table for 1-D inputs, in order (numpy; ``outcome``/``status`` as codes)."""
 
     def to_dict(self, result) -> dict:
         """One unbatched result as the JSON object of ``analyze --json``."""

@@ -645,14 +645,14 @@ def _radii(objective):
     return jnp.asarray(objective.radii, jnp.float64)
 
 
-def _eval_max_radius(designs, objective):
-    v, g, _ = max_radius(designs, objective.search._replace(end_margin=objective.end_margin), objective.options)
-    return v, g
+def _eval_search(search_fn):
+    """``max-radius`` / ``max-radius-any``: the radius search ``search_fn`` with the objective's end margin."""
 
+    def run(designs, objective):
+        v, g, _ = search_fn(designs, objective.search._replace(end_margin=objective.end_margin), objective.options)
+        return v, g
 
-def _eval_max_radius_any(designs, objective):
-    v, g, _ = max_radius_any(designs, objective.search._replace(end_margin=objective.end_margin), objective.options)
-    return v, g
+    return run
 
 
 def _eval_grasp_range(designs, objective):
@@ -695,8 +695,8 @@ def _eval_model_stiffness(designs, o):
 
 #: (model name, objective name) -> evaluator(designs, objective) -> (values (S,), gradient Design of (S,)).
 _EVALUATORS = {
-    ("study", "max-radius"): _eval_max_radius,
-    ("study", "max-radius-any"): _eval_max_radius_any,
+    ("study", "max-radius"): _eval_search(max_radius),
+    ("study", "max-radius-any"): _eval_search(max_radius_any),
     ("study", "grasp-range"): _eval_grasp_range,
     ("study", "robust-success"): _eval_robust("robust-success"),
     ("study", "robust-immobilized"): _eval_robust("robust-immobilized"),
@@ -1087,7 +1087,7 @@ def _result(model, terms, design, vary, lo, hi, u0, run: _Ascent, best, verifica
     """The :class:`OptimizeResult` of the best point ``best`` = (value, u, gradient in u)."""
     v_best, best_u, best_g = best
     x_best = np.asarray(lo) + best_u * np.asarray(hi - lo)
-    g_x = np.asarray(best_g[None])[0] / np.asarray(hi - lo)
+    g_x = np.asarray(best_g) / np.asarray(hi - lo)
     final_design = design._replace(**{nm: float(x_best[j]) for j, nm in enumerate(vary)})
     out = {name: None if val is None else float(val) for name, val in final_design._asdict().items()}
     name = ",".join(f"{a}:{b:g}" if len(terms) > 1 or b != 1 else a for a, b in terms)

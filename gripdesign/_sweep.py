@@ -260,17 +260,6 @@ def _source(radius, base, rho, stops, table, fixed):
 # ----------------------------------------------------------------------------- one chunk
 
 
-#: Result columns of a sweep table, in order (after the inputs).
-RESULT_COLUMNS = (
-    ("outcome", "status", "converged", "active_set", "x", "y")
-    + tuple(f"theta{i}" for i in range(1, 5))
-    + tuple(f"f{i}" for i in range(1, 5))
-    + tuple(f"c{i}" for i in range(1, 5))
-    + ("stop_torque_left", "stop_torque_right", "palm_force", "K_xx", "K_xy", "K_yy", "Q_k")
-    + ("H_+x", "H_-x", "H_+y", "H_min", "potential", "fingers_collide", "n_stable")
-    + ("contact_margin", "fragile")
-)
-
 
 def _frame(rows, cols: dict, model):
     """The DataFrame of one chunk: its input rows, then the model's result columns (codes as categories)."""
@@ -482,7 +471,7 @@ def sweep(
     ``workers=N`` / ``scheduler="tcp://host:port"`` / ``client=``: the chunks run as Dask tasks
     (module docstring; needs ``out``); ``assemble=False``: the parts are the table (idem).
 
-    Columns: the inputs, then :data:`RESULT_COLUMNS` (f1..f4 are the real contact forces); a
+    Columns: the inputs, then the model's ``columns`` (``gd.STUDY.columns``; f1..f4 are the real contact forces); a
     column that is constant over the sweep is written too.
 
     ``robust=N`` (> 0) adds the Monte-Carlo robustness of every row under the Gaussian

@@ -9,7 +9,6 @@ method is pure: no files, no pandas, no matplotlib.
 from __future__ import annotations
 
 import hashlib
-import math
 from typing import NamedTuple
 
 import jax
@@ -21,18 +20,25 @@ from ._analyze import analyze, analyze_flat, analyze_point
 from ._batching import padded_rows
 from ._complete import CompleteOptions, analyze_complete, analyze_complete_point, contact_mode, default_start
 from ._design import Design, normalize
+from ._json import jsonable
 from ._model import register_model
 from ._equilibrium import SolverOptions
 from .codes import ACTIVE_SET_NAMES, CLOSING_STATUSES, COMPLETE_OUTCOMES, OUTCOMES, ContactEnd, Outcome, Status
 
 
+_POSE = tuple(f"{name}{i}" for name in ("theta", "f", "c") for i in range(1, 5))
+#: The study model's sweep columns, in order (after the inputs).
+STUDY_COLUMNS = ("outcome", "status", "converged", "active_set", "x", "y") + _POSE + (
+    "stop_torque_left", "stop_torque_right", "palm_force", "K_xx", "K_xy", "K_yy", "Q_k", "H_+x", "H_-x", "H_+y", "H_min",
+    "potential", "fingers_collide", "n_stable", "contact_margin", "fragile")
+#: The complete model's sweep columns, in order (after the inputs).
+COMPLETE_COLUMNS = ("outcome", "status", "converged", "contact_mode", "x", "y") + _POSE + (
+    "tip2", "tip4", "palm_force", "stop_torque_left", "stop_torque_right", "potential", "fingers_collide", "any_stable",
+    "closing_status", "closing_steps")
+
+
 def _numpy(tree):
     return jax.tree_util.tree_map(np.asarray, tree)
-
-
-def _finite(x):
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 class StudyModel(NamedTuple):
@@ -42,6 +48,7 @@ class StudyModel(NamedTuple):
 
     name = "study"
     outcomes = OUTCOMES
+    columns = STUDY_COLUMNS
     objectives = ("max-radius", "max-radius-any", "stiffness", "holding", "immobilized-range", "grasp-range", "mean-log-qk", "robust-success", "robust-immobilized")
     verifiable = True
     monte_carlo = True
@@ -67,7 +74,7 @@ class StudyModel(NamedTuple):
         return StudyModel(self.options._replace(reject_collisions=bool(reject)))
 
     def table_columns(self, design, radius, chunk_size: int, dtype) -> dict:
-        """The study's sweep columns (:data:`gripdesign._sweep.RESULT_COLUMNS`), padded to ``chunk_size``
+        """The study's sweep columns (:data:`STUDY_COLUMNS`), padded to ``chunk_size``
         with the last row so that every chunk shares one compiled batch."""
         n = len(radius)
         idx = padded_rows(0, chunk_size, n)
@@ -125,7 +132,7 @@ def _study_records(a) -> list:
         held = outcome != "failed"
         out.append(dict(
             outcome=outcome, position=a.position[i].tolist() if held else None, theta=a.theta[i].tolist() if held else None,
-            holding_force=[_finite(h) for h in a.holding_force[i][:3]] if outcome == "immobilized" else None,
+            holding_force=[jsonable(float(h)) for h in a.holding_force[i][:3]] if outcome == "immobilized" else None,
             fingers_collide=bool(a.fingers_collide[i]), converged=bool(a.converged[i]), stable_equilibria=stable,
         ))
     return out
@@ -138,6 +145,7 @@ class CompleteModel(NamedTuple):
 
     name = "complete"
     outcomes = COMPLETE_OUTCOMES
+    columns = COMPLETE_COLUMNS
     objectives = ("stiffness",)
     verifiable = False
     monte_carlo = False

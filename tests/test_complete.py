@@ -310,6 +310,9 @@ def test_sweep_complete_columns(tmp_path):
     assert df["outcome"].astype(str).iloc[0] == "other_grasp" and len(df) == 2
     assert df["contact_mode"].iloc[0] == "link2 + link4 + palm"
     assert {"f1", "f2", "tip2", "tip4", "any_stable", "closing_status"} <= set(df.columns)
+    from gripdesign._sweep import INPUT_COLUMNS
+
+    assert list(df.columns) == list(INPUT_COLUMNS) + list(gd.COMPLETE.columns)  # the model's declared order
     assert grasp_range(df)["max_radius"].iloc[0] >= 7.6
     with pytest.raises(ValueError, match="model"):
         sweep([7.6], [8.0], [1.3], model="nope")

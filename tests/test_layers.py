@@ -14,7 +14,6 @@ import io
 import json
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 from typing import NamedTuple
 
@@ -115,6 +114,7 @@ class ToyModel(NamedTuple):
 
     name = "toy"
     outcomes = gd.OUTCOMES
+    columns = ("outcome", "status", "y")
     objectives = ("stiffness",)
     verifiable = False
     monte_carlo = False
@@ -168,6 +168,10 @@ def test_a_third_model_runs_through_every_driver_unchanged(toy, tmp_path):
     study = gd.sweep(radii, base, rho, progress=False)
     mine = gd.sweep(radii, base, rho, model=toy, progress=False, out=tmp_path / "toy.parquet")
     assert list(mine.columns[-3:]) == ["outcome", "status", "y"] and list(mine["outcome"].cat.categories) == list(gd.OUTCOMES)
+    from gripdesign._sweep import INPUT_COLUMNS
+
+    assert list(study.columns) == list(INPUT_COLUMNS) + list(gd.STUDY.columns)
+    assert list(mine.columns) == list(INPUT_COLUMNS) + list(toy.columns)
     expect = np.where(study["fragile"], "failed", study["outcome"].astype(str))
     np.testing.assert_array_equal(mine["outcome"].astype(str), expect)
     np.testing.assert_array_equal(mine["y"], study["y"])

@@ -138,7 +138,7 @@ def start_in_background(argv: list) -> None:
     if not (argv and argv[0] in SERVED and enabled()):
         return
     path = socket_path()
-    if path is None or (path.exists() and _connect(path, 0.2) is not None) or _locked(path):
+    if path is None or _locked(path):  # a server holds the lock from its start (warming) to its exit
         return
     import subprocess
 

@@ -7,7 +7,7 @@ import sys
 import time
 
 from .._design import Design, validate
-from .._json import dumps
+from .._json import dumps, jsonable
 from .._optimize import (
     MAX_SAMPLES, MAX_SCAN_RADII, MAX_STARTS, MAX_VERIFY_RADII, OBJECTIVES, VARIABLES, VERIFY_STEP, OptimizeResult, RadiusSearch,
     check_dist, check_model, check_positive_int, check_profile_box, make_optimizer, parse_bounds, parse_objective, parse_vary,
@@ -147,23 +147,13 @@ def run(args) -> int:
     return 0
 
 
-def _finite(x):
-    return x if x is None or math.isfinite(x) else None
-
-
 def result_to_dict(res: OptimizeResult) -> dict:
-    return {
-        "objective": res.objective,
-        "design": {k: _finite(v) for k, v in res.design.items()},
-        "value": _finite(res.value),
-        "gradient": {k: _finite(v) for k, v in res.gradient.items()},
-        "history": [_finite(v) for v in res.history],
-        "grad_norm": [_finite(v) for v in res.grad_norm],
-        "converged": bool(res.converged),
-        "steps": res.steps,
-        "model": res.model,
-        "verification": res.verification,
-    }
+    """The JSON object of ``optimize --json`` (non-finite numbers as null, by the one serializer)."""
+    return jsonable({
+        "objective": res.objective, "design": res.design, "value": res.value, "gradient": res.gradient,
+        "history": res.history, "grad_norm": res.grad_norm, "converged": bool(res.converged), "steps": res.steps,
+        "model": res.model, "verification": res.verification,
+    })
 
 
 def format_result(res: OptimizeResult) -> str:
