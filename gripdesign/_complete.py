@@ -228,10 +228,13 @@ def _pgs(a, b, lam0, ok, iters):
     ok = ok & (diag > 1e-13 * (1.0 + jnp.max(diag)))
     inv = jnp.where(ok, 1.0 / jnp.where(ok, diag, 1.0), 0.0)
 
+    idx = jnp.arange(m)
+
     def sweep(_, lam):
         for j in range(m):
             r = b[j] + a[j] @ lam
-            lam = lam.at[j].set(jnp.where(ok[j], jnp.maximum(0.0, lam[j] - r * inv[j]), 0.0))
+            # a select, not lam.at[j].set: the same values, without a scatter per update once vmapped
+            lam = jnp.where(idx == j, jnp.where(ok[j], jnp.maximum(0.0, lam[j] - r * inv[j]), 0.0), lam)
         return lam
 
     lam = jax.lax.fori_loop(0, iters, sweep, jnp.where(ok, jnp.maximum(lam0, 0.0), 0.0))
@@ -246,61 +249,102 @@ def _pgs(a, b, lam0, ok, iters):
     return jnp.where(good, jnp.where(sup, exact, 0.0), lam)
 
 
-def _closing_loop(q0, design: Design, radius, options: CompleteOptions, first_phase):
-    """The closing's descent (q, lam, steps, status): phase 0 holds the disc (conform closing),
-    phase 1 lets it go, phase 2 starts after the nudge; a phase ends at rest or after max_steps.
+class ClosingState(NamedTuple):
+    """State of one closing (the ``while_loop`` carry; a host-side pool of them in :func:`closings`).
 
-    One ``while_loop`` for all phases (one compiled body); the step is the proximal step of the
-    module docstring.
+    k        steps taken in all phases
+    k_phase  steps taken in the current phase
+    phase    0 disc held (conform closing), 1 disc free, 2 after the nudge
+    q (6,), lam (m,)  configuration and contact multipliers
+    h        the proximal step's time step
+    status   -1 while running, else a :class:`ClosingStatus` code
     """
+
+    k: jnp.ndarray
+    k_phase: jnp.ndarray
+    phase: jnp.ndarray
+    q: jnp.ndarray
+    lam: jnp.ndarray
+    h: jnp.ndarray
+    status: jnp.ndarray
+
+
+def closing_init(q0, options: CompleteOptions, first_phase) -> ClosingState:
     dtype = q0.dtype
     m = _n_constraints(options)
+    return ClosingState(
+        jnp.asarray(0), jnp.asarray(0), jnp.asarray(first_phase), q0, jnp.zeros(m, dtype), jnp.asarray(options.max_step, dtype), jnp.asarray(-1, jnp.int32)
+    )
+
+
+def _closing_step(state: ClosingState, design: Design, radius, options: CompleteOptions) -> ClosingState:
+    """One proximal step of the closing (module docstring); a phase ends at rest or after max_steps."""
+    dtype = state.q.dtype
     rest_tol = 0.7 * jnp.finfo(dtype).eps ** 0.5  # 1e-8 in float64, 2.4e-4 in float32: then Newton polishes
     h_max = 1e4
     gfun = lambda z: constraints(z, design, radius, options)[0]  # noqa: E731
     d_free = jnp.asarray([1.0, 1.0, 1.0, 1.0, options.object_damping, options.object_damping], dtype)
     d_hold = jnp.asarray([1.0, 1.0, 1.0, 1.0, 1e12, 1e12], dtype)
+    k, k_phase, phase, q, lam, h, status = state
+    hold = phase == 0
+    g, present = constraints(q, design, radius, options)
+    jac = jax.jacfwd(gfun)(q) * present[:, None]
+    g = jnp.where(present, g, 1.0)
+    lam = jnp.where(present, lam, 0.0)
+    grad_v = jax.grad(potential_q)(q, design)
+    h_l = jax.hessian(potential_q)(q, design) - jax.hessian(lambda z: lam @ gfun(z))(q)
+    w, u = jnp.linalg.eigh(0.5 * (h_l + h_l.T))
+    mat = jnp.diag(jnp.where(hold, d_hold, d_free) / h) + (u * jnp.maximum(w, 0.0)) @ u.T
+    sol = jnp.linalg.solve(mat, jnp.concatenate([grad_v[:, None], jac.T], axis=1))
+    m_g, m_j = sol[:, 0], sol[:, 1:]
+    lam_new = _pgs(jac @ m_j, g - jac @ m_g, lam, present, options.pgs_iters)
+    dq = -m_g + m_j @ lam_new
+    dq = jnp.where(hold, dq.at[4:].set(0.0), dq)
+    size = jnp.max(jnp.abs(dq))
+    scale = jnp.minimum(1.0, options.max_step / jnp.maximum(size, 1e-300))
+    q_new = q + scale * dq
+    finite = jnp.all(jnp.isfinite(q_new)) & jnp.all(jnp.isfinite(lam_new))
+    q_new = jnp.where(finite, q_new, q)
+    lam_new = jnp.where(finite, lam_new, lam)
+    h_new = jnp.where(scale < 1, h * scale, jnp.minimum(2 * h, h_max))
+    wrapped = jnp.any(jnp.abs(q_new[:4]) > 2 * math.pi)
+    at_rest = size < rest_tol
+    timeout = k_phase + 1 >= options.max_steps
+    # next phase at rest; the last phase (2) ends there; a timeout ends the closing
+    next_phase = phase + (at_rest & ~wrapped & finite)
+    status = jnp.select([wrapped, ~finite | (timeout & ~at_rest), at_rest & (phase == 2)], [ClosingStatus.WRAPPED, ClosingStatus.NOT_AT_REST, ClosingStatus.REST], -1)
+    q_new = q_new.at[4].add(jnp.where(next_phase == 2, options.nudge, 0.0) * (phase == 1))
+    h_new = jnp.where(next_phase != phase, options.max_step, h_new)
+    k_phase = jnp.where(next_phase != phase, 0, k_phase + 1)
+    return ClosingState(k + 1, k_phase, next_phase, q_new, lam_new, h_new, status.astype(jnp.int32))
 
-    def step(state):
-        k, k_phase, phase, q, lam, h, status = state
-        hold = phase == 0
-        g, present = constraints(q, design, radius, options)
-        jac = jax.jacfwd(gfun)(q) * present[:, None]
-        g = jnp.where(present, g, 1.0)
-        lam = jnp.where(present, lam, 0.0)
-        grad_v = jax.grad(potential_q)(q, design)
-        h_l = jax.hessian(potential_q)(q, design) - jax.hessian(lambda z: lam @ gfun(z))(q)
-        w, u = jnp.linalg.eigh(0.5 * (h_l + h_l.T))
-        mat = jnp.diag(jnp.where(hold, d_hold, d_free) / h) + (u * jnp.maximum(w, 0.0)) @ u.T
-        sol = jnp.linalg.solve(mat, jnp.concatenate([grad_v[:, None], jac.T], axis=1))
-        m_g, m_j = sol[:, 0], sol[:, 1:]
-        lam_new = _pgs(jac @ m_j, g - jac @ m_g, lam, present, options.pgs_iters)
-        dq = -m_g + m_j @ lam_new
-        dq = jnp.where(hold, dq.at[4:].set(0.0), dq)
-        size = jnp.max(jnp.abs(dq))
-        scale = jnp.minimum(1.0, options.max_step / jnp.maximum(size, 1e-300))
-        q_new = q + scale * dq
-        finite = jnp.all(jnp.isfinite(q_new)) & jnp.all(jnp.isfinite(lam_new))
-        q_new = jnp.where(finite, q_new, q)
-        lam_new = jnp.where(finite, lam_new, lam)
-        h_new = jnp.where(scale < 1, h * scale, jnp.minimum(2 * h, h_max))
-        wrapped = jnp.any(jnp.abs(q_new[:4]) > 2 * math.pi)
-        at_rest = size < rest_tol
-        timeout = k_phase + 1 >= options.max_steps
-        # next phase at rest; the last phase (2) ends there; a timeout ends the closing
-        next_phase = phase + (at_rest & ~wrapped & finite)
-        status = jnp.select([wrapped, ~finite | (timeout & ~at_rest), at_rest & (phase == 2)], [ClosingStatus.WRAPPED, ClosingStatus.NOT_AT_REST, ClosingStatus.REST], -1)
-        q_new = q_new.at[4].add(jnp.where(next_phase == 2, options.nudge, 0.0) * (phase == 1))
-        h_new = jnp.where(next_phase != phase, options.max_step, h_new)
-        k_phase = jnp.where(next_phase != phase, 0, k_phase + 1)
-        return k + 1, k_phase, next_phase, q_new, lam_new, h_new, status.astype(jnp.int32)
 
-    def cond(state):
-        return state[6] < 0
+def _closing_loop(q0, design: Design, radius, options: CompleteOptions, first_phase):
+    """The closing's descent (q, lam, steps, status): phase 0 holds the disc (conform closing),
+    phase 1 lets it go, phase 2 starts after the nudge; a phase ends at rest or after max_steps.
 
-    init = (jnp.asarray(0), jnp.asarray(0), jnp.asarray(first_phase), q0, jnp.zeros(m, dtype), jnp.asarray(options.max_step, dtype), jnp.asarray(-1, jnp.int32))
-    k, _, _, q, lam, _, status = jax.lax.while_loop(cond, step, init)
-    return q, lam, k, status
+    One ``while_loop`` for all phases (one compiled body): :func:`_closing_step` until a status is set.
+    """
+    state = jax.lax.while_loop(lambda st: st.status < 0, lambda st: _closing_step(st, design, radius, options), closing_init(q0, options, first_phase))
+    return state.q, state.lam, state.k, state.status
+
+
+def closing_advance(state: ClosingState, design: Design, radius, options: CompleteOptions, burst: int) -> ClosingState:
+    """At most ``burst`` more steps of a running closing (a finished one is returned unchanged).
+
+    Steps are :func:`_closing_step`, so a closing advanced in bursts ends exactly where
+    :func:`_closing_loop` ends.
+    """
+
+    def cond(carry):
+        i, st = carry
+        return (st.status < 0) & (i < burst)
+
+    def body(carry):
+        i, st = carry
+        return i + 1, _closing_step(st, design, radius, options)
+
+    return jax.lax.while_loop(cond, body, (jnp.asarray(0), state))[1]
 
 
 def start_is_feasible(design: Design, radius, start, options: CompleteOptions = CompleteOptions()):
@@ -310,17 +354,27 @@ def start_is_feasible(design: Design, radius, start, options: CompleteOptions = 
     return jnp.all(jnp.where(present, g >= 0, True)) & jnp.all(jnp.isfinite(q0))
 
 
+def closing_start(design: Design, radius, start, options: CompleteOptions):
+    """(q0, ok): the open pose with the disc at ``start``; an infeasible start is replaced by a far one (ok False)."""
+    dtype = radius.dtype
+    start = jnp.asarray(start, dtype)
+    ok = start_is_feasible(design, radius, start, options)
+    q0 = jnp.concatenate([open_angles(design), jnp.where(ok, start, jnp.stack([0.0 * radius, 3 * radius + design.l1 + design.l2 + design.base]))])
+    return q0, ok
+
+
+def _first_phase(options: CompleteOptions) -> int:
+    return 0 if options.closing == "conform" else 1
+
+
 def closing(design: Design, radius, start, options: CompleteOptions = CompleteOptions()):
     """The closing process from the open pose with the disc at ``start``: (q, lam, steps, status).
 
     Unpolished end point of the descent (see the module docstring); ``status`` indexes
     :data:`CLOSING_STATUSES`.
     """
-    dtype = radius.dtype
-    start = jnp.asarray(start, dtype)
-    ok = start_is_feasible(design, radius, start, options)
-    q0 = jnp.concatenate([open_angles(design), jnp.where(ok, start, jnp.stack([0.0 * radius, 3 * radius + design.l1 + design.l2 + design.base]))])
-    q, lam, steps, status = _closing_loop(q0, design, radius, options, 0 if options.closing == "conform" else 1)
+    q0, ok = closing_start(design, radius, start, options)
+    q, lam, steps, status = _closing_loop(q0, design, radius, options, _first_phase(options))
     return q, lam, steps, jnp.where(ok, status, ClosingStatus.INVALID_START).astype(jnp.int32)
 
 
@@ -336,48 +390,111 @@ def _kkt_system(z, active, design, radius, options):
     return jnp.concatenate([stat, jnp.where(active, g, lam)])
 
 
+def _newton_iteration(w, active, design, radius, options):
+    """One damped Newton step on the KKT system of the active set: (w', rejected).
+
+    The best of a few step lengths, never worse: a step that lowers no trial's merit is rejected
+    and ``w`` returned unchanged.
+    """
+    alphas = jnp.asarray([1.0, 0.5, 0.25, 0.1], w.dtype)
+    fun = lambda v: _kkt_system(v, active, design, radius, options)  # noqa: E731
+
+    def merit(v):
+        r = fun(v)
+        m = r @ r
+        return jnp.where(jnp.isfinite(m), m, jnp.inf)
+
+    step = jnp.linalg.solve(jax.jacfwd(fun)(w), fun(w))
+    ok = jnp.all(jnp.isfinite(step))
+    trials = w[None, :] - alphas[:, None] * jnp.where(ok, step, 0.0)[None, :]
+    vals = jax.vmap(merit)(trials)
+    k = jnp.argmin(vals)
+    better = ok & (vals[k] < merit(w))
+    return jnp.where(better, trials[k], w), ~better
+
+
 def _newton(z, active, design, radius, options):
-    """Damped Newton on the KKT system of the active set: the best of a few step lengths, never worse."""
-    alphas = jnp.asarray([1.0, 0.5, 0.25, 0.1], z.dtype)
-    fun = lambda w: _kkt_system(w, active, design, radius, options)  # noqa: E731
+    """Damped Newton (:func:`_newton_iteration`), at most ``newton_iters`` steps.
 
-    def merit(w):
-        r = fun(w)
-        v = r @ r
-        return jnp.where(jnp.isfinite(v), v, jnp.inf)
+    A rejected step leaves z as it was, and every later iteration would reject the same step:
+    stopping at the first rejection ends exactly where the full ``newton_iters`` iterations end.
+    """
 
-    def body(_, w):
-        r = fun(w)
-        step = jnp.linalg.solve(jax.jacfwd(fun)(w), r)
-        ok = jnp.all(jnp.isfinite(step))
-        trials = w[None, :] - alphas[:, None] * jnp.where(ok, step, 0.0)[None, :]
-        vals = jax.vmap(merit)(trials)
-        k = jnp.argmin(vals)
-        return jnp.where(ok & (vals[k] < merit(w)), trials[k], w)
+    def body(carry):
+        i, w, _ = carry
+        return (i + 1, *_newton_iteration(w, active, design, radius, options))
 
-    return jax.lax.fori_loop(0, options.newton_iters, body, z)
+    return jax.lax.while_loop(lambda c: (c[0] < options.newton_iters) & ~c[2], body, (jnp.asarray(0), z, jnp.asarray(False)))[1]
 
 
-def _active_set_solve(q, lam, active, design, radius, options):
+def _round_update(z, active, i, design, radius, options):
+    """The active-set update before round ``i`` (none before the first): drop the most negative
+    multiplier's constraint, else add the most violated inactive one."""
+    _, feas_tol = tolerances(z.dtype)
+    lam = z[6:]
+    g, present = constraints(z[:6], design, radius, options)
+    neg = active & (lam < 0) & (i > 0)
+    viol = present & ~active & (g < -feas_tol) & (i > 0)
+    j_drop = jnp.argmin(jnp.where(neg, lam, jnp.inf))
+    j_add = jnp.argmin(jnp.where(viol, g, jnp.inf))
+    drop, add = jnp.any(neg), ~jnp.any(neg) & jnp.any(viol)
+    active = jnp.where(drop, active.at[j_drop].set(False), jnp.where(add, active.at[j_add].set(True), active))
+    z = z.at[6 + j_drop].set(jnp.where(drop, 0.0, z[6 + j_drop]))
+    return z, active
+
+
+def active_set_solve(q, lam, active, design, radius, options):
     """Active-set Newton from (q, lam, active): returns (z = (q, lam), active)."""
-    _, feas_tol = tolerances(q.dtype)
     z = jnp.concatenate([q, jnp.where(active, lam, 0.0)])
 
     def round_(i, carry):
-        # update the active set from the previous round's solution (not before the first), then Newton
-        z, active = carry
-        lam = z[6:]
-        g, present = constraints(z[:6], design, radius, options)
-        neg = active & (lam < 0) & (i > 0)
-        viol = present & ~active & (g < -feas_tol) & (i > 0)
-        j_drop = jnp.argmin(jnp.where(neg, lam, jnp.inf))
-        j_add = jnp.argmin(jnp.where(viol, g, jnp.inf))
-        drop, add = jnp.any(neg), ~jnp.any(neg) & jnp.any(viol)
-        active = jnp.where(drop, active.at[j_drop].set(False), jnp.where(add, active.at[j_add].set(True), active))
-        z = z.at[6 + j_drop].set(jnp.where(drop, 0.0, z[6 + j_drop]))
+        z, active = _round_update(*carry, i, design, radius, options)
         return _newton(z, active, design, radius, options), active
 
     return jax.lax.fori_loop(0, options.active_set_rounds + 1, round_, (z, active))
+
+
+class SolveState(NamedTuple):
+    """State of one active-set Newton solve advanced one Newton step at a time (:func:`solve_tick`).
+
+    z (6 + m,), active (m,); round (0 .. active_set_rounds + 1), it (Newton steps in this round),
+    done (every round has ended).
+    """
+
+    z: jnp.ndarray
+    active: jnp.ndarray
+    round: jnp.ndarray
+    it: jnp.ndarray
+    done: jnp.ndarray
+
+
+def solve_init(q, lam, active) -> SolveState:
+    z = jnp.concatenate([q, jnp.where(active, lam, 0.0)])
+    return SolveState(z, active, jnp.asarray(0), jnp.asarray(0), jnp.asarray(False))
+
+
+def solve_tick(st: SolveState, design, radius, options) -> SolveState:
+    """One Newton step of :func:`_active_set_solve` (with the active-set update at a round's start).
+
+    A round ends at its first rejected step or after ``newton_iters``, as in :func:`_newton`, so
+    ticking a state until ``done`` ends exactly where :func:`_active_set_solve` ends.
+    """
+    z, active = jax.lax.cond(st.it == 0, lambda: _round_update(st.z, st.active, st.round, design, radius, options), lambda: (st.z, st.active))
+    z, rejected = _newton_iteration(z, active, design, radius, options)
+    it = st.it + 1
+    end = rejected | (it >= options.newton_iters)
+    rnd = jnp.where(end, st.round + 1, st.round)
+    return SolveState(z, active, rnd, jnp.where(end, 0, it), rnd > options.active_set_rounds)
+
+
+def solve_advance(st: SolveState, design, radius, options, burst: int) -> SolveState:
+    """At most ``burst`` more :func:`solve_tick` steps of an unfinished solve."""
+
+    def body(carry):
+        i, s = carry
+        return i + 1, solve_tick(s, design, radius, options)
+
+    return jax.lax.while_loop(lambda c: ~c[1].done & (c[0] < burst), body, (jnp.asarray(0), st))[1]
 
 
 # ----------------------------------------------------------------------------- evaluation
@@ -591,7 +708,7 @@ def solve_from(q, lam, active, design: Design, radius, options: CompleteOptions 
     """Polish (q, lam, active) into a KKT point by the active-set Newton method and evaluate it."""
     sg = jax.lax.stop_gradient
     d0, r0 = jax.tree_util.tree_map(sg, design), sg(radius)
-    z, act = _active_set_solve(sg(q), sg(lam), active, d0, r0, options)
+    z, act = active_set_solve(sg(q), sg(lam), active, d0, r0, options)
     return _evaluate(z, act, jnp.asarray(present), design, radius, options)
 
 
@@ -690,16 +807,50 @@ def analyze_complete_point(design: Design, radius, start, options: CompleteOptio
     """
     sg = jax.lax.stop_gradient
     d0, r0 = jax.tree_util.tree_map(sg, design), sg(radius)
-    qc, lc, steps, cstatus = closing(d0, r0, sg(jnp.asarray(start, r0.dtype)), options)
+    ended = closing(d0, r0, sg(jnp.asarray(start, r0.dtype)), options)
     if study is None:
         study = equilibria(d0, r0, options.study)
+    return analysis_from_closing(design, radius, start, ended, study, options)
+
+
+def slot_seeds(design: Design, radius, ended, study, options: CompleteOptions = CompleteOptions()):
+    """Seeds (q, lam, active, present) of the 1 + k candidate slots: slot 0 the closing's end
+    (``ended`` = (q, lam, steps, status) of :func:`closing`), then the study's candidates ``study``."""
+    sg = jax.lax.stop_gradient
+    d0, r0 = jax.tree_util.tree_map(sg, design), sg(radius)
+    qc, lc, _, cstatus = ended
     q, lam, active, present = study_seeds(jax.tree_util.tree_map(sg, study), options)
-    # slot 0: the closing's end; then the study's candidates (one vmap: one compiled solver)
     q = jnp.concatenate([qc[None], q])
     lam = jnp.concatenate([lc[None], lam])
     active = jnp.concatenate([_active_of(qc, lc, d0, r0, options)[None], active])
     present = jnp.concatenate([(cstatus == ClosingStatus.REST)[None], present])
+    return q, lam, active, present
+
+
+def _blank(eq: CompleteEquilibria) -> CompleteEquilibria:
+    """The values of a slot without a seed: NaN, False and 0, outcome FAILED."""
+    e = jax.tree_util.tree_map(lambda a: jnp.full_like(a, jnp.nan) if jnp.issubdtype(a.dtype, jnp.floating) else jnp.zeros_like(a), eq)
+    return e._replace(outcome=jnp.full_like(eq.outcome, Outcome.FAILED))
+
+
+def analysis_from_closing(design: Design, radius, start, ended, study, options: CompleteOptions = CompleteOptions()) -> CompleteAnalysis:
+    """The rest of :func:`analyze_complete_point` once the closing has ended: ``ended`` = (q, lam, steps,
+    status) of :func:`closing`, ``study`` the study model's equilibria (the other seeds)."""
+    q, lam, active, present = slot_seeds(design, radius, ended, study, options)
+    # one vmap over the slots: one compiled solver
     eq = jax.vmap(solve_from, in_axes=(0, 0, 0, None, None, None, 0))(q, lam, active, design, radius, options, present)
+    return assemble(eq, present, radius, start, ended)
+
+
+def assemble(eq: CompleteEquilibria, present, radius, start, ended) -> CompleteAnalysis:
+    """The analysis of one configuration from its solved slots ``eq`` (slot 0: the closing's end).
+
+    Slots that had no seed (``present`` False) read as blank (NaN, outcome FAILED), whatever ``eq`` holds there.
+    """
+    sg = jax.lax.stop_gradient
+    r0 = sg(radius)
+    _, _, steps, cstatus = ended
+    eq = jax.tree_util.tree_map(lambda a, b: jnp.where(present.reshape(present.shape + (1,) * (a.ndim - 1)), a, b), eq, _blank(eq))
     first = jax.tree_util.tree_map(lambda a: a[0], eq)
     same = jnp.all(eq.active[:, None] == eq.active[None, :], axis=-1) & (
         jnp.max(jnp.abs(sg(eq.q)[:, None] - sg(eq.q)[None, :]), axis=-1) < 1e-6 * (1 + r0)
@@ -744,31 +895,132 @@ def analyze_complete_point(design: Design, radius, start, options: CompleteOptio
     )
 
 
-@functools.partial(jax.jit, static_argnames=("options",))
-def _complete_flat(design: Design, radius, start, study, options: CompleteOptions):
-    def one(d, r, s, st):
-        # a NaN start stands for the default one (computed here: no eager ops on the host)
+# the exported kernels' inputs and outputs (gripdesign._aot serializes their structure)
+_aot.register_pytrees(Design, Equilibria, CompleteEquilibria, CompleteAnalysis, ClosingState)
+
+#: Lane counts of the task pools (:func:`closings`, :func:`solves`), and steps per burst between two refills.
+POOL_LANES = (512, 64, 8)
+BURST = 32
+SOLVE_BURST = 8
+
+
+@_aot.kernel_factory
+def _closing_init_kernel(options: CompleteOptions):
+    """jit: (start, ok, ClosingState) of a batch; a NaN start stands for :func:`default_start`."""
+
+    def one(d, r, s):
         s = jnp.where(jnp.any(jnp.isnan(s)), default_start(d, r), s)
-        return analyze_complete_point(d, r, s, options, st)
+        q0, ok = closing_start(d, r, s, options)
+        return s, ok, closing_init(q0, options, _first_phase(options))
 
-    return jax.vmap(one)(design, radius, start, study)
-
-
-# the exported kernel's inputs and outputs (gripdesign._aot serializes their structure)
-_aot.register_pytrees(Design, Equilibria, CompleteEquilibria, CompleteAnalysis)
+    return jax.jit(jax.vmap(one))
 
 
-@functools.lru_cache(maxsize=None)
-def _complete_kernel(options: CompleteOptions):
-    """The jitted batch of one static configuration (what :mod:`gripdesign._aot` exports)."""
-    return jax.jit(functools.partial(_complete_flat, options=options))
+@_aot.kernel_factory
+def _closing_burst_kernel(options: CompleteOptions, burst: int):
+    """jit: :func:`closing_advance` of a pool of lanes."""
+    return jax.jit(jax.vmap(lambda st, d, r: closing_advance(st, d, r, options, burst)))
 
 
-def _complete_batch(args, options: CompleteOptions):
-    """One padded batch; concrete inputs on one device through the exported kernel (a warm process skips tracing)."""
-    if jax.device_count() == 1:
-        return _aot.call("complete_flat", _complete_kernel(options), options, *args)
-    return _complete_flat(*shard_batch(*args), options)
+@_aot.kernel_factory
+def _seed_kernel(options: CompleteOptions):
+    """jit: :func:`slot_seeds` of a batch."""
+    return jax.jit(jax.vmap(lambda d, r, e, st: slot_seeds(d, r, e, st, options)))
+
+
+@_aot.kernel_factory
+def _solve_burst_kernel(options: CompleteOptions, burst: int):
+    """jit: :func:`solve_advance` of a pool of lanes."""
+    return jax.jit(jax.vmap(lambda st, d, r: solve_advance(st, d, r, options, burst)))
+
+
+@_aot.kernel_factory
+def _evaluate_kernel(options: CompleteOptions):
+    """jit: :func:`_evaluate` of a batch of solved slots (each with its own design and radius)."""
+    return jax.jit(jax.vmap(lambda z, act, d, r: _evaluate(z, act, jnp.asarray(True), d, r, options)))
+
+
+@_aot.kernel_factory
+def _assemble_kernel(options: CompleteOptions):
+    """jit: :func:`assemble` of a batch."""
+    return jax.jit(jax.vmap(assemble))
+
+
+def _take(tree, rows):
+    return jax.tree_util.tree_map(lambda a: a[rows], tree)
+
+
+def _put(tree, rows, values):
+    for a, v in zip(jax.tree_util.tree_leaves(tree), jax.tree_util.tree_leaves(values)):
+        a[rows] = v
+
+
+def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES):
+    """Run every task of a batch (numpy states ``init``, leading axis n) to its end in a pool of lanes.
+
+    ``step(states, design, radius)`` advances a pool of lanes by a burst of steps and leaves a
+    finished state unchanged; ``finished(states)`` says which have ended. The steps a task
+    needs vary from a few to thousands, and a vmapped ``while_loop`` waits for its slowest
+    lane. The pool instead runs the first unfinished tasks, a burst at a time, so that a lane
+    whose task has ended takes the next waiting one: the cost follows the total number of
+    steps, not n times the largest. ``lanes`` are the pool sizes, largest first (one compiled
+    program each): the tail, when few tasks are left, runs in the smallest that holds them.
+    Each task takes the same steps as it would alone.
+
+    One pool at a time: two bursts executed at once from two Python threads deadlocked XLA's
+    CPU runtime (every thread idle; JAX 0.10.2, 2 cores), as LAPACK in a large batch once did
+    (:func:`_gauss_solve`).
+    """
+    cur = jax.tree_util.tree_map(np.array, init)
+    while True:
+        todo = np.flatnonzero(~finished(cur))
+        if todo.size == 0:
+            return cur
+        size = next((k for k in reversed(lanes) if k >= todo.size), lanes[0])
+        rows = todo[:size]
+        fill = np.concatenate([rows, np.full(size - rows.size, rows[0])])  # a padded lane repeats a task, unused
+        out = jax.device_get(step(_take(cur, fill), _take(design, fill), radius[fill]))
+        _put(cur, rows, _take(out, np.arange(rows.size)))
+
+
+def closings(design: Design, radius, init: ClosingState, options: CompleteOptions, lanes=POOL_LANES, burst: int = BURST) -> ClosingState:
+    """Every closing of a batch (numpy, leading axis n) run to its end by :func:`run_pool`: the
+    same end states as :func:`closing`, at the cost of the total number of steps."""
+    return run_pool(_closing_burst_kernel(options, int(burst)), init, design, radius, lambda st: st.status >= 0, lanes)
+
+
+def solves(design: Design, radius, init: SolveState, options: CompleteOptions, lanes=POOL_LANES, burst: int = SOLVE_BURST) -> SolveState:
+    """Every active-set Newton solve of a batch of slots run to its end by :func:`run_pool`: the same
+    end points as :func:`_active_set_solve`, at the cost of the Newton steps each one takes."""
+    return run_pool(_solve_burst_kernel(options, int(burst)), init, design, radius, lambda st: st.done, lanes)
+
+
+def _pow2_chunk(n: int) -> int:
+    # powers of two here, not analyze's four buckets: a padded lane of the polish costs as much as a real one
+    return min(bucket_size(n, cap=MAX_BATCH), max(MIN_BUCKET, 1 << max(n - 1, 0).bit_length()))
+
+
+def _analyze_flat(design: Design, radius, start, study, options: CompleteOptions) -> CompleteAnalysis:
+    """The batched analysis (numpy, leading axis n): start poses, the closings in a pool, the seeded
+    slots only (most of the 1 + k slots of a point have no seed), then each point's analysis."""
+    n = int(radius.shape[0])
+    chunk = bucket_size(n, cap=MAX_BATCH)
+    kernels = [k(options) for k in (_closing_init_kernel, _seed_kernel, _evaluate_kernel, _assemble_kernel)]
+    init_k, seed_k, eval_k, assemble_k = [(lambda *a, k=k: k(*shard_batch(*a))) if jax.device_count() > 1 else k for k in kernels]
+    start, ok, init = chunked_map(init_k, n, chunk, design, radius, start)
+    ended = closings(design, radius, init, options)
+    ended = (ended.q, ended.lam, ended.k, np.where(ok, ended.status, ClosingStatus.INVALID_START).astype(np.int32))
+    q, lam, active, present = chunked_map(seed_k, n, chunk, design, radius, ended, study)
+    point, slot = np.nonzero(present)
+    if point.size == 0:  # nothing to solve: one dummy slot gives the shapes (every slot reads as blank)
+        point, slot = np.zeros(1, int), np.zeros(1, int)
+    d_t, r_t = _take(design, point), radius[point]
+    st = solves(d_t, r_t, jax.tree_util.tree_map(np.asarray, jax.vmap(solve_init)(q[point, slot], lam[point, slot], active[point, slot])), options)
+    solved = chunked_map(eval_k, point.size, _pow2_chunk(point.size), st.z, st.active, d_t, r_t)
+    eq = jax.tree_util.tree_map(lambda a: np.zeros((n, present.shape[1]) + a.shape[1:], a.dtype), solved)
+    for full, part in zip(jax.tree_util.tree_leaves(eq), jax.tree_util.tree_leaves(solved)):
+        full[point, slot] = part
+    return chunked_map(assemble_k, n, chunk, eq, present, radius, start, ended)
 
 
 def _check_options(options: CompleteOptions):
@@ -815,9 +1067,7 @@ def analyze_complete(design: Design, radius, start=None, *, options: CompleteOpt
     k_pad = max(k, slot_count(options.study._replace(stop_search=True, asymmetric=False)))
     study = jax.tree_util.tree_map(lambda a: np.concatenate([a, np.zeros((a.shape[0], k_pad - k) + a.shape[2:], a.dtype)], axis=1), study)
     study = study._replace(status=np.where(np.arange(k_pad) < k, study.status, CandidateStatus.EMPTY).astype(study.status.dtype))
-    # powers of two here, not analyze's four buckets: a padded lane of the closing costs as much as a real one
-    chunk = min(bucket_size(n, cap=MAX_BATCH), max(MIN_BUCKET, 1 << max(n - 1, 0).bit_length()))
-    flat = chunked_map(lambda *args: _complete_batch(args, options), n, chunk, flat_d0, flat_r0, flat_s0.astype(r.dtype), study)
+    flat = _analyze_flat(flat_d0, flat_r0, flat_s0.astype(r.dtype), study, options)
     if given:
         bad = np.flatnonzero(np.asarray(flat.closing_status)[:n] == ClosingStatus.INVALID_START)
         if bad.size:

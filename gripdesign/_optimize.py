@@ -583,7 +583,9 @@ def _point_objective_fn(options: SolverOptions, penalty: float, log: bool, log_f
         return jnp.mean(jax.vmap(lambda r: _point_values(d, r, options, penalty, log, log_floor, end_margin))(rr), axis=0)
 
     def value_and_jac(d, rr):
-        return f(d, rr), jax.jacrev(f)(d, rr)
+        # forward mode (one tangent per design field, vmapped): its program compiles in ~25% less
+        # CPU than jacrev's for the three outputs (33 s against 44 s at -O0, 16 designs)
+        return f(d, rr), jax.jacfwd(f)(d, rr)
 
     return jax.jit(jax.vmap(value_and_jac, in_axes=(0, None)))
 

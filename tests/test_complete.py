@@ -157,6 +157,66 @@ def test_closing_reaches_the_study_grasp(batch):
     np.testing.assert_allclose(a.link_forces[0], [0.0412, 0.0914, 0.0412, 0.0914], atol=1e-4)
 
 
+def _flat(design, radius):
+    d, r, shape = broadcast_inputs(design, radius)
+    n = int(np.prod(shape))
+    return gd.Design(*(np.broadcast_to(np.asarray(f), shape).reshape(n).copy() for f in d)), np.asarray(r).reshape(n)
+
+
+@pytest.mark.parametrize("lanes,burst", [((4, 2), 5), ((16,), 40)])
+def test_pools_take_each_closing_and_solve_through_its_own_steps(batch, lanes, burst):
+    """The batched path runs closings and active-set solves in task pools (refilled between
+    bursts, the tail in a smaller pool): each task must end where its own loop ends alone."""
+    a, _, design, radius = batch
+    d, r = _flat(design, radius)
+    o = C.CompleteOptions()
+    ref = jax.jit(jax.vmap(lambda d, r, s: C.closing(d, r, s, o)))(d, r, a.start)
+    q0, ok = jax.vmap(lambda d, r, s: C.closing_start(d, r, s, o))(d, r, a.start)
+    init = jax.tree_util.tree_map(np.asarray, jax.vmap(lambda q: C.closing_init(q, o, 0))(q0))
+    ended = C.closings(d, r, init, o, lanes=lanes, burst=burst)
+    assert np.all(np.asarray(ok)) and np.all(ended.status == np.asarray(ref[3]))
+    np.testing.assert_array_equal(ended.k, np.asarray(ref[2]))
+    assert ended.k.max() > 2 * burst  # several bursts (and, with 4 lanes for 16 tasks, refills)
+    # the same steps in another compiled program: equal to rounding (the steps' 1e-8 rest
+    # threshold is reached at the same step; the end states differ by ~1e-11)
+    np.testing.assert_allclose(ended.q, np.asarray(ref[0]), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ended.lam, np.asarray(ref[1]), rtol=0, atol=1e-9)
+    # the active-set solves from the study's seeds
+    study = gd.analyze(design, radius).equilibria
+    q, lam, act, pres = (np.asarray(x) for x in jax.vmap(lambda e: C.study_seeds(e, o))(study))
+    i, j = np.nonzero(pres)
+    d_t, r_t = jax.tree_util.tree_map(lambda f: f[i], d), r[i]
+    z_ref, act_ref = jax.jit(jax.vmap(lambda q, l, a, d, r: C.active_set_solve(q, l, a, d, r, o)))(q[i, j], lam[i, j], act[i, j], d_t, r_t)
+    st = C.solves(d_t, r_t, jax.tree_util.tree_map(np.asarray, jax.vmap(C.solve_init)(q[i, j], lam[i, j], act[i, j])), o, lanes=lanes, burst=max(1, burst // 5))
+    assert st.done.all() and i.size > 10
+    np.testing.assert_array_equal(st.active, np.asarray(act_ref))
+    np.testing.assert_allclose(st.z, np.asarray(z_ref), rtol=0, atol=1e-12)
+
+
+def test_batch_equals_point_kernel(batch):
+    """analyze_complete (pools, seeded slots only) against the per-point kernel under jit."""
+    a, _, design, radius = batch
+    d, r = _flat(design, radius)
+    study = gd.analyze(design, radius).equilibria
+    k = jax.jit(jax.vmap(lambda d, r, s, st: C.analyze_complete_point(d, r, s, C.CompleteOptions(), st)))
+    # the point kernel's study seeds padded like the batch's (17 slots), so both see the same candidates
+    pad = a.equilibria.q.shape[1] - 1 - study.position.shape[1]
+    study = jax.tree_util.tree_map(lambda x: np.concatenate([np.asarray(x), np.zeros((x.shape[0], pad) + x.shape[2:], x.dtype)], axis=1), study)
+    study = study._replace(status=np.where(np.arange(study.status.shape[1]) < study.status.shape[1] - pad, study.status, gd.CandidateStatus.EMPTY).astype(study.status.dtype))
+    p = jax.tree_util.tree_map(np.asarray, k(d, r, a.start, study))
+    # best: the lowest-V stable slot; several slots can find the same equilibrium, and then which
+    # of them is "best" is a tie decided by rounding: compare the equilibria they point to
+    rows = np.arange(len(CASES))
+    assert np.array_equal(a.best >= 0, p.best >= 0)
+    np.testing.assert_allclose(a.equilibria.q[rows, a.best], p.equilibria.q[rows, p.best], atol=1e-9)
+    for (path, x), y in zip(jax.tree_util.tree_flatten_with_path(a._replace(best=p.best))[0], jax.tree_util.tree_leaves(p)):
+        name = jax.tree_util.keystr(path)
+        if np.issubdtype(x.dtype, np.floating):
+            np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-9, err_msg=name)
+        else:
+            np.testing.assert_array_equal(x, y, err_msg=name)
+
+
 def test_liftoff_case_is_a_three_contact_grasp(batch):
     """O_r = 7.6, b_r = 8, rho = 1.3, no stops: palm + both distal links, proximal links off the disc."""
     a, s, _, _ = batch
