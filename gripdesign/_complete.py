@@ -995,11 +995,6 @@ def solves(design: Design, radius, init: SolveState, options: CompleteOptions, l
     return run_pool(_solve_burst_kernel(options, int(burst)), init, design, radius, lambda st: st.done, lanes)
 
 
-def _pow2_chunk(n: int) -> int:
-    # powers of two here, not analyze's four buckets: a padded lane of the polish costs as much as a real one
-    return min(bucket_size(n, cap=MAX_BATCH), max(MIN_BUCKET, 1 << max(n - 1, 0).bit_length()))
-
-
 def _analyze_flat(design: Design, radius, start, study, options: CompleteOptions) -> CompleteAnalysis:
     """The batched analysis (numpy, leading axis n): start poses, the closings in a pool, the seeded
     slots only (most of the 1 + k slots of a point have no seed), then each point's analysis."""
@@ -1015,8 +1010,11 @@ def _analyze_flat(design: Design, radius, start, study, options: CompleteOptions
     if point.size == 0:  # nothing to solve: one dummy slot gives the shapes (every slot reads as blank)
         point, slot = np.zeros(1, int), np.zeros(1, int)
     d_t, r_t = _take(design, point), radius[point]
-    st = solves(d_t, r_t, jax.tree_util.tree_map(np.asarray, jax.vmap(solve_init)(q[point, slot], lam[point, slot], active[point, slot])), options)
-    solved = chunked_map(eval_k, point.size, _pow2_chunk(point.size), st.z, st.active, d_t, r_t)
+    q, lam, active = q[point, slot], lam[point, slot], active[point, slot]
+    zeros = np.zeros(point.size, int)
+    # solve_init on the host: no device op whose shape follows the number of seeded slots
+    st = solves(d_t, r_t, SolveState(np.concatenate([q, np.where(active, lam, 0.0)], axis=1), active, zeros, zeros.copy(), zeros.astype(bool)), options)
+    solved = chunked_map(eval_k, point.size, bucket_size(point.size, cap=MAX_BATCH), st.z, st.active, d_t, r_t)
     eq = jax.tree_util.tree_map(lambda a: np.zeros((n, present.shape[1]) + a.shape[1:], a.dtype), solved)
     for full, part in zip(jax.tree_util.tree_leaves(eq), jax.tree_util.tree_leaves(solved)):
         full[point, slot] = part

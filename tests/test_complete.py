@@ -163,10 +163,14 @@ def _flat(design, radius):
     return gd.Design(*(np.broadcast_to(np.asarray(f), shape).reshape(n).copy() for f in d)), np.asarray(r).reshape(n)
 
 
-@pytest.mark.parametrize("lanes,burst", [((4, 2), 5), ((16,), 40)])
-def test_pools_take_each_closing_and_solve_through_its_own_steps(batch, lanes, burst):
+def test_pools_take_each_closing_and_solve_through_its_own_steps(batch):
     """The batched path runs closings and active-set solves in task pools (refilled between
-    bursts, the tail in a smaller pool): each task must end where its own loop ends alone."""
+    bursts, the tail in a smaller pool): each task must end where its own loop ends alone.
+
+    8 lanes for 16 closings and some 30 solves: every lane is refilled, with the batch's own
+    compiled bursts (the smallest pool size).
+    """
+    lanes, burst = (8,), C.BURST
     a, _, design, radius = batch
     d, r = _flat(design, radius)
     o = C.CompleteOptions()
@@ -187,7 +191,7 @@ def test_pools_take_each_closing_and_solve_through_its_own_steps(batch, lanes, b
     i, j = np.nonzero(pres)
     d_t, r_t = jax.tree_util.tree_map(lambda f: f[i], d), r[i]
     z_ref, act_ref = jax.jit(jax.vmap(lambda q, l, a, d, r: C.active_set_solve(q, l, a, d, r, o)))(q[i, j], lam[i, j], act[i, j], d_t, r_t)
-    st = C.solves(d_t, r_t, jax.tree_util.tree_map(np.asarray, jax.vmap(C.solve_init)(q[i, j], lam[i, j], act[i, j])), o, lanes=lanes, burst=max(1, burst // 5))
+    st = C.solves(d_t, r_t, jax.tree_util.tree_map(np.asarray, jax.vmap(C.solve_init)(q[i, j], lam[i, j], act[i, j])), o, lanes=lanes)
     assert st.done.all() and i.size > 10
     np.testing.assert_array_equal(st.active, np.asarray(act_ref))
     np.testing.assert_allclose(st.z, np.asarray(z_ref), rtol=0, atol=1e-12)
