@@ -74,7 +74,7 @@ import numpy as np
 
 from . import _aot
 from ._analyze import analyze, broadcast_inputs
-from ._batching import MAX_BATCH, MIN_BUCKET, bucket_size, chunked_map, shard_batch
+from ._batching import MAX_BATCH, bucket_size, chunked_map, shard_batch
 from ._design import Design, has_stop, normalize, safe_stop, validate
 from ._equilibrium import Equilibria, SolverOptions, tolerances, equilibria, slot_count
 from .codes import ACTIVE_CONSTRAINTS, CandidateStatus, ClosingStatus, ContactEnd, Outcome, Status
@@ -329,22 +329,18 @@ def _closing_loop(q0, design: Design, radius, options: CompleteOptions, first_ph
     return state.q, state.lam, state.k, state.status
 
 
+def _burst(step, finished, state, burst: int):
+    """At most ``burst`` more ``step``s of ``state`` until ``finished`` (a finished state is returned unchanged)."""
+    return jax.lax.while_loop(lambda c: ~finished(c[1]) & (c[0] < burst), lambda c: (c[0] + 1, step(c[1])), (jnp.asarray(0), state))[1]
+
+
 def closing_advance(state: ClosingState, design: Design, radius, options: CompleteOptions, burst: int) -> ClosingState:
     """At most ``burst`` more steps of a running closing (a finished one is returned unchanged).
 
     Steps are :func:`_closing_step`, so a closing advanced in bursts ends exactly where
     :func:`_closing_loop` ends.
     """
-
-    def cond(carry):
-        i, st = carry
-        return (st.status < 0) & (i < burst)
-
-    def body(carry):
-        i, st = carry
-        return i + 1, _closing_step(st, design, radius, options)
-
-    return jax.lax.while_loop(cond, body, (jnp.asarray(0), state))[1]
+    return _burst(lambda st: _closing_step(st, design, radius, options), lambda st: st.status >= 0, state, burst)
 
 
 def start_is_feasible(design: Design, radius, start, options: CompleteOptions = CompleteOptions()):
@@ -469,15 +465,19 @@ class SolveState(NamedTuple):
 
 
 def solve_init(q, lam, active) -> SolveState:
-    z = jnp.concatenate([q, jnp.where(active, lam, 0.0)])
-    return SolveState(z, active, jnp.asarray(0), jnp.asarray(0), jnp.asarray(False))
+    """The start states (numpy, on the host) of a batch of solves from seeds q (n, 6), lam (n, m), active (n, m).
+
+    On the host so that no device program takes the shape of the number of seeded slots.
+    """
+    zeros = np.zeros(len(q), int)
+    return SolveState(np.concatenate([q, np.where(active, lam, 0.0)], axis=1), np.asarray(active), zeros, zeros.copy(), zeros.astype(bool))
 
 
 def solve_tick(st: SolveState, design, radius, options) -> SolveState:
-    """One Newton step of :func:`_active_set_solve` (with the active-set update at a round's start).
+    """One Newton step of :func:`active_set_solve` (with the active-set update at a round's start).
 
     A round ends at its first rejected step or after ``newton_iters``, as in :func:`_newton`, so
-    ticking a state until ``done`` ends exactly where :func:`_active_set_solve` ends.
+    ticking a state until ``done`` ends exactly where :func:`active_set_solve` ends.
     """
     z, active = jax.lax.cond(st.it == 0, lambda: _round_update(st.z, st.active, st.round, design, radius, options), lambda: (st.z, st.active))
     z, rejected = _newton_iteration(z, active, design, radius, options)
@@ -489,12 +489,7 @@ def solve_tick(st: SolveState, design, radius, options) -> SolveState:
 
 def solve_advance(st: SolveState, design, radius, options, burst: int) -> SolveState:
     """At most ``burst`` more :func:`solve_tick` steps of an unfinished solve."""
-
-    def body(carry):
-        i, s = carry
-        return i + 1, solve_tick(s, design, radius, options)
-
-    return jax.lax.while_loop(lambda c: ~c[1].done & (c[0] < burst), body, (jnp.asarray(0), st))[1]
+    return _burst(lambda s: solve_tick(s, design, radius, options), lambda s: s.done, st, burst)
 
 
 # ----------------------------------------------------------------------------- evaluation
@@ -991,7 +986,7 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
 
 def solves(design: Design, radius, init: SolveState, options: CompleteOptions, lanes=POOL_LANES, burst: int = SOLVE_BURST) -> SolveState:
     """Every active-set Newton solve of a batch of slots run to its end by :func:`run_pool`: the same
-    end points as :func:`_active_set_solve`, at the cost of the Newton steps each one takes."""
+    end points as :func:`active_set_solve`, at the cost of the Newton steps each one takes."""
     return run_pool(_solve_burst_kernel(options, int(burst)), init, design, radius, lambda st: st.done, lanes)
 
 
@@ -1010,10 +1005,7 @@ def _analyze_flat(design: Design, radius, start, study, options: CompleteOptions
     if point.size == 0:  # nothing to solve: one dummy slot gives the shapes (every slot reads as blank)
         point, slot = np.zeros(1, int), np.zeros(1, int)
     d_t, r_t = _take(design, point), radius[point]
-    q, lam, active = q[point, slot], lam[point, slot], active[point, slot]
-    zeros = np.zeros(point.size, int)
-    # solve_init on the host: no device op whose shape follows the number of seeded slots
-    st = solves(d_t, r_t, SolveState(np.concatenate([q, np.where(active, lam, 0.0)], axis=1), active, zeros, zeros.copy(), zeros.astype(bool)), options)
+    st = solves(d_t, r_t, solve_init(q[point, slot], lam[point, slot], active[point, slot]), options)
     solved = chunked_map(eval_k, point.size, bucket_size(point.size, cap=MAX_BATCH), st.z, st.active, d_t, r_t)
     eq = jax.tree_util.tree_map(lambda a: np.zeros((n, present.shape[1]) + a.shape[1:], a.dtype), solved)
     for full, part in zip(jax.tree_util.tree_leaves(eq), jax.tree_util.tree_leaves(solved)):

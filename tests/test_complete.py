@@ -191,7 +191,7 @@ def test_pools_take_each_closing_and_solve_through_its_own_steps(batch):
     i, j = np.nonzero(pres)
     d_t, r_t = jax.tree_util.tree_map(lambda f: f[i], d), r[i]
     z_ref, act_ref = jax.jit(jax.vmap(lambda q, l, a, d, r: C.active_set_solve(q, l, a, d, r, o)))(q[i, j], lam[i, j], act[i, j], d_t, r_t)
-    st = C.solves(d_t, r_t, jax.tree_util.tree_map(np.asarray, jax.vmap(C.solve_init)(q[i, j], lam[i, j], act[i, j])), o, lanes=lanes)
+    st = C.solves(d_t, r_t, C.solve_init(q[i, j], lam[i, j], act[i, j]), o, lanes=lanes)
     assert st.done.all() and i.size > 10
     np.testing.assert_array_equal(st.active, np.asarray(act_ref))
     np.testing.assert_allclose(st.z, np.asarray(z_ref), rtol=0, atol=1e-12)
