@@ -518,6 +518,8 @@ class CompleteEquilibria(NamedTuple):
     potential         V, units of T r1
     residual          max |KKT residual|
     fingers_collide   links of opposite fingers come closer than 2t
+    immobilized       stable, and no load on the disc moves it below a threshold (:func:`holding_forces`)
+    holding_force     (4,) H for +x, -x, +y and the minimum over directions, units of T (0 unless immobilized)
     """
 
     q: jnp.ndarray
@@ -541,6 +543,8 @@ class CompleteEquilibria(NamedTuple):
     potential: jnp.ndarray
     residual: jnp.ndarray
     fingers_collide: jnp.ndarray
+    immobilized: jnp.ndarray
+    holding_force: jnp.ndarray
 
 
 def _gauss_solve(m, b):
@@ -634,6 +638,51 @@ def reduced_hessian_margin(q, multipliers, active, design, radius, options: Comp
     return jnp.where(jnp.any(null), eig, jnp.min(jnp.where(active, lam, jnp.inf)))
 
 
+def holding_forces(q, multipliers, active, design: Design, radius, options: CompleteOptions = CompleteOptions()):
+    r"""Immobilization and holding forces of a KKT point (MODEL.md section 6 in the complete model).
+
+    Returns ``(immobilized, H)``: H (4,) for +x, -x, +y (out of the hand) and the minimum over all
+    directions, units of T (0 unless immobilized; ``inf``: that direction never breaks the grasp).
+
+    An external force $w$ (T) on the disc, with $q$ held where it is ("the object does not move
+    before that"), is balanced when $\nabla V(q) = G\lambda + E w$, $G = (\nabla g_j)_{j \in A}$
+    (6, |A|), $E = (0_{2\times4}, I_2)^T$. The disc is **immobilized** when every $w$ is balanced
+    so: $E$ lies in the range of $G$ (no motion the active contacts allow moves the disc), $G$ has
+    full column rank (the multipliers are unique) and the point is stable. Then
+    $\lambda(w) = \lambda_0 + S w$, $S = -(G^TG)^{-1}G^TE$, and $w = s\,d$ holds until the first
+    multiplier (a link, palm or finger force, or a stop torque) reaches zero:
+    $H(d) = \min_{j: S_j d < 0} \lambda_{0j} / (-S_j d)$, $H_{min} = \min_j \lambda_{0j} / |S_j|$
+    (the largest circle of loads inside the polygon $\lambda_0 + S w \ge 0$).
+    With all four links in contact this is the study's definition: the unstopped fingers' rows fix
+    their forces, and a stopped finger's proximal force $f_1 = f_a + \lambda_L / c_1$ is its
+    multiplier here (tested against :func:`gripdesign.analyze`).
+    """
+    dtype = q.dtype
+    m = _n_constraints(options)
+    gfun = lambda w: constraints(w, design, radius, options)[0]  # noqa: E731
+    g = (jax.jacfwd(gfun)(q) * active[:, None]).T  # (6, m), inactive columns zero
+    e = jnp.concatenate([jnp.zeros((4, 2), dtype), jnp.eye(2, dtype=dtype)])
+    gram = g.T @ g + jnp.diag(jnp.where(active, 0.0, 1.0).astype(dtype))
+    finite = jnp.all(jnp.isfinite(gram))
+    gram = jnp.where(finite, gram, jnp.eye(m, dtype=dtype))
+    eig = jnp.linalg.eigvalsh(jax.lax.stop_gradient(gram))
+    full_rank = finite & (eig[0] > 1e-10 * jnp.maximum(eig[-1], 1.0))
+    sens = -_gauss_solve(jnp.where(full_rank, gram, jnp.eye(m, dtype=dtype)), jnp.where(full_rank, g.T @ e, 0.0))  # (m, 2)
+    in_range = jnp.max(jnp.abs(g @ sens + e)) < 1e-8
+    lam = jnp.where(active, multipliers, 0.0)
+    stable = jnp.all(jnp.where(active, lam > 0, True)) & jnp.any(active)
+    immobilized = full_rank & in_range & stable & jnp.all(jnp.isfinite(sens))
+    sens = jnp.where(immobilized & active[:, None], sens, 0.0)
+    dirs = jnp.asarray([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]], dtype)
+    rate = sens @ dirs.T  # (m, 3): d lambda / d s along each direction
+    binding = rate < -1e-12
+    h_dir = jnp.min(jnp.where(binding, lam[:, None] / jnp.where(binding, -rate, 1.0), jnp.inf), axis=0)
+    size = jax.vmap(safe_norm)(sens)
+    some = size > 1e-12
+    h_min = jnp.min(jnp.where(some, lam / jnp.where(some, size, 1.0), jnp.inf))
+    return immobilized, jnp.where(immobilized, jnp.concatenate([h_dir, h_min[None]]), 0.0)
+
+
 def _evaluate(z, active, present_slot, design, radius, options):
     dtype = z.dtype
     residual_tol, feas_tol = tolerances(dtype)
@@ -663,6 +712,8 @@ def _evaluate(z, active, present_slot, design, radius, options):
     stable = converged & feasible & (margin > 1e-10) & jnp.any(active)
     k_g, k_ok = grasp_stiffness(q, lam, active, design, radius, options)
     q_k = jnp.where(k_ok, det2(k_g), jnp.nan)
+    immobilized, holding = holding_forces(q, lam, active, design, radius, options)
+    immobilized = immobilized & stable
     links_on = active[:4]
     study_like = jnp.all(links_on) & jnp.all(end_code == ContactEnd.INSIDE)
     if m > 7:
@@ -696,6 +747,8 @@ def _evaluate(z, active, present_slot, design, radius, options):
         potential=potential_q(q, design),
         residual=res,
         fingers_collide=collide,
+        immobilized=immobilized,
+        holding_force=jnp.where(immobilized, holding, 0.0),
     )
 
 
@@ -745,6 +798,9 @@ class CompleteAnalysis(NamedTuple):
     ends             (4,) ContactEnd.INSIDE / ContactEnd.NEAR_END / ContactEnd.FAR_END per link (a fingertip contact is ContactEnd.FAR_END of link 2 or 4)
     potential        V (T r1); stability_margin; fingers_collide
     stiffness, Q_k   (2, 2) grasp stiffness K_g (T / r1) and det K_g (:func:`grasp_stiffness`)
+    immobilized      the grasp is immobilized: no load on the disc moves it until it exceeds the holding force
+                     (the study's ``immobilized`` outcome, and also grasps with lifted or fingertip contacts)
+    holding_force    (4,) holding force for +x, -x, +y and the minimum over directions, T (0 unless immobilized)
     best             index in ``equilibria`` of the lowest-V stable equilibrium found (-1: none)
     any_stable       a stable equilibrium exists among those found
     equilibria       :class:`CompleteEquilibria`, slot 0 = the closing's end, then one per study candidate
@@ -770,6 +826,8 @@ class CompleteAnalysis(NamedTuple):
     fingers_collide: jnp.ndarray
     stiffness: jnp.ndarray
     Q_k: jnp.ndarray
+    immobilized: jnp.ndarray
+    holding_force: jnp.ndarray
     best: jnp.ndarray
     any_stable: jnp.ndarray
     equilibria: CompleteEquilibria
@@ -884,6 +942,8 @@ def assemble(eq: CompleteEquilibria, present, radius, start, ended) -> CompleteA
         fingers_collide=held & first.fingers_collide,
         stiffness=keep(first.stiffness),
         Q_k=keep(first.Q_k),
+        immobilized=held & first.immobilized,
+        holding_force=jnp.where(held, first.holding_force, 0.0),
         best=jnp.where(any_stable, best, -1).astype(jnp.int32),
         any_stable=any_stable,
         equilibria=eq,

@@ -210,7 +210,7 @@ def readout_html(d: dict, units, complete: bool) -> str:
     rows = [("position [r1]", d["position"], "length", "mm"), ("contact forces f1..f4 [T]", d["forces"], "force", "N"), ("palm force [T]", [d["palm_force"]], "force", "N")]
     rows.append(("stop torques L, R [T r1]", d["stop_torques"], "torque", "N mm"))
     rows.append(("Q_k = det K_g [(T/r1)^2]", [d.get("Q_k")], "Q_k", "N^2/mm^2"))
-    if not complete and d.get("holding_force"):
+    if d.get("holding_force"):
         h = d["holding_force"]
         rows.append(("holding +x, -x, +y, min [T]", [h[k] for k in ("+x", "-x", "+y", "min")], "force", "N"))
     html = ["<table class='gd-table'><tr><th></th><th>model units</th><th>physical</th></tr>"]
@@ -219,7 +219,7 @@ def readout_html(d: dict, units, complete: bool) -> str:
         html.append(f"<tr><td>{label}</td><td>{', '.join(_fmt(v) for v in values)}</td><td>{', '.join(_fmt(v) for v in phys)} {unit}</td></tr>")
     html.append("</table>")
     if complete:
-        html.append(f"<p>contacts: {d.get('contact_mode')}; holding forces are defined for the study model's immobilized grasps</p>")
+        html.append(f"<p>contacts: {d.get('contact_mode')}" + ("; immobilized" if d.get("immobilized") else "") + "</p>")
     elif d.get("fragile"):
         html.append("<p><b>fragile</b>: a contact sits within 0.25 r1 of a link end (pole window)</p>")
     return "".join(html)

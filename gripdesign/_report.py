@@ -126,8 +126,10 @@ def complete_to_dict(result) -> dict:
     contact_forces (the same as a list), palm_force, stop_torques, position, theta,
     contact_lengths, tips (per link: the contact is on the rounded fingertip), contact_ends,
     potential, stability_margin, fingers_collide, start, closing {status, steps}, converged,
-    status, equilibria (distinct stable equilibria found, same keys, plus selected) and
-    lowest_potential (index into equilibria of the lowest-V one).
+    status, equilibria (distinct stable equilibria found, same keys, plus selected),
+    lowest_potential (index into equilibria of the lowest-V one), immobilized, holding_force
+    {+x, -x, +y, min} (units of T; null unless immobilized, a null value: unbounded), stiffness
+    (K_g, T / r1) and Q_k (null when failed; Q_k null where K_g is not defined).
     """
     from .codes import CLOSING_STATUSES
 
@@ -155,6 +157,10 @@ def complete_to_dict(result) -> dict:
     out["lowest_potential"] = best
     out["converged"] = bool(result.converged)
     out["status"] = STATUSES[int(result.status)]
+    out["immobilized"] = bool(result.immobilized)
+    out["holding_force"] = {k: jsonable(v) for k, v in zip(HOLDING_DIRECTIONS, np.asarray(result.holding_force))} if out["immobilized"] else None
+    out["stiffness"] = jsonable(result.stiffness) if held else None
+    out["Q_k"] = jsonable(result.Q_k) if held else None
     return out
 
 
@@ -167,6 +173,11 @@ def format_complete_table(result) -> str:
         lines.append(f"contacts     {d['contact_mode']}")
         lines += _pose_lines(d)
         lines.append(f"V = {d['potential']:.6f}   stability margin {d['stability_margin']:.4g}")
+        if d["Q_k"] is not None:
+            k = d["stiffness"]
+            lines.append(f"K_g          [[{k[0][0]:.5g}, {k[0][1]:.5g}], [{k[1][0]:.5g}, {k[1][1]:.5g}]]   Q_k = det K_g = {d['Q_k']:.5g}")
+        if d["holding_force"] is not None:
+            lines.append(_holding_line(d["holding_force"]))
         if d["fingers_collide"]:
             lines.append("note         the two fingers' links overlap in this position")
     lines.append(f"stable equilibria found: {len(d['equilibria'])}")
@@ -181,6 +192,10 @@ def _fmt(v, width=10):
     if v is None:
         return "-".rjust(width)
     return f"{(0.0 if abs(v) < 5e-5 else v):{width}.4f}"
+
+
+def _holding_line(h: dict) -> str:
+    return "holding [T]  " + ", ".join(f"{k} {'unbounded' if v is None else f'{v:.4f}'}" for k, v in h.items()) + "   (immobilized)"
 
 
 def _pose_lines(d):
@@ -205,8 +220,7 @@ def format_table(result: Analysis) -> str:
         k = d["stiffness"]
         lines.append(f"K_g          [[{k[0][0]:.5g}, {k[0][1]:.5g}], [{k[1][0]:.5g}, {k[1][1]:.5g}]]   Q_k = det K_g = {d['Q_k']:.5g}")
         if d["holding_force"] is not None:
-            h = d["holding_force"]
-            lines.append("holding [T]  " + ", ".join(f"{k} {'unbounded' if v is None else f'{v:.4f}'}" for k, v in h.items()))
+            lines.append(_holding_line(d["holding_force"]))
         lines.append(f"margin       {d['contact_margin']:.4f}  (smallest distance of a contact to a link end, r1)"
                      + ("   FRAGILE: a contact sits at a link end (pole window)" if d["fragile"] else ""))
         if d["fingers_collide"]:

@@ -23,7 +23,7 @@ from ._design import Design, normalize
 from ._json import jsonable
 from ._model import register_model
 from ._equilibrium import SolverOptions
-from .codes import ACTIVE_SET_NAMES, CLOSING_STATUSES, COMPLETE_OUTCOMES, OUTCOMES, ContactEnd, Outcome, Status
+from .codes import ACTIVE_SET_NAMES, CLOSING_STATUSES, COMPLETE_OUTCOMES, HOLDING_DIRECTIONS, OUTCOMES, ContactEnd, Outcome, Status
 
 
 _POSE = tuple(f"{name}{i}" for name in ("theta", "f", "c") for i in range(1, 5))
@@ -34,7 +34,7 @@ STUDY_COLUMNS = ("outcome", "status", "converged", "active_set", "x", "y") + _PO
 #: The complete model's sweep columns, in order (after the inputs).
 COMPLETE_COLUMNS = ("outcome", "status", "converged", "contact_mode", "x", "y") + _POSE + (
     "tip2", "tip4", "palm_force", "stop_torque_left", "stop_torque_right", "potential", "fingers_collide", "any_stable",
-    "closing_status", "closing_steps")
+    "closing_status", "closing_steps", "immobilized", "K_xx", "K_xy", "K_yy", "Q_k", "H_+x", "H_-x", "H_+y", "H_min")
 
 
 def _numpy(tree):
@@ -153,8 +153,8 @@ class CompleteModel(NamedTuple):
     @property
     def spec_tag(self) -> str:
         if self.options == CompleteOptions():
-            return "-complete"
-        return "-complete-" + hashlib.sha256(repr(tuple(self.options)).encode()).hexdigest()[:8]
+            return "-complete2"  # 2: with the immobilization and holding columns (an older run does not resume)
+        return "-complete2-" + hashlib.sha256(repr(tuple(self.options)).encode()).hexdigest()[:8]
 
     def analyze(self, design, radius, *, options=None, dtype=None, start=None):
         """:func:`gripdesign.analyze_complete` from ``start`` (default: the open pose's start)."""
@@ -180,7 +180,8 @@ class CompleteModel(NamedTuple):
 
     def table_columns(self, design, radius, chunk_size: int, dtype) -> dict:
         """The complete model's sweep columns: outcome, status, converged, contact_mode, pose, link
-        forces, tip2/tip4 (contact on the fingertip), reactions, potential, any_stable, closing."""
+        forces, tip2/tip4 (contact on the fingertip), reactions, potential, any_stable, closing, then
+        immobilized, the grasp stiffness (K_xx, K_xy, K_yy, Q_k) and the holding forces H_+x .. H_min."""
         a = _numpy(analyze_complete(design, radius, options=self.options, dtype=dtype))
         held = a.outcome != Outcome.FAILED
         out = {"outcome": a.outcome, "status": a.status, "converged": a.status == Status.CONVERGED,
@@ -194,6 +195,8 @@ class CompleteModel(NamedTuple):
             "palm_force": a.palm_force, "stop_torque_left": a.stop_torques[:, 0], "stop_torque_right": a.stop_torques[:, 1],
             "potential": a.potential, "fingers_collide": a.fingers_collide, "any_stable": a.any_stable,
             "closing_status": np.asarray(CLOSING_STATUSES)[a.closing_status], "closing_steps": a.closing_steps,
+            "immobilized": a.immobilized, "K_xx": a.stiffness[:, 0, 0], "K_xy": a.stiffness[:, 0, 1], "K_yy": a.stiffness[:, 1, 1], "Q_k": a.Q_k,
+            **{f"H_{k}": a.holding_force[:, i] for i, k in enumerate(HOLDING_DIRECTIONS)},
         })
         return out
 
@@ -221,7 +224,8 @@ def _complete_records(a) -> list:
         ]
         out.append(dict(
             outcome=outcome, position=a.position[i].tolist() if held else None, theta=a.theta[i].tolist() if held else None,
-            holding_force=None, fingers_collide=bool(a.fingers_collide[i]), converged=bool(a.converged[i]),
+            holding_force=[jsonable(float(h)) for h in a.holding_force[i][:3]] if a.immobilized[i] else None,
+            immobilized=bool(a.immobilized[i]), fingers_collide=bool(a.fingers_collide[i]), converged=bool(a.converged[i]),
             contact_mode=contact_mode(a.active[i], a.ends[i]) if held else None, stable_equilibria=stable,
         ))
     return out

@@ -70,6 +70,9 @@ def test_reproduces_study_equilibria(batch):
             # study's Hessian of V(p), for every outcome (palm and stops are supports in both)
             np.testing.assert_allclose(eq.stiffness[i, k], seq.stiffness[i, j], rtol=1e-7, atol=1e-9)
             assert np.all(eq.ends[i, k] == gd.ContactEnd.INSIDE)
+            # immobilization and holding forces (MODEL.md section 6) reduce to the study's too
+            assert bool(eq.immobilized[i, k]) == (outcome == "immobilized")
+            np.testing.assert_allclose(eq.holding_force[i, k], seq.holding_force[i, j], rtol=1e-8, atol=1e-12)
             compared.add(outcome)
     assert {"four_point", "five_point", "immobilized"} <= compared
 
@@ -392,3 +395,50 @@ def test_validation_complete_model_agrees_on_liftoff_case():
     rec = val.compare_case(case, model)
     assert rec["agree"], rec["explanation"]
     assert rec["position_error"] < 2e-3 and rec["angle_error"] < 2e-3
+
+
+# (radius, base, rho) with stops S: lifted-link grasps that are immobilized (the first three) or
+# not (the next two: a disc free to roll between the distal links), and a study-like vertex
+HOLD_CASES = [(9.75, 10.76, 1.38), (7.6, 7.4, 1.69), (10.3, 6.67, 1.35), (11.43, 10.06, 1.07), (11.87, 2.49, 1.47), (7.17, 2.4, 1.62)]
+
+
+def _fd_jacobian(f, q, h=1e-6):
+    return np.stack([(np.asarray(f(q + h * e)) - np.asarray(f(q - h * e))) / (2 * h) for e in np.eye(6)], axis=-1)
+
+
+def _lp_holding(grads, dv, d):
+    """Largest s for which lambda >= 0 balances grad V = G lambda + E s d (q fixed): a linear program."""
+    from scipy.optimize import linprog
+
+    k = grads.shape[1]
+    a_eq = np.concatenate([grads, np.concatenate([np.zeros(4), d])[:, None]], axis=1)
+    res = linprog(np.r_[np.zeros(k), -1.0], A_eq=a_eq, b_eq=dv, bounds=[(0, None)] * k + [(0, 1e3)], method="highs")
+    assert res.status == 0
+    return res.x[-1]
+
+
+def test_holding_forces_of_liftoff_grasps_against_a_linear_program():
+    """H(d) of the complete model against its definition solved as an LP (finite-difference gradients,
+    scipy's HiGHS): immobilized exactly where every direction holds a load, H for +x, -x, +y, and
+    H_min against the minimum over 180 directions."""
+    design = gd.Design(base=np.array([c[1] for c in HOLD_CASES]), rho=np.array([c[2] for c in HOLD_CASES]), stop_left=S[0], stop_right=S[1])
+    radius = np.array([c[0] for c in HOLD_CASES])
+    a = jax.tree_util.tree_map(np.asarray, C.analyze_complete(design, radius))
+    assert list(a.immobilized) == [True, True, True, False, False, True]
+    assert np.all(a.outcome != gd.COMPLETE_OUTCOMES.index("failed"))
+    lifted = [not a.active[i, :4].all() for i in range(len(HOLD_CASES))]
+    assert lifted == [True, True, True, True, True, False]
+    phis = np.linspace(0, 2 * np.pi, 181)[:-1]
+    for i, (r, b, rho) in enumerate(HOLD_CASES):
+        d = normalize(gd.Design(base=b, rho=rho, stop_left=S[0], stop_right=S[1]))
+        q = np.concatenate([a.theta[i], a.position[i]])
+        grads = _fd_jacobian(lambda w: C.constraints(jnp.asarray(w), d, jnp.asarray(r))[0], q)[a.active[i]].T
+        dv = _fd_jacobian(lambda w: C.potential_q(jnp.asarray(w), d)[None], q)[0]
+        h_min = min(_lp_holding(grads, dv, np.array([math.cos(p), math.sin(p)])) for p in phis)
+        if not a.immobilized[i]:
+            assert h_min < 1e-6 and np.all(a.holding_force[i] == 0)
+            continue
+        h = [_lp_holding(grads, dv, np.array(v, float)) for v in ((1, 0), (-1, 0), (0, 1))]
+        np.testing.assert_allclose(a.holding_force[i, :3], h, rtol=1e-6)
+        # the sampled minimum is at least the exact one, and within the sampling's step of it
+        assert a.holding_force[i, 3] * (1 - 1e-6) <= h_min <= a.holding_force[i, 3] * 1.01
