@@ -22,6 +22,10 @@ class GraspModel(Protocol):
     verifiable      ``optimize`` may run the dense radius check (:func:`gripdesign.verify_many`)
     monte_carlo     a sweep may add Monte-Carlo robustness columns (:func:`gripdesign.robustness`)
     spec_tag        appended to a sweep's fingerprint (resume never mixes models or settings)
+    file_tag        suffix of the files ``reproduce`` writes for this model ("" for the study model's own
+                    files; another model's studies are written beside them and compared with them)
+    exact_chunks    batches pad to one shape per chunk size (one compilation); False: the model
+                    buckets (and pools) its batches itself, and a driver passes them unpadded
     """
 
     name: str
@@ -31,6 +35,8 @@ class GraspModel(Protocol):
     verifiable: bool
     monte_carlo: bool
     spec_tag: str
+    file_tag: str
+    exact_chunks: bool
 
     def analyze(self, design, radius, *, options=None, dtype=None, start=None):
         """Batched analysis of concrete inputs (design fields and radius broadcast)."""

@@ -152,3 +152,71 @@ def plot_acquisition(design: Design, radius, region: dict, out=None, ax=None, ti
             fig.savefig(out, dpi=120)
         plt.close(fig)
     return ax
+
+
+def draw_complete_grasp(ax, design: Design, radius, result, *, title=None, force_scale=None):
+    """Draw a grasp of the complete model (an unbatched :class:`gripdesign.CompleteAnalysis`) to scale.
+
+    The links where the closing left them (a link out of contact is drawn pale), the disc, and the
+    multipliers as forces on the disc: each link's force along the normal from its closest point
+    (a fingertip or knuckle contact included) and the palm's reaction, units of T.
+    """
+    import matplotlib.patches as mpatches
+
+    from ._complete import contact_mode, link_segments, open_angles
+    from .codes import COMPLETE_OUTCOMES
+
+    d = normalize(design)
+    t = max(float(d.thickness), 0.05)
+    outcome = COMPLETE_OUTCOMES[int(result.outcome)]
+    half = float(d.base) / 2
+    span = half + float(d.l1) + float(d.l2)
+    ax.add_patch(mpatches.Rectangle((-span, -1.2), 2 * span, 1.2, facecolor="#dddddd", edgecolor="#555555", hatch="//", lw=0.8))
+    held = outcome != "failed"
+    if held:
+        p = np.asarray(result.position, dtype=float)
+        q = np.concatenate([np.asarray(result.theta, float), p])
+    else:  # the open pose, and the disc where the closing started
+        p = np.asarray(result.start, dtype=float)
+        q = np.concatenate([np.asarray(open_angles(d), float), p])
+    starts, ends = (np.asarray(a, float) for a in link_segments(q, d))
+    active = np.asarray(result.active, bool)
+    for k in range(4):
+        color = OKABE_ITO[2] if k < 2 else OKABE_ITO[1]
+        _capsule(ax, starts[k], ends[k], t, facecolor=color, edgecolor="k", lw=0.8, alpha=0.9 if (held and active[k]) else 0.35)
+    ax.plot(starts[[0, 1, 2, 3], 0], starts[[0, 1, 2, 3], 1], "o", color="k", ms=4, zorder=5)
+    ax.add_patch(mpatches.Circle(p, radius, facecolor="#f4f4f4" if held else "none", edgecolor="k" if held else OKABE_ITO[5], ls="-" if held else "--", lw=1.2, zorder=3))
+    for stop, j, sgn in ((d.stop_left, starts[0], -1.0), (d.stop_right, starts[2], 1.0)):
+        if np.isfinite(float(stop)):
+            e = j + 3.0 * np.array([sgn * np.cos(float(stop)), np.sin(float(stop))])
+            ax.plot([j[0], e[0]], [j[1], e[1]], color=OKABE_ITO[6], lw=2.5, zorder=2)
+    if held:
+        ax.plot(*p, "+", color="k", ms=8, zorder=4)
+        forces = np.asarray(result.link_forces, float)
+        palm = float(result.palm_force)
+        fmax = max(float(np.max(np.abs(forces))), abs(palm), 1e-12)
+        scale = force_scale if force_scale is not None else 0.35 * radius / fmax
+        for k in np.flatnonzero(active[:4]):
+            e = ends[k] - starts[k]
+            s = np.clip((p - starts[k]) @ e / (e @ e), 0.0, 1.0)
+            n = p - (starts[k] + s * e)
+            n = n / np.linalg.norm(n)
+            contact, vec = p - radius * n, forces[k] * n * scale
+            ax.annotate("", xy=contact + vec, xytext=contact, arrowprops=dict(arrowstyle="-|>", color=OKABE_ITO[6], lw=1.6), zorder=6)
+            ax.text(*(contact + vec * 1.1), f"{forces[k]:.3f}", fontsize=7, color=OKABE_ITO[6], ha="center", va="center", zorder=7)
+        if palm > 0:
+            ax.annotate("", xy=(p[0], palm * scale), xytext=(p[0], 0.0), arrowprops=dict(arrowstyle="-|>", color=OKABE_ITO[3], lw=1.6), zorder=6)
+            ax.text(p[0] + 0.6, palm * scale * 0.5, f"palm {palm:.3f}", fontsize=7, color=OKABE_ITO[3])
+    else:
+        ax.text(0, radius + 2, "no stable grasp\n(complete model)", ha="center", va="center", fontsize=10)
+    stops = "" if not np.isfinite(float(d.stop_left)) else f", stops {float(d.stop_left):.2f}/{float(d.stop_right):.2f}"
+    mode = contact_mode(active, np.asarray(result.ends)) if held else ""
+    imm = ", immobilized" if held and bool(result.immobilized) and outcome != "immobilized" else ""
+    ax.set_title(title or f"{outcome}{imm}\n{mode}\n$O_r$={radius:g}, $b_r$={float(d.base):g}, $\\rho$={float(d.rho):g}{stops}", fontsize=8)
+    ax.set_aspect("equal")
+    ax.set_xlim(-span - 1, span + 1)
+    top = max(float(np.max(ends[:, 1])), float(np.max(starts[:, 1])), p[1] + radius) + 2
+    ax.set_ylim(-1.5, top)
+    ax.set_xlabel("x [$r_1$]")
+    ax.set_ylabel("y [$r_1$]")
+    return ax

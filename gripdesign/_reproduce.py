@@ -10,6 +10,7 @@ import jax
 import numpy as np
 
 from ._design import NO_STOP, SAME_AS_LEFT, Design
+from ._model import get_model
 from ._plots import OKABE_ITO, draw_grasp
 from ._sweep import grasp_range, immobilized_range, parse_range, sweep
 
@@ -52,10 +53,35 @@ def _plt():
     return plt
 
 
-def study1(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None):
+def _label(model) -> str:
+    m = get_model(model)
+    return f" ({m.name} model)" if m.file_tag else ""
+
+
+def _tag(model) -> str:
+    """File-name suffix of a model's tables and figures (the model's ``file_tag``: none for the study model)."""
+    return get_model(model).file_tag
+
+
+def _sweep(model, chunk_size, *args, **kw):
+    """A study's sweep in ``model``. A model of exact chunks (the study's) pads every chunk to
+    ``chunk_size`` (one compilation); one that buckets its batches itself (the complete model)
+    gets them unpadded and at least :data:`POOLED_CHUNK` long (its task pools refill lanes within
+    a chunk, not across chunks)."""
+    m = get_model(model)
+    if m.exact_chunks:
+        return sweep(*args, chunk_size=chunk_size, exact_chunks=True, model=m.name, **kw)
+    return sweep(*args, chunk_size=max(chunk_size, POOLED_CHUNK), model=m.name, **kw)
+
+
+#: Smallest chunk of a study sweep in a model that buckets its batches itself.
+POOLED_CHUNK = 4096
+
+
+def study1(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None, model="study"):
     """Study 1: max(O_r) over (rho, b_r), no stops; left every grasp, right fragile grasps hidden."""
     plt = _plt()
-    df = sweep(grids.radii, grids.bases, grids.rhos, chunk_size=chunk_size, progress=progress, exact_chunks=True)
+    df = _sweep(model, chunk_size, grids.radii, grids.bases, grids.rhos, progress=progress)
     gr = grasp_range(df)[["base", "rho", "max_radius", "n_graspable", "graspable_radii", "contiguous_max_radius", "n_fragile"]]
     robust = grasp_range(df, include_fragile=False)
     gr = gr.assign(
@@ -63,21 +89,22 @@ def study1(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None):
         contiguous_max_radius_robust=robust["contiguous_max_radius"].to_numpy(),
         graspable_radii=[" ".join(f"{r:g}" for r in v) for v in gr.graspable_radii],
     )
-    gr.to_csv(out / "study1_max_radius.csv", index=False)
+    tag = _tag(model)
+    gr.to_csv(out / f"study1_max_radius{tag}.csv", index=False)
     bases, rhos = parse_range(grids.bases, "base"), parse_range(grids.rhos, "rho")
     fig, axes = plt.subplots(1, 2, figsize=(13, 5), dpi=150)
     for ax, col, what in zip(axes, ("max_radius", "max_radius_robust"), ("every grasp", "fragile grasps hidden")):
         m = gr.pivot(index="base", columns="rho", values=col).reindex(index=bases, columns=rhos).to_numpy()
         mesh = _max_radius_panel(ax, rhos, bases, m)
-        ax.set_title(f"Study 1: largest object grasped, {what} (no stops; $O_r$ grid {grids.radii})", fontsize=9)
+        ax.set_title(f"Study 1{_label(model)}: largest object grasped, {what} (no stops; $O_r$ grid {grids.radii})", fontsize=9)
     nf = gr.pivot(index="base", columns="rho", values="n_fragile").reindex(index=bases, columns=rhos).to_numpy()
     ib, ir = np.nonzero(nf > 0)
     axes[0].plot(rhos[ir], bases[ib], "x", color=OKABE_ITO[5], ms=4, label=f"has fragile grasps ({len(ib)} designs)")
     axes[0].legend(loc="upper right", fontsize=7)
     fig.colorbar(mesh, ax=axes, label="largest graspable radius max($O_r$) [$r_1$]")
-    fig.savefig(out / "study1_max_radius.png")
+    fig.savefig(out / f"study1_max_radius{tag}.png")
     plt.close(fig)
-    return [out / "study1_max_radius.png", out / "study1_max_radius.csv"], df
+    return [out / f"study1_max_radius{tag}.png", out / f"study1_max_radius{tag}.csv"], gr
 
 
 def _max_radius_panel(ax, rhos, bases, m):
@@ -93,11 +120,12 @@ def _max_radius_panel(ax, rhos, bases, m):
     return mesh
 
 
-def study2(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None):
+def study2(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None, model="study"):
     plt = _plt()
-    df = sweep(list(grids.qk_radii), 9.0, grids.qk_rhos, chunk_size=chunk_size, progress=progress, exact_chunks=True)
-    table = df[["radius", "rho", "outcome", "Q_k"]]
-    table.to_csv(out / "study2_qk.csv", index=False)
+    df = _sweep(model, chunk_size, list(grids.qk_radii), 9.0, grids.qk_rhos, progress=progress)
+    tag = _tag(model)
+    table = df[["radius", "rho", "outcome", "Q_k"] + (["contact_mode"] if "contact_mode" in df.columns else [])]
+    table.to_csv(out / f"study2_qk{tag}.csv", index=False)
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=150)
     markers = {"four_point": "o", "five_point": "s"}
     for k, r in enumerate(grids.qk_radii):
@@ -109,30 +137,31 @@ def study2(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None):
     ax.set_yscale("log")
     ax.set_xlabel(r"torque ratio $\rho = r_2/r_1$")
     ax.set_ylabel(r"grasp strength $Q_k = \det K_g$ [$(T/r_1)^2$]")
-    ax.set_title("Study 2: $Q_k$ against $\\rho$, $b_r$ = 9, no stops (o four-point, s five-point; gaps: failed)", fontsize=9)
+    ax.set_title(f"Study 2{_label(model)}: $Q_k$ against $\\rho$, $b_r$ = 9, no stops (o four-point, s five-point; gaps: failed)", fontsize=9)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
-    fig.savefig(out / "study2_qk.png")
+    fig.savefig(out / f"study2_qk{tag}.png")
     plt.close(fig)
-    return [out / "study2_qk.png", out / "study2_qk.csv"], df
+    return [out / f"study2_qk{tag}.png", out / f"study2_qk{tag}.csv"], table
 
 
-def _immobilized_figure(out: Path, grids, name, bases, stops, title, chunk_size, progress):
+def _immobilized_figure(out: Path, grids, name, bases, stops, title, chunk_size, progress, model="study"):
     plt = _plt()
-    frames = []
-    for b in bases:
-        frames.append(sweep(grids.radii, b, grids.rhos, stops=stops, chunk_size=chunk_size, progress=progress, exact_chunks=True))
     import pandas as pd
 
-    df = pd.concat(frames, ignore_index=True)
+    df = pd.concat([_sweep(model, chunk_size, grids.radii, b, grids.rhos, stops=stops, progress=progress) for b in bases], ignore_index=True)
+    if "immobilized" not in df.columns:
+        df["immobilized"] = df["outcome"].astype(str) == "immobilized"
     im = immobilized_range(df)[["base", "rho", "stop_left", "stop_right", "min_radius", "max_radius", "n_immobilized", "immobilized_radii"]]
     im = im.assign(immobilized_radii=[" ".join(f"{r:g}" for r in v) for v in im.immobilized_radii])
+    name = name + _tag(model)
+    title = title.replace(":", _label(model) + ":", 1)
     im.to_csv(out / f"{name}.csv", index=False)
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=150)
     width = 0.1 / (len(bases) + 1)
     for k, b in enumerate(bases):
-        sub = df[(df.base == b) & (df.outcome == "immobilized")]
+        sub = df[(df.base == b) & df.immobilized.astype(bool)]
         off = (k - (len(bases) - 1) / 2) * width
         ax.plot(sub.rho + off, sub.radius, "s", ms=3.2, color=OKABE_ITO[[5, 1, 3][k % 3]], label=f"$b_r$ = {b:g}", ls="none")
     ax.set_xlabel(r"torque ratio $\rho = r_2/r_1$")
@@ -147,17 +176,26 @@ def _immobilized_figure(out: Path, grids, name, bases, stops, title, chunk_size,
     return [out / f"{name}.png", out / f"{name}.csv"], df
 
 
-def study3(out, grids=Grids(), chunk_size=CHUNK, progress=None):
+def study3(out, grids=Grids(), chunk_size=CHUNK, progress=None, model="study"):
     title = "Study 3: radii immobilized, stops 0.40/0.35 rad"
-    return _immobilized_figure(out, grids, "study3_immobilized", grids.immobilized_bases, (0.40, 0.35), title, chunk_size, progress)
+    return _immobilized_figure(out, grids, "study3_immobilized", grids.immobilized_bases, (0.40, 0.35), title, chunk_size, progress, model)
 
 
-def study4(out, grids=Grids(), chunk_size=CHUNK, progress=None):
+def study4(out, grids=Grids(), chunk_size=CHUNK, progress=None, model="study"):
     title = "Study 4: radii immobilized, $b_r$ = 6, stops 0.60/0.55 rad"
-    return _immobilized_figure(out, grids, "study4_immobilized", (6.0,), (0.60, 0.55), title, chunk_size, progress)
+    return _immobilized_figure(out, grids, "study4_immobilized", (6.0,), (0.60, 0.55), title, chunk_size, progress, model)
 
 
-def study5(out: Path, chunk_size=CHUNK):
+def _drawing_value(d, k):
+    v = getattr(d, k)
+    if v is None:  # no stop; a right-finger field that is unset is "same as the left finger"
+        return NO_STOP if k in ("stop_left", "stop_right") else SAME_AS_LEFT
+    return float(v)
+
+
+def study5(out: Path, chunk_size=CHUNK, model="study"):
+    if not get_model(model).exact_chunks:
+        return _study5_other(out, model)
     import pandas as pd
 
     from ._analyze import analyze
@@ -167,13 +205,7 @@ def study5(out: Path, chunk_size=CHUNK):
     fig, axes = plt.subplots(2, 3, figsize=(13, 9), dpi=130)
     rows = []
     # all drawings in one batch of the studies' chunk size (no extra compilation)
-    def value(d, k):
-        v = getattr(d, k)
-        if v is None:  # no stop; a right-finger field that is unset is "same as the left finger"
-            return NO_STOP if k in ("stop_left", "stop_right") else SAME_AS_LEFT
-        return float(v)
-
-    fields = {k: np.resize(np.asarray([value(d, k) for _, _, d in DRAWINGS]), chunk_size) for k in Design._fields}
+    fields = {k: np.resize(np.asarray([_drawing_value(d, k) for _, _, d in DRAWINGS]), chunk_size) for k in Design._fields}
     radii = np.resize(np.asarray([r for _, r, _ in DRAWINGS]), chunk_size)
     batch = analyze(Design(**fields), radii)
     for k, (ax, (label, r, d)) in enumerate(zip(axes.ravel(), DRAWINGS)):
@@ -192,7 +224,36 @@ def study5(out: Path, chunk_size=CHUNK):
     fig.savefig(out / "study5_configurations.png")
     plt.close(fig)
     pd.DataFrame(rows).astype({k: float for k in ("x", "y", "palm_force", "Q_k", "H_min")}).to_csv(out / "study5_configurations.csv", index=False)
-    return [out / "study5_configurations.png", out / "study5_configurations.csv"], None
+    return [out / "study5_configurations.png", out / "study5_configurations.csv"], [jax.tree_util.tree_map(lambda x: x[k], batch) for k in range(len(DRAWINGS))]
+
+
+def _study5_other(out: Path, model: str):
+    """Study 5 in another model (the complete one): the same six configurations, closed from the open pose."""
+    import pandas as pd
+
+    from ._plots import draw_complete_grasp
+
+    plt = _plt()
+    m = get_model(model)
+    fields = {k: np.asarray([_drawing_value(d, k) for _, _, d in DRAWINGS]) for k in Design._fields}
+    batch = m.analyze(Design(**fields), np.asarray([r for _, r, _ in DRAWINGS]))
+    results = [jax.tree_util.tree_map(lambda x: np.asarray(x[k]), batch) for k in range(len(DRAWINGS))]
+    fig, axes = plt.subplots(2, 3, figsize=(13, 9.5), dpi=130)
+    rows = []
+    for ax, (label, r, d), a in zip(axes.ravel(), DRAWINGS, results):
+        draw_complete_grasp(ax, d, r, a)
+        rec = m.to_dict(a)
+        x, y = rec["position"] if rec["position"] is not None else (np.nan, np.nan)
+        rows.append(dict(case=label, radius=r, base=d.base, rho=d.rho, stop_left=d.stop_left, stop_right=d.stop_right, outcome=rec["outcome"],
+                         contact_mode=rec["contact_mode"], immobilized=rec["immobilized"], x=x, y=y, Q_k=rec["Q_k"],
+                         H_min=(rec["holding_force"] or {}).get("min", 0.0)))
+    fig.suptitle(f"Study 5 ({model} model): the same configurations, closed from the open pose (pale: a link out of contact)", fontsize=10)
+    fig.tight_layout()
+    tag = _tag(model)
+    fig.savefig(out / f"study5_configurations{tag}.png")
+    plt.close(fig)
+    pd.DataFrame(rows).astype({k: float for k in ("x", "y", "Q_k", "H_min")}).to_csv(out / f"study5_configurations{tag}.csv", index=False)
+    return [out / f"study5_configurations{tag}.png", out / f"study5_configurations{tag}.csv"], results
 
 
 # ----------------------------------------------------------------------------- study 6: the stop-pair map

@@ -619,13 +619,17 @@ def grasp_range(df, include_fragile: bool = True):
 
 
 def immobilized_range(df):
-    """Per design: smallest and largest immobilized radius and every immobilized radius."""
+    """Per design: smallest and largest immobilized radius and every immobilized radius.
+
+    Immobilized: the ``immobilized`` column where the table has one (the complete model: also grasps
+    with a lifted link or a fingertip contact), else the ``immobilized`` outcome (the study model).
+    """
     import pandas as pd
 
     groups, keys = _design_groups(df)
     rows = []
     for key, g in groups:
-        imm = g["outcome"].astype(str) == "immobilized"
+        imm = g["immobilized"].astype(bool) if "immobilized" in g.columns else g["outcome"].astype(str) == "immobilized"
         radii = np.sort(g.loc[imm, "radius"].to_numpy())
         rows.append(
             dict(

@@ -53,6 +53,8 @@ class StudyModel(NamedTuple):
     verifiable = True
     monte_carlo = True
     spec_tag = ""
+    file_tag = ""
+    exact_chunks = True
 
     def analyze(self, design, radius, *, options=None, dtype=None, start=None):
         """:func:`gripdesign.analyze` (``options`` defaults to the model's); ``start`` is refused."""
@@ -149,6 +151,8 @@ class CompleteModel(NamedTuple):
     objectives = ("stiffness",)
     verifiable = False
     monte_carlo = False
+    file_tag = "_complete"
+    exact_chunks = False
 
     @property
     def spec_tag(self) -> str:

@@ -119,6 +119,8 @@ class ToyModel(NamedTuple):
     verifiable = False
     monte_carlo = False
     spec_tag = "-toy"
+    file_tag = "_toy"
+    exact_chunks = True
 
     @property
     def solver_options(self):

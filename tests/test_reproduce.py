@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -72,3 +73,50 @@ def test_explore_notebook_runs():
     nbclient.NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}).execute()
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.get("output_type") == "error"]
     assert not errors
+
+
+@pytest.fixture(scope="module")
+def both_models(tmp_path_factory):
+    from gripdesign._compare import reproduce_both
+
+    out = tmp_path_factory.mktemp("both")
+    paths = reproduce_both(out, SMALL, chunk_size=16, progress=False, log=lambda *_: None)
+    return out, paths
+
+
+def test_reproduce_in_both_models(both_models):
+    """reproduce --model complete: each study's files in both models, the comparisons, the summary;
+    where both models immobilize the same four-contact vertex, the same holding force (MODEL.md
+    section 9 reduces to sections 2-6 there)."""
+    import json
+
+    out, paths = both_models
+    names = {p.name for p in paths}
+    for stem in ("study1_max_radius", "study2_qk", "study3_immobilized", "study4_immobilized", "study5_configurations"):
+        for tag in ("", "_complete"):
+            assert f"{stem}{tag}.png" in names and f"{stem}{tag}.csv" in names
+    for k in (1, 2, 3, 4, 5):
+        png = next(out.glob(f"study{k}_*compare.png"))
+        assert png.stat().st_size > 10_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    s1, c1 = pd.read_csv(out / "study1_max_radius.csv"), pd.read_csv(out / "study1_max_radius_complete.csv")
+    cmp1 = pd.read_csv(out / "study1_compare.csv").merge(s1, on=["base", "rho"]).merge(c1, on=["base", "rho"], suffixes=("", "_c"))
+    floor = 6.0 - 2.0
+    assert np.allclose(cmp1.difference, cmp1.max_radius_c.fillna(floor) - cmp1.max_radius.fillna(floor))
+    cmp3 = pd.read_csv(out / "study3_immobilized_compare.csv")
+    vertex = cmp3[(cmp3["class"] == 1) & cmp3.contact_mode.str.startswith("link1 + link2 + link3 + link4")]
+    assert len(vertex) > 0
+    np.testing.assert_allclose(vertex.H_min_complete, vertex.H_min_study, rtol=1e-8)
+    # a lifted-link grasp immobilized by the complete model only (b_r = 9): the study calls it failed
+    lifted = cmp3[cmp3["class"] == 3]
+    assert len(lifted) > 0 and (lifted.outcome_study == "failed").all() and (lifted.H_min_complete > 0).all()
+    summary = json.loads((out / "compare_summary.json").read_text())
+    assert summary["study3"]["9"]["complete only"] == len(lifted[lifted.base == 9])
+    s5 = pd.read_csv(out / "study5_configurations_complete.csv")
+    assert len(s5) == 6 and s5.immobilized.sum() >= 2
+
+
+def test_reproduce_model_flag_errors(tmp_path, capsys):
+    assert main(["reproduce", "--model", "complete", "--studies", "6", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--studies" in err[0] and "1-5" in err[0]
+    assert not (tmp_path / "x").exists()

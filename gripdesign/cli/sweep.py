@@ -37,7 +37,9 @@ def register(sub) -> None:
     r = sub.add_parser("reproduce", help="run the study's five figures (MODEL.md section 7) and study 6, the stop-pair map")
     r.add_argument("--out", required=True, help="output directory")
     r.add_argument("--quiet", action="store_true", help="no progress bars")
-    r.add_argument("--studies", help="studies to run, e.g. 1-5 or 1,3,6 (default: all six; 6 is the stop-pair map of issue #17)")
+    r.add_argument("--studies", help="studies to run, e.g. 1-5 or 1,3,6 (default: all six; 6 is the stop-pair map of issue #17; with --model complete: 1-5)")
+    r.add_argument("--model", choices=model_choices(), default="study",
+                   help="study (default); complete: studies 1-5 in both models, each figure beside the study model's with a difference map")
     r.set_defaults(func=run_reproduce)
 
 
@@ -114,8 +116,17 @@ def run_sweep(args) -> int:
 
 
 def run_reproduce(args) -> int:
+    from .._model import get_model
     from .._reproduce import DEFAULT_STUDIES, parse_studies, reproduce
 
+    if get_model(args.model).file_tag:  # another model than the study's: both, side by side
+        from .._compare import BOTH_STUDIES, parse_both_studies, reproduce_both
+
+        studies = BOTH_STUDIES if args.studies is None else parse_both_studies(args.studies)
+        check_out(args.out, directory=True)
+        reproduce_both(args.out, progress=None if not args.quiet else False, studies=studies, model=args.model)
+        print(f"all figures and tables of both models are in {args.out} (compare_summary.json: the numbers)")
+        return 0
     studies = DEFAULT_STUDIES if args.studies is None else parse_studies(args.studies)
     check_out(args.out, directory=True)
     reproduce(args.out, progress=None if not args.quiet else False, studies=studies)
