@@ -648,7 +648,8 @@ def holding_forces(q, multipliers, active, design: Design, radius, options: Comp
     before that"), is balanced when $\nabla V(q) = G\lambda + E w$, $G = (\nabla g_j)_{j \in A}$
     (6, |A|), $E = (0_{2\times4}, I_2)^T$. The disc is **immobilized** when every $w$ is balanced
     so: $E$ lies in the range of $G$ (no motion the active contacts allow moves the disc), $G$ has
-    full column rank (the multipliers are unique) and the point is stable. Then
+    full column rank (the multipliers are unique: no sensitivity above $10^6$) and every active
+    multiplier is positive. Then
     $\lambda(w) = \lambda_0 + S w$, $S = -(G^TG)^{-1}G^TE$, and $w = s\,d$ holds until the first
     multiplier (a link, palm or finger force, or a stop torque) reaches zero:
     $H(d) = \min_{j: S_j d < 0} \lambda_{0j} / (-S_j d)$, $H_{min} = \min_j \lambda_{0j} / |S_j|$
@@ -664,14 +665,16 @@ def holding_forces(q, multipliers, active, design: Design, radius, options: Comp
     e = jnp.concatenate([jnp.zeros((4, 2), dtype), jnp.eye(2, dtype=dtype)])
     gram = g.T @ g + jnp.diag(jnp.where(active, 0.0, 1.0).astype(dtype))
     finite = jnp.all(jnp.isfinite(gram))
-    gram = jnp.where(finite, gram, jnp.eye(m, dtype=dtype))
-    eig = jnp.linalg.eigvalsh(jax.lax.stop_gradient(gram))
-    full_rank = finite & (eig[0] > 1e-10 * jnp.maximum(eig[-1], 1.0))
-    sens = -_gauss_solve(jnp.where(full_rank, gram, jnp.eye(m, dtype=dtype)), jnp.where(full_rank, g.T @ e, 0.0))  # (m, 2)
+    sens = -_gauss_solve(jnp.where(finite, gram, jnp.eye(m, dtype=dtype)), jnp.where(finite, g.T @ e, 0.0))  # (m, 2)
+    # dependent active gradients (a redundant active set, where the multipliers are not unique)
+    # leave a near-zero pivot: the sensitivities blow up (written-out elimination, no LAPACK call:
+    # LAPACK calls in the batched evaluation have hung XLA:CPU here, see _gauss_solve)
+    full_rank = finite & jnp.all(jnp.isfinite(sens)) & (jnp.max(jnp.abs(jnp.where(jnp.isfinite(sens), sens, 0.0))) < 1e6)
+    sens = jnp.where(full_rank, sens, 0.0)
     in_range = jnp.max(jnp.abs(g @ sens + e)) < 1e-8
     lam = jnp.where(active, multipliers, 0.0)
     stable = jnp.all(jnp.where(active, lam > 0, True)) & jnp.any(active)
-    immobilized = full_rank & in_range & stable & jnp.all(jnp.isfinite(sens))
+    immobilized = full_rank & in_range & stable
     sens = jnp.where(immobilized & active[:, None], sens, 0.0)
     dirs = jnp.asarray([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]], dtype)
     rate = sens @ dirs.T  # (m, 3): d lambda / d s along each direction

@@ -83,7 +83,7 @@ import numpy as np
 from . import _aot
 from ._batching import chunked_map
 from ._analyze import FRAGILE_MARGIN, analyze_point, is_fragile, specialize
-from ._design import PROFILE_RANGE, RIGHT_FIELDS, Design, normalize, validate
+from ._design import PROFILE_RANGE, RIGHT_FIELDS, Design, has_stop, normalize, safe_stop, validate
 from ._equilibrium import SolverOptions, tolerances, equilibria
 from .codes import ACTIVE_CONSTRAINTS, CandidateStatus, N_ACTIVE, Outcome
 from ._geometry import link_lengths
@@ -523,7 +523,7 @@ class Objective(NamedTuple):
     seed      their seed
     per_finger  independent errors per finger (see :func:`gripdesign._robust.perturb`)
     model       the grasp model (a :class:`gripdesign.GraspModel` or its name): "study" (MODEL.md sections 2-6) or "complete" (section 9: the end of
-                the closing from :func:`gripdesign._complete.default_start`; ``stiffness`` only)
+                the closing from :func:`gripdesign._complete.default_start`; ``stiffness``, ``holding``, ``immobilized-range``)
     include_fragile  count ``fragile`` grasps (a contact within ``FRAGILE_MARGIN`` of a link end)
                 as grasped; default False: every objective treats them as failures
     """
@@ -596,42 +596,71 @@ def _range_objective_fn(options: SolverOptions, tau: float, end_margin: float = 
     return jax.jit(jax.vmap(jax.value_and_grad(lambda d, rr: _range_value(d, rr, options, tau, end_margin)), in_axes=(0, None)))
 
 
-def _model_stiffness_value(design, radius, model, options: SolverOptions, log: bool, log_floor: float):
-    r"""``stiffness`` of a model other than the study's at one radius: Q_k = det K_g of its grasp.
+def _model_point_values(design, radius, model, options: SolverOptions, log: bool, log_floor: float):
+    r"""(stiffness, holding, immobilization margin) of a model other than the study's at one radius.
 
     For the complete model the grasp is the end of the closing from
-    :func:`~gripdesign._complete.default_start` (as ``gripdesign validate``), and K_g is
-    :func:`~gripdesign._complete.grasp_stiffness`, differentiated implicitly through the KKT point
-    (the closing itself only picks the point). A radius the model does not hold, or where K_g is
-    not defined, scores 0 (``log``: the floor), with no gradient: such a model has no smooth grasp
-    margin across changes of the contact mode.
+    :func:`~gripdesign._complete.default_start` (as ``gripdesign validate``); everything below is
+    differentiated implicitly through its KKT point (the closing itself only picks the point).
+
+    - stiffness: Q_k = det K_g (:func:`~gripdesign._complete.grasp_stiffness`); a radius the model
+      does not hold, or where K_g is not defined, scores 0 (``log``: the floor), with no gradient:
+      such a model has no smooth grasp margin across changes of the contact mode.
+    - holding: $H_{min}$ of an immobilized grasp (:func:`~gripdesign._complete.holding_forces`,
+      units of T), 0 where the grasp is not immobilized.
+    - margin $m_{imm}$: $H_{min}$ where immobilized (it reaches 0 as the first contact force or
+      stop torque does, where the grasp stops being immobilized); where held but not immobilized,
+      $-(s + 10^{-3})$ with $s$ the largest slack $\theta_1 - \theta_L$, $\theta_3 - \theta_R$ of
+      the stops that are set (the gradient points to closing the gap to the stop that is not
+      reached); where not held, -1 (no gradient).
     """
     a = model.point(design, radius, options)
+    held = a.outcome != Outcome.FAILED
     q = a.Q_k
-    held = (a.outcome != Outcome.FAILED) & jnp.isfinite(q)
+    ok_q = held & jnp.isfinite(q)
     if log:
-        pos = held & (q > 0)
-        return jnp.where(pos, jnp.maximum(jnp.log(jnp.where(pos, q, 1.0)), log_floor), log_floor)
-    return jnp.where(held, jnp.where(held, q, 0.0), 0.0)
+        pos = ok_q & (q > 0)
+        stiff = jnp.where(pos, jnp.maximum(jnp.log(jnp.where(pos, q, 1.0)), log_floor), log_floor)
+    else:
+        stiff = jnp.where(ok_q, jnp.where(ok_q, q, 0.0), 0.0)
+    # the complete model flags immobilization itself (lifted links included); the study's is an outcome
+    imm = held & getattr(a, "immobilized", a.outcome == Outcome.IMMOBILIZED)
+    h = a.holding_force[3]
+    ok_h = imm & jnp.isfinite(h)
+    hold = jnp.where(ok_h, jnp.where(ok_h, h, 0.0), 0.0)
+    d = normalize(design)
+    theta = jnp.where(held, a.theta, 0.0)
+    slacks = jnp.stack([jnp.where(has_stop(d.stop_left), theta[0] - safe_stop(d.stop_left), -jnp.inf),
+                        jnp.where(has_stop(d.stop_right), theta[2] - safe_stop(d.stop_right), -jnp.inf)])
+    slack = jnp.max(slacks)
+    slack = jnp.where(jnp.isfinite(slack), slack, 0.0)
+    margin = jnp.where(ok_h, hold, jnp.where(held, -slack - 1e-3, -1.0))
+    return jnp.stack([stiff, hold, margin])
+
+
+#: Columns of :func:`_model_point_fn`.
+MODEL_POINT_COLUMNS = ("stiffness", "holding", "immobilized-margin")
 
 
 @_aot.kernel_factory
-def _model_stiffness_fn(model, options: SolverOptions, log: bool, log_floor: float):
-    """jit: ``stiffness`` (S,) of ``model`` and its gradient for designs (S,) and radii (n,).
+def _model_point_fn(model, options: SolverOptions, log: bool, log_floor: float):
+    """jit: per-radius values (S, n, 3) of :func:`_model_point_values` and their gradients (a Design of
+    (S, n, 3)) for designs (S,) and radii (n,): ``stiffness``, ``holding`` and ``immobilized-range``
+    of ``model`` all come out of this one program (the radii are traced: one compile per length).
 
     Forward mode (one tangent per design field): reverse mode cannot transpose the complete
     model's closing loops, although no derivative flows through them.
     """
 
-    def value_and_grad(d, rr):
+    def value_and_jac(d, rr):
         def f(d_):
-            v = jnp.mean(jax.vmap(lambda r: _model_stiffness_value(d_, r, model, options, log, log_floor))(rr))
+            v = jax.vmap(lambda r: _model_point_values(d_, r, model, options, log, log_floor))(rr)
             return v, v
 
         g, v = jax.jacfwd(f, has_aux=True)(d)
         return v, g
 
-    return jax.jit(jax.vmap(value_and_grad, in_axes=(0, None)))
+    return jax.jit(jax.vmap(value_and_jac, in_axes=(0, None)))
 
 
 def check_model(model, terms):
@@ -690,9 +719,42 @@ def _eval_point(name):
     return run
 
 
-def _eval_model_stiffness(designs, o):
-    fn = _model_stiffness_fn(get_model(o.model), o.options, bool(o.log), float(o.log_floor))
-    return _chunked(lambda d, rr=_radii(o): fn(d, rr), designs)
+def _model_points(designs, o, radii):
+    """Values (S, n, 3) and gradients of :func:`_model_point_fn` at ``radii`` (n,), one radius per call.
+
+    One compiled program (4 designs x 1 radius) serves every radius list. A program vmapped over
+    4 designs x 9 radii (648 candidate solves, with their LAPACK calls) hung XLA:CPU here: every
+    thread idle, the result never ready (jaxlib 0.10.2, 2 cores; see _complete._gauss_solve).
+    """
+    fn = _model_point_fn(get_model(o.model), o.options, bool(o.log), float(o.log_floor))
+    parts = [_chunked(lambda d, rr=jnp.asarray([r], jnp.float64): fn(d, rr), designs) for r in np.asarray(radii, float)]
+    return jax.tree_util.tree_map(lambda *x: jnp.concatenate(x, axis=1), *parts)
+
+
+def _eval_model_point(name):
+    """``stiffness`` or ``holding`` of a model other than the study's: the mean over ``radii`` of one column of :func:`_model_point_fn`."""
+    col = MODEL_POINT_COLUMNS.index(name)
+
+    def run(designs, o):
+        v, g = _model_points(designs, o, o.radii)
+        return jnp.mean(v[..., col], axis=1), jax.tree_util.tree_map(lambda x: jnp.mean(x[..., col], axis=1), g)
+
+    return run
+
+
+def _eval_model_range(designs, o):
+    r"""``immobilized-range`` of a model other than the study's: $\sum_i \Delta r\,\sigma(m_{imm}(r_i)/\tau)$
+    over the grid ``range_radii`` (:func:`_model_point_values`), its gradient by the chain rule."""
+    a, b, n = o.range_radii
+    v, g = _model_points(designs, o, np.linspace(a, b, int(n)))
+    dr = (b - a) / max(int(n) - 1, 1)
+    m = v[..., 2]
+    s = jax.nn.sigmoid(m / o.tau)
+    w = dr * s * (1 - s) / o.tau
+    return dr * jnp.sum(s, axis=1), jax.tree_util.tree_map(lambda x: jnp.sum(w * x[..., 2], axis=1), g)
+
+
+_eval_model_stiffness = _eval_model_point("stiffness")
 
 
 #: (model name, objective name) -> evaluator(designs, objective) -> (values (S,), gradient Design of (S,)).
@@ -705,6 +767,8 @@ _EVALUATORS = {
     ("study", "immobilized-range"): _eval_immobilized_range,
     **{("study", n): _eval_point(n) for n in ("stiffness", "holding", "mean-log-qk")},
     ("complete", "stiffness"): _eval_model_stiffness,
+    ("complete", "holding"): _eval_model_point("holding"),
+    ("complete", "immobilized-range"): _eval_model_range,
 }
 
 
@@ -933,8 +997,8 @@ def optimize(
                 objectives (``max-radius``, ``max-radius-any``, ``grasp-range`` alone) the design
                 reported is the start whose *verified* value is best, so a gap narrower than the
                 scan step cannot make an optimum
-    model       a :class:`gripdesign.GraspModel` or its name, "study" or "complete" (MODEL.md section 9; objective ``stiffness`` only, see
-                :func:`_model_stiffness_value`)
+    model       a :class:`gripdesign.GraspModel` or its name, "study" or "complete" (MODEL.md section 9; objectives ``stiffness``,
+                ``holding`` and ``immobilized-range``, see :func:`_model_point_values`)
     dist, log_floor     radius distribution (a, b, n) and log Q_k floor of ``mean-log-qk``
     tol, samples, robust_seed, per_finger   tolerances (:class:`~gripdesign._robust.Tolerance` or
                 ``"radius=0.2,base=0.05"``), Monte-Carlo samples, their seed and per-finger errors

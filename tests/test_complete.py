@@ -352,6 +352,45 @@ def test_optimize_complete_stiffness_value_and_gradient(capsys):
     assert rc == 2 and "invalid model" in capsys.readouterr().err
 
 
+@pytest.mark.slow
+def test_optimize_complete_holding_and_immobilized_range_against_finite_differences():
+    """``holding`` (H_min of a lifted-link immobilized grasp) and ``immobilized-range`` (sum of
+    dr sigma(m/tau) over a radius grid, m = H_min where immobilized, minus the open stop's slack
+    where only held) in the complete model: values as ``analyze_complete`` reports them, and
+    their implicit gradients against central differences of those reports."""
+    from gripdesign._optimize import optimize
+
+    box = {"rho": (1.0, 1.8), "base": (5.0, 12.0)}
+    h = 1e-5
+
+    def central(f, x):
+        return [(f(*(x[:k] + [x[k] + h] + x[k + 1:])) - f(*(x[:k] + [x[k] - h] + x[k + 1:]))) / (2 * h) for k in range(len(x))]
+
+    def holding(rho, b):
+        return float(C.analyze_complete(gd.Design(base=b, rho=rho, stop_left=S[0], stop_right=S[1]), 9.75).holding_force[3])
+
+    res = optimize("holding", ("rho", "base"), box, design=gd.Design(base=10.76, stop_left=S[0], stop_right=S[1]), radii=(9.75,), init=[[1.38, 10.76]], steps=0, model="complete")
+    assert holding(1.38, 10.76) > 0.01
+    np.testing.assert_allclose(res.value, holding(1.38, 10.76), rtol=1e-9)
+    np.testing.assert_allclose([res.gradient["rho"], res.gradient["base"]], central(holding, [1.38, 10.76]), rtol=1e-5)
+
+    radii = np.linspace(8.5, 10.0, 4)
+
+    def imm_range(rho, b, tau=0.01):
+        a = jax.tree_util.tree_map(np.asarray, C.analyze_complete(gd.Design(base=b, rho=rho, stop_left=S[0], stop_right=S[1]), radii))
+        held = a.outcome != gd.Outcome.FAILED
+        slack = np.maximum(a.theta[:, 0] - S[0], a.theta[:, 2] - S[1])
+        m = np.where(a.immobilized, a.holding_force[:, 3], np.where(held, -slack - 1e-3, -1.0))
+        return 0.5 * np.sum(1 / (1 + np.exp(-m / tau)))
+
+    res = optimize("immobilized-range", ("rho", "base"), box, design=gd.Design(base=6.67, stop_left=S[0], stop_right=S[1]), range_radii=(8.5, 10.0, 4),
+                   init=[[1.35, 6.67]], steps=0, model="complete")
+    np.testing.assert_allclose(res.value, imm_range(1.35, 6.67), rtol=1e-9)
+    g = central(imm_range, [1.35, 6.67])
+    assert min(abs(v) for v in g) > 0.05
+    np.testing.assert_allclose([res.gradient["rho"], res.gradient["base"]], g, rtol=1e-5)
+
+
 def test_cli_complete_json_and_errors(capsys):
     rc = main(["analyze", "--radius", "7.6", "--base", "8", "--rho", "1.3", "--model", "complete", "--json"])
     assert rc == 0
