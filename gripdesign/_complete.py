@@ -520,6 +520,10 @@ class CompleteEquilibria(NamedTuple):
     fingers_collide   links of opposite fingers come closer than 2t
     immobilized       stable, and no load on the disc moves it below a threshold (:func:`holding_forces`)
     holding_force     (4,) H for +x, -x, +y and the minimum over directions, units of T (0 unless immobilized)
+    margins           (2m + 1,) the quantities whose sign keeps this point a stable equilibrium: the active
+                      multipliers (T, T r1), the inactive constraints' slacks g_j (r1, rad) and the
+                      stability margin (``inf`` where not applicable); all > 0 at a stable point, and
+                      the one that reaches 0 first ends the grasp's branch (``optimize``'s max-radius)
     """
 
     q: jnp.ndarray
@@ -545,6 +549,7 @@ class CompleteEquilibria(NamedTuple):
     fingers_collide: jnp.ndarray
     immobilized: jnp.ndarray
     holding_force: jnp.ndarray
+    margins: jnp.ndarray
 
 
 def _gauss_solve(m, b):
@@ -752,6 +757,7 @@ def _evaluate(z, active, present_slot, design, radius, options):
         fingers_collide=collide,
         immobilized=immobilized,
         holding_force=jnp.where(immobilized, holding, 0.0),
+        margins=jnp.concatenate([jnp.where(active, lam, jnp.inf), jnp.where(present & ~active, g, jnp.inf), margin[None]]),
     )
 
 
@@ -804,6 +810,7 @@ class CompleteAnalysis(NamedTuple):
     immobilized      the grasp is immobilized: no load on the disc moves it until it exceeds the holding force
                      (the study's ``immobilized`` outcome, and also grasps with lifted or fingertip contacts)
     holding_force    (4,) holding force for +x, -x, +y and the minimum over directions, T (0 unless immobilized)
+    margins          (2m + 1,) the grasp's sign margins (:class:`CompleteEquilibria`; NaN when failed)
     best             index in ``equilibria`` of the lowest-V stable equilibrium found (-1: none)
     any_stable       a stable equilibrium exists among those found
     equilibria       :class:`CompleteEquilibria`, slot 0 = the closing's end, then one per study candidate
@@ -831,6 +838,7 @@ class CompleteAnalysis(NamedTuple):
     Q_k: jnp.ndarray
     immobilized: jnp.ndarray
     holding_force: jnp.ndarray
+    margins: jnp.ndarray
     best: jnp.ndarray
     any_stable: jnp.ndarray
     equilibria: CompleteEquilibria
@@ -947,6 +955,7 @@ def assemble(eq: CompleteEquilibria, present, radius, start, ended) -> CompleteA
         Q_k=keep(first.Q_k),
         immobilized=held & first.immobilized,
         holding_force=jnp.where(held, first.holding_force, 0.0),
+        margins=keep(first.margins),
         best=jnp.where(any_stable, best, -1).astype(jnp.int32),
         any_stable=any_stable,
         equilibria=eq,

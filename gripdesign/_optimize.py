@@ -526,6 +526,8 @@ class Objective(NamedTuple):
                 the closing from :func:`gripdesign._complete.default_start`; ``stiffness``, ``holding``, ``immobilized-range``)
     include_fragile  count ``fragile`` grasps (a contact within ``FRAGILE_MARGIN`` of a link end)
                 as grasped; default False: every objective treats them as failures
+    vary        the varied design fields (``optimize`` sets them): an objective whose gradient falls
+                back to finite differences (the complete model's ``max-radius``) differences these only
     """
 
     terms: tuple = (("max-radius", 1.0),)
@@ -544,6 +546,7 @@ class Objective(NamedTuple):
     per_finger: bool = True
     model: object = "study"
     include_fragile: bool = False
+    vary: tuple = ()
 
     @property
     def end_margin(self) -> float:
@@ -663,6 +666,138 @@ def _model_point_fn(model, options: SolverOptions, log: bool, log_floor: float):
     return jax.jit(jax.vmap(value_and_jac, in_axes=(0, None)))
 
 
+@_aot.kernel_factory
+def _model_margin_fn(model, options: SolverOptions):
+    """jit: for designs (S,), radii (S, 1) and margin indices (S,): the grasp's margin ``margins[k]``
+    (S, 1) of ``model.point`` and -dm/d(design) / (dm/dr) (a Design of (S, 1)), forward mode."""
+
+    def one(d, r, k):
+        def f(d_, r_):
+            return model.point(d_, r_, options).margins[k]
+
+        m = f(d, r)
+        g_d = jax.jacfwd(f)(d, r)
+        g_r = jax.jacfwd(f, argnums=1)(d, r)
+        good = (m > 0) & jnp.isfinite(m) & (g_r != 0) & jnp.isfinite(g_r)
+        ratio = jax.tree_util.tree_map(lambda x: jnp.where(good & jnp.isfinite(x), -x / jnp.where(good, g_r, 1.0), 0.0), g_d)
+        return m, ratio, good
+
+    return jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0, None)), in_axes=(0, 0, 0)))
+
+
+def model_max_radius(designs: Design, search: RadiusSearch, model, options: SolverOptions = SolverOptions(), refine_points: int = 8, fd_fields=()):
+    r"""``max-radius`` of a model other than the study's (the complete one): the top r* of the
+    contiguous range of radii held from ``search.r_min``, and d r*/d design.
+
+    Held means the batch analysis (``model.analyze``; for the complete model the closing from the
+    default start) reports a converged grasp. r* is bracketed on the scan of ``search.n_scan``
+    radii and refined by ``search.rounds + 2`` rounds of ``refine_points`` radii each. Its derivative
+    is implicit, $dr^*/d\xi = -m_\xi / m_r$, where m is the grasp's sign margin that reaches zero
+    at r* (a contact force or stop torque that vanishes, a constraint that closes, the stability
+    margin at a fold): the entry of ``margins`` closest to zero at $r^* - \delta$, held fixed,
+    evaluated at $r^* - \delta$ and $r^* - 4\delta$ and extrapolated in $\sqrt\delta$ as in
+    :func:`max_radius`. Where that entry does not tend to zero (m at $4\delta$ less than 1.5 times
+    m at $\delta$: the closing stops reaching the grasp while its branch goes on, e.g. a finger
+    slides over the disc and wraps) r* is set by the closing's path, not by an equilibrium:
+    ``smooth`` is False and the gradient of the fields ``fd_fields`` is a central difference of
+    r* (:func:`_bracket_differences`), the others 0.
+
+    Returns (r* (S,), gradient (a Design of (S,)), found (S,), smooth (S,)).
+    """
+    model = get_model(model)
+    s = int(np.size(designs.base))
+    designs = jax.tree_util.tree_map(lambda x: np.ascontiguousarray(np.broadcast_to(np.asarray(x, np.float64), (s,))), designs)
+    n = search.n_scan
+    radii = np.linspace(search.r_min, search.r_max, n)
+
+    def held(pts, designs=designs):
+        flat = jax.tree_util.tree_map(lambda x: np.repeat(x, pts.shape[1]), designs)
+        a = model.analyze(flat, np.ascontiguousarray(pts).reshape(-1), options=options)
+        ok = (np.asarray(a.outcome) != Outcome.FAILED) & np.asarray(a.converged)
+        return ok.reshape(pts.shape), a
+
+    ok, _ = held(np.broadcast_to(radii, (s, n)))
+    found = ok[:, 0]
+    first_fail = np.where(ok.all(axis=1), n, np.argmin(ok, axis=1))
+    at_top = first_fail == n
+    i = np.clip(first_fail, 1, n - 1)
+    lo, hi = radii[i - 1], radii[i]
+    frac = np.arange(1, refine_points + 1) / (refine_points + 1)
+    for _ in range(search.rounds + 2):
+        pts = lo[:, None] + (hi - lo)[:, None] * frac[None, :]
+        good, _ = held(pts)
+        # the first failure inside the bracket ends the contiguous run
+        j = np.where(good.all(axis=1), refine_points, np.argmin(good, axis=1))
+        new_lo = np.where(j > 0, pts[np.arange(s), np.maximum(j - 1, 0)], lo)
+        new_hi = np.where(j < refine_points, pts[np.arange(s), np.minimum(j, refine_points - 1)], hi)
+        lo, hi = new_lo, new_hi
+    root = lo
+    scale = np.maximum(root, 1.0)
+    r12 = np.stack([root - search.delta * scale, root - 4 * search.delta * scale], axis=1)
+    _, a = held(r12)
+    margins = np.asarray(a.margins).reshape(s, 2, -1)[:, 0]
+    k = np.argmin(np.where(np.isfinite(margins), np.abs(margins), np.inf), axis=1)
+    fn = _model_margin_fn(model, options)
+    parts = [_chunked(fn, designs, r12[:, c : c + 1], k) for c in (0, 1)]
+    m = np.concatenate([np.asarray(p[0]) for p in parts], axis=1)
+    good = np.concatenate([np.asarray(p[2]) for p in parts], axis=1)
+    ratio = jax.tree_util.tree_map(lambda *x: np.concatenate([np.asarray(v) for v in x], axis=1), *[p[1] for p in parts])
+    smooth = found & ~at_top & good.all(axis=1) & (m[:, 1] > 1.5 * m[:, 0])
+    grad = jax.tree_util.tree_map(lambda g: np.where(smooth, 2 * g[:, 0] - g[:, 1], 0.0), ratio)
+    value = np.where(found, np.where(at_top, radii[-1], root), radii[0])
+    rough = found & ~at_top & ~smooth
+    if fd_fields and rough.any():
+        fd = _bracket_differences(designs, root, rough, fd_fields, held, refine_points)
+        grad = grad._replace(**{k: np.where(rough, fd[k], getattr(grad, k)) for k in fd_fields})
+    return jnp.asarray(value), jax.tree_util.tree_map(jnp.asarray, grad), found, smooth
+
+
+#: Step of the finite differences of r* where it has no implicit derivative, half-width of the
+#: bracket around r* that the perturbed searches refine, and their refinement rounds.
+FD_STEP, FD_BRACKET, FD_ROUNDS = 2e-3, 0.05, 6
+
+
+def _bracket_differences(designs, root, rows, fields, held, refine_points):
+    """Central differences dr*/dxi (fields -> (S,)) of the first failure above r*, for the designs ``rows``.
+
+    Each perturbed design's r* is refined inside [r* - FD_BRACKET, r* + FD_BRACKET] (FD_ROUNDS
+    rounds of ``refine_points`` radii: 0.1 / 9^6 = 2e-7 wide, against FD_STEP = 2e-3); every
+    perturbation (field, sign, design) of a round is one batch. A design whose bracket does not
+    hold at its lower end and fail at its upper end gets 0 (its r* jumped).
+    """
+    s = root.shape[0]
+    idx = np.flatnonzero(rows)
+    pert = []
+    for k in fields:
+        for sign in (1.0, -1.0):
+            d = jax.tree_util.tree_map(lambda x: x[idx].copy(), designs)
+            pert.append(d._replace(**{k: getattr(d, k) + sign * FD_STEP}))
+    d = jax.tree_util.tree_map(lambda *x: np.concatenate(x), *pert)  # (2 * len(fields) * len(idx),)
+    r0 = np.tile(root[idx], 2 * len(fields))
+    lo, hi = r0 - FD_BRACKET, r0 + FD_BRACKET
+    ends, _ = held(np.stack([lo, hi], axis=1), d)
+    ok = ends[:, 0] & ~ends[:, 1]
+    frac = np.arange(1, refine_points + 1) / (refine_points + 1)
+    rows_ = np.arange(len(r0))
+    for _ in range(FD_ROUNDS):
+        pts = lo[:, None] + (hi - lo)[:, None] * frac[None, :]
+        good, _ = held(pts, d)
+        j = np.where(good.all(axis=1), refine_points, np.argmin(good, axis=1))
+        lo, hi = (np.where(j > 0, pts[rows_, np.maximum(j - 1, 0)], lo), np.where(j < refine_points, pts[rows_, np.minimum(j, refine_points - 1)], hi))
+    top = np.where(ok, lo, np.nan).reshape(len(fields), 2, len(idx))
+    out = {}
+    for i, k in enumerate(fields):
+        diff = (top[i, 0] - top[i, 1]) / (2 * FD_STEP)
+        out[k] = np.zeros(s)
+        out[k][idx] = np.where(np.isfinite(diff), diff, 0.0)
+    return out
+
+
+def _eval_model_max_radius(designs, o):
+    v, g, _, _ = model_max_radius(designs, o.search, o.model, o.options, fd_fields=o.vary)
+    return v, g
+
+
 def check_model(model, terms):
     """The model object of ``model`` (name or object) if it supports every objective term; else ``ValueError`` naming ``model``."""
     model = get_model(model)
@@ -769,6 +904,7 @@ _EVALUATORS = {
     ("complete", "stiffness"): _eval_model_stiffness,
     ("complete", "holding"): _eval_model_point("holding"),
     ("complete", "immobilized-range"): _eval_model_range,
+    ("complete", "max-radius"): _eval_model_max_radius,
 }
 
 
@@ -1036,7 +1172,7 @@ def optimize(
     obj = Objective(
         terms=terms, radii=radii, log=bool(log), penalty=float(penalty), range_radii=tuple(range_radii), search=search, options=options,
         dist=dist, log_floor=float(log_floor), tol=tol, samples=int(samples), seed=int(robust_seed), per_finger=bool(per_finger),
-        model=model, include_fragile=bool(include_fragile),
+        model=model, include_fragile=bool(include_fragile), vary=tuple(vary),
     )
     if not (isinstance(verify_step, (int, float)) and math.isfinite(verify_step) and verify_step >= 0):
         raise ValueError(f"invalid verify-step: must be a finite number >= 0 (got {verify_step!r})")

@@ -148,7 +148,7 @@ class CompleteModel(NamedTuple):
     name = "complete"
     outcomes = COMPLETE_OUTCOMES
     columns = COMPLETE_COLUMNS
-    objectives = ("stiffness", "holding", "immobilized-range")
+    objectives = ("max-radius", "stiffness", "holding", "immobilized-range")
     verifiable = False
     monte_carlo = False
     file_tag = "_complete"

@@ -348,8 +348,9 @@ def test_optimize_complete_stiffness_value_and_gradient(capsys):
     np.testing.assert_allclose(res.value, q_k(1.3), rtol=1e-9)
     h = 1e-4
     np.testing.assert_allclose(res.gradient["rho"], (q_k(1.3 + h) - q_k(1.3 - h)) / (2 * h), rtol=1e-4)
-    rc = main(["optimize", "--objective", "max-radius", "--vary", "rho", "--model", "complete"])
-    assert rc == 2 and "invalid model" in capsys.readouterr().err
+    rc = main(["optimize", "--objective", "grasp-range", "--vary", "rho", "--model", "complete"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "invalid model" in err[0] and "max-radius, stiffness, holding, immobilized-range" in err[0]
 
 
 @pytest.mark.slow
@@ -481,3 +482,31 @@ def test_holding_forces_of_liftoff_grasps_against_a_linear_program():
         np.testing.assert_allclose(a.holding_force[i, :3], h, rtol=1e-6)
         # the sampled minimum is at least the exact one, and within the sampling's step of it
         assert a.holding_force[i, 3] * (1 - 1e-6) <= h_min <= a.holding_force[i, 3] * 1.01
+
+
+@pytest.mark.slow
+def test_complete_max_radius_gradient_against_finite_differences_of_the_search():
+    """``max-radius`` in the complete model: r* is the first radius the closing no longer holds.
+    Where r* ends the grasp's branch (b_r = 8.34, rho = 0.51: a sign margin reaches zero) the
+    implicit gradient matches central differences of the whole search; where the closing's path
+    sets r* (b_r = 8, rho = 1.3: above r* a finger wraps over the disc while the grasp's branch
+    goes on) the finite-difference fallback of the bracket matches them too."""
+    from gripdesign._optimize import RadiusSearch, model_max_radius
+
+    search = RadiusSearch(n_scan=27)
+    design = normalize(gd.Design(base=np.array([8.34, 8.0]), rho=np.array([0.51, 1.3])))
+    v, g, found, smooth = model_max_radius(design, search, "complete", fd_fields=("rho",))
+    assert list(found) == [True, True] and list(smooth) == [True, False]
+    # the reference: plain bisection of "analyze_complete holds" at rho -+ h, from r* -+ 0.05
+    h, v = 1e-3, np.asarray(v)
+    rho = np.array([0.51, 0.51, 1.3, 1.3]) + np.array([h, -h, h, -h])
+    lo, hi = np.repeat(v, 2) - 0.05, np.repeat(v, 2) + 0.05
+    designs = gd.Design(base=np.array([8.34, 8.34, 8.0, 8.0]), rho=rho)
+    ends = np.asarray(C.analyze_complete(designs, np.stack([lo, hi])).outcome) != gd.Outcome.FAILED
+    assert ends[0].all() and not ends[1].any()
+    for _ in range(24):
+        mid = 0.5 * (lo + hi)
+        ok = np.asarray(C.analyze_complete(designs, mid).outcome) != gd.Outcome.FAILED
+        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+    fd = (lo[0::2] - lo[1::2]) / (2 * h)
+    np.testing.assert_allclose(np.asarray(g.rho), fd, rtol=2e-3)
