@@ -599,8 +599,8 @@ def _range_objective_fn(options: SolverOptions, tau: float, end_margin: float = 
     return jax.jit(jax.vmap(jax.value_and_grad(lambda d, rr: _range_value(d, rr, options, tau, end_margin)), in_axes=(0, None)))
 
 
-def _model_point_values(design, radius, model, options: SolverOptions, log: bool, log_floor: float):
-    r"""(stiffness, holding, immobilization margin) of a model other than the study's at one radius.
+def _model_point_values(design, radius, model, options: SolverOptions, log: bool, log_floor: float, k=0):
+    r"""(stiffness, holding, immobilization margin, margins[k]) of a model other than the study's at one radius.
 
     For the complete model the grasp is the end of the closing from
     :func:`~gripdesign._complete.default_start` (as ``gripdesign validate``); everything below is
@@ -616,6 +616,8 @@ def _model_point_values(design, radius, model, options: SolverOptions, log: bool
       $-(s + 10^{-3})$ with $s$ the largest slack $\theta_1 - \theta_L$, $\theta_3 - \theta_R$ of
       the stops that are set (the gradient points to closing the gap to the stop that is not
       reached); where not held, -1 (no gradient).
+    - ``margins[k]``: the grasp's sign margin ``k`` (:class:`gripdesign.CompleteAnalysis`), whose
+      derivatives give max-radius's implicit gradient (:func:`model_max_radius`).
     """
     a = model.point(design, radius, options)
     held = a.outcome != Outcome.FAILED
@@ -638,54 +640,37 @@ def _model_point_values(design, radius, model, options: SolverOptions, log: bool
     slack = jnp.max(slacks)
     slack = jnp.where(jnp.isfinite(slack), slack, 0.0)
     margin = jnp.where(ok_h, hold, jnp.where(held, -slack - 1e-3, -1.0))
-    return jnp.stack([stiff, hold, margin])
+    return jnp.stack([stiff, hold, margin, a.margins[k]])
 
 
 #: Columns of :func:`_model_point_fn`.
-MODEL_POINT_COLUMNS = ("stiffness", "holding", "immobilized-margin")
+MODEL_POINT_COLUMNS = ("stiffness", "holding", "immobilized-margin", "margin-k")
 
 
 @_aot.kernel_factory
 def _model_point_fn(model, options: SolverOptions, log: bool, log_floor: float):
-    """jit: per-radius values (S, n, 3) of :func:`_model_point_values` and their gradients (a Design of
-    (S, n, 3)) for designs (S,) and radii (n,): ``stiffness``, ``holding`` and ``immobilized-range``
-    of ``model`` all come out of this one program (the radii are traced: one compile per length).
+    """jit: per-radius values (S, n, 4) of :func:`_model_point_values`, their gradients in the design
+    (a Design of (S, n, 4)) and in the radius (S, n, 4), for designs (S,), radii (S, n) and margin
+    indices (S,): ``stiffness``, ``holding``, ``immobilized-range`` and ``max-radius`` of ``model``
+    all come out of this one program (the radii are traced: one compile per length).
 
-    Forward mode (one tangent per design field): reverse mode cannot transpose the complete
-    model's closing loops, although no derivative flows through them.
+    Forward mode (one tangent per design field and one for the radii): reverse mode cannot
+    transpose the complete model's closing loops, although no derivative flows through them.
     """
 
-    def value_and_jac(d, rr):
-        def f(d_):
-            v = jax.vmap(lambda r: _model_point_values(d_, r, model, options, log, log_floor))(rr)
+    def value_and_jac(d, rr, k):
+        def f(d_, rr_):
+            v = jax.vmap(lambda r: _model_point_values(d_, r, model, options, log, log_floor, k))(rr_)
             return v, v
 
-        g, v = jax.jacfwd(f, has_aux=True)(d)
-        return v, g
+        (g_d, g_r), v = jax.jacfwd(f, argnums=(0, 1), has_aux=True)(d, rr)
+        return v, g_d, jnp.diagonal(g_r, axis1=0, axis2=2).T  # d v_i / d r_i
 
-    return jax.jit(jax.vmap(value_and_jac, in_axes=(0, None)))
-
-
-@_aot.kernel_factory
-def _model_margin_fn(model, options: SolverOptions):
-    """jit: for designs (S,), radii (S, 1) and margin indices (S,): the grasp's margin ``margins[k]``
-    (S, 1) of ``model.point`` and -dm/d(design) / (dm/dr) (a Design of (S, 1)), forward mode."""
-
-    def one(d, r, k):
-        def f(d_, r_):
-            return model.point(d_, r_, options).margins[k]
-
-        m = f(d, r)
-        g_d = jax.jacfwd(f)(d, r)
-        g_r = jax.jacfwd(f, argnums=1)(d, r)
-        good = (m > 0) & jnp.isfinite(m) & (g_r != 0) & jnp.isfinite(g_r)
-        ratio = jax.tree_util.tree_map(lambda x: jnp.where(good & jnp.isfinite(x), -x / jnp.where(good, g_r, 1.0), 0.0), g_d)
-        return m, ratio, good
-
-    return jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0, None)), in_axes=(0, 0, 0)))
+    return jax.jit(jax.vmap(value_and_jac, in_axes=(0, 0, 0)))
 
 
-def model_max_radius(designs: Design, search: RadiusSearch, model, options: SolverOptions = SolverOptions(), refine_points: int = 8, fd_fields=()):
+def model_max_radius(designs: Design, search: RadiusSearch, model, options: SolverOptions = SolverOptions(), refine_points: int = 8, fd_fields=(),
+                     objective=None):
     r"""``max-radius`` of a model other than the study's (the complete one): the top r* of the
     contiguous range of radii held from ``search.r_min``, and d r*/d design.
 
@@ -737,11 +722,16 @@ def model_max_radius(designs: Design, search: RadiusSearch, model, options: Solv
     _, a = held(r12)
     margins = np.asarray(a.margins).reshape(s, 2, -1)[:, 0]
     k = np.argmin(np.where(np.isfinite(margins), np.abs(margins), np.inf), axis=1)
-    fn = _model_margin_fn(model, options)
-    parts = [_chunked(fn, designs, r12[:, c : c + 1], k) for c in (0, 1)]
-    m = np.concatenate([np.asarray(p[0]) for p in parts], axis=1)
-    good = np.concatenate([np.asarray(p[2]) for p in parts], axis=1)
-    ratio = jax.tree_util.tree_map(lambda *x: np.concatenate([np.asarray(v) for v in x], axis=1), *[p[1] for p in parts])
+    # the margin's derivatives at r* - delta and r* - 4 delta (the objectives' shared program; its
+    # radii are per design here, so one call per (radius, design chunk) column)
+    o = (objective or Objective())._replace(model=model, options=options)
+    parts = [_model_points(designs, o, r12[:, c], k, per_design=True) for c in (0, 1)]
+    m = np.concatenate([np.asarray(p[0][..., 3]) for p in parts], axis=1)
+    g_r = np.concatenate([np.asarray(p[2][..., 3]) for p in parts], axis=1)
+    good = (m > 0) & np.isfinite(m) & (g_r != 0) & np.isfinite(g_r)
+    safe = np.where(good, g_r, 1.0)
+    ratio = jax.tree_util.tree_map(lambda *x: np.where(good, -np.concatenate([np.asarray(v[..., 3]) for v in x], axis=1) / safe, 0.0), *[p[1] for p in parts])
+    ratio = jax.tree_util.tree_map(lambda x: np.where(np.isfinite(x), x, 0.0), ratio)
     smooth = found & ~at_top & good.all(axis=1) & (m[:, 1] > 1.5 * m[:, 0])
     grad = jax.tree_util.tree_map(lambda g: np.where(smooth, 2 * g[:, 0] - g[:, 1], 0.0), ratio)
     value = np.where(found, np.where(at_top, radii[-1], root), radii[0])
@@ -794,7 +784,7 @@ def _bracket_differences(designs, root, rows, fields, held, refine_points):
 
 
 def _eval_model_max_radius(designs, o):
-    v, g, _, _ = model_max_radius(designs, o.search, o.model, o.options, fd_fields=o.vary)
+    v, g, _, _ = model_max_radius(designs, o.search, o.model, o.options, fd_fields=o.vary, objective=o)
     return v, g
 
 
@@ -854,15 +844,22 @@ def _eval_point(name):
     return run
 
 
-def _model_points(designs, o, radii):
-    """Values (S, n, 3) and gradients of :func:`_model_point_fn` at ``radii`` (n,), one radius per call.
+def _model_points(designs, o, radii, k=None, per_design=False):
+    """Values (S, n, 4), design gradients (a Design of (S, n, 4)) and radius gradients (S, n, 4) of
+    :func:`_model_point_fn`: at the radii (n,) shared by every design, or with ``per_design`` at one
+    radius (S,) per design (n = 1). ``k``: the margin index of each design (default 0).
 
-    One compiled program (4 designs x 1 radius) serves every radius list. A program vmapped over
-    4 designs x 9 radii (648 candidate solves, with their LAPACK calls) hung XLA:CPU here: every
-    thread idle, the result never ready (jaxlib 0.10.2, 2 cores; see _complete._gauss_solve).
+    One compiled program (4 designs x 1 radius) serves every radius list, called once per radius.
+    A program vmapped over 4 designs x 9 radii (648 candidate solves, with their LAPACK calls)
+    hung XLA:CPU here: every thread idle, the result never ready (jaxlib 0.10.2, 2 cores; see
+    ``_complete._gauss_solve``).
     """
     fn = _model_point_fn(get_model(o.model), o.options, bool(o.log), float(o.log_floor))
-    parts = [_chunked(lambda d, rr=jnp.asarray([r], jnp.float64): fn(d, rr), designs) for r in np.asarray(radii, float)]
+    s = int(np.size(designs.base))
+    k = np.zeros(s, np.int32) if k is None else np.asarray(k, np.int32)
+    radii = np.asarray(radii, float)
+    columns = [radii.reshape(s, 1)] if per_design else [np.full((s, 1), r) for r in radii]
+    parts = [_chunked(fn, designs, rr, k) for rr in columns]
     return jax.tree_util.tree_map(lambda *x: jnp.concatenate(x, axis=1), *parts)
 
 
@@ -871,7 +868,7 @@ def _eval_model_point(name):
     col = MODEL_POINT_COLUMNS.index(name)
 
     def run(designs, o):
-        v, g = _model_points(designs, o, o.radii)
+        v, g, _ = _model_points(designs, o, o.radii)
         return jnp.mean(v[..., col], axis=1), jax.tree_util.tree_map(lambda x: jnp.mean(x[..., col], axis=1), g)
 
     return run
@@ -881,7 +878,7 @@ def _eval_model_range(designs, o):
     r"""``immobilized-range`` of a model other than the study's: $\sum_i \Delta r\,\sigma(m_{imm}(r_i)/\tau)$
     over the grid ``range_radii`` (:func:`_model_point_values`), its gradient by the chain rule."""
     a, b, n = o.range_radii
-    v, g = _model_points(designs, o, np.linspace(a, b, int(n)))
+    v, g, _ = _model_points(designs, o, np.linspace(a, b, int(n)))
     dr = (b - a) / max(int(n) - 1, 1)
     m = v[..., 2]
     s = jax.nn.sigmoid(m / o.tau)
