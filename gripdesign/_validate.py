@@ -645,6 +645,7 @@ def run_validation(
         model_grasps_at_rest=dict(confirmed=sum(r["model_pose"]["holds"] for r in held), of=len(held)),
         tolerances=asdict(tol),
         settings=asdict(settings),
+        object_damping=getattr(getattr(model, "options", None), "object_damping", None),  # the model's closing metric (complete model)
         seconds=dict(model=t_model, total=time.perf_counter() - t0),
         cases=records,
     )

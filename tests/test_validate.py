@@ -99,7 +99,10 @@ def test_cli_json(capsys):
         assert key in case
 
 
-@pytest.mark.parametrize("argv,name", [(["--n", "0"], "--n"), (["--n", "-3"], "--n"), (["--seed", "-1"], "--seed"), (["--tol-position", "0"], "--tol-position")])
+@pytest.mark.parametrize("argv,name", [(["--n", "0"], "--n"), (["--n", "-3"], "--n"), (["--seed", "-1"], "--seed"), (["--tol-position", "0"], "--tol-position"),
+                                       (["--model", "complete", "--object-damping", "0"], "--object-damping"),
+                                       (["--model", "complete", "--object-damping", "nan"], "--object-damping"),
+                                       (["--object-damping", "0.1"], "--object-damping")])
 def test_cli_bad_input(capsys, argv, name):
     assert main(["validate", *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -117,3 +120,37 @@ def test_cli_without_mujoco(capsys, monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_mujoco)
     assert main(["validate", "--n", "2"]) == 2
     assert capsys.readouterr().err.strip() == f"gripdesign: error: {val.MISSING_MUJOCO}"
+
+
+def test_grid_map_of_a_small_grid(tmp_path, capsys):
+    """``validate --grid``: every design simulated (in worker processes), both models compared with
+    MuJoCo; the study's lift-off case O_r = 7.6, b_r = 8, rho = 1.3 (MODEL.md section 9: the
+    simulation holds it with the distal links and the palm) is a sim_only disagreement of the
+    study model and an agreement of the complete one."""
+    import pandas as pd
+
+    out = tmp_path / "grid"
+    argv = ["validate", "--grid", "--out", str(out), "--grid-radius", "7.6:8.0:0.4", "--grid-base", "6:8:2", "--grid-rho", "1.0:1.3:0.3", "--workers", "2", "--json"]
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    table = pd.read_csv(out / "grid_cases.csv")
+    assert summary["points"] == len(table) == 8
+    for name in ("study", "complete"):
+        s = summary["models"][name]
+        assert s["agreed"] == int(table[f"{name}_agrees"].sum())
+        assert s["agreed"] + sum(s["disagreements"].values()) == 8
+    case = table[(table.radius == 7.6) & (table.base == 8) & np.isclose(table.rho, 1.3)].iloc[0]
+    assert case.simulated == "other_grasp" and case.sim_detail == "link2 + link4 + palm"
+    assert case.study_class == "sim_only" and case.complete_agrees and case.complete_distance <= 0.05
+    for png in ("grid_max_radius.png", "grid_disagreements.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("argv,name", [([], "--out"), (["--grid-radius", "8:6:1"], "--grid-radius"), (["--grid-rho", "0:1:0.5"], "rho"),
+                                       (["--workers", "0"], "--workers"), (["--grid-tol-position", "-1"], "--grid-tol-position")])
+def test_grid_bad_input(tmp_path, capsys, argv, name):
+    # without --out (the first case), or with it and one bad value
+    assert main(["validate", "--grid", *(["--out", str(tmp_path / "g")] if argv else []), *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and name in err[0]
+    assert not (tmp_path / "g" / "grid_cases.csv").exists()

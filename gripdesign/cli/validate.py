@@ -7,6 +7,7 @@ import sys
 
 from .._json import dumps
 from .._validate import MAX_CASES, MISSING_MUJOCO, SimSettings, Tolerances, format_report
+from .._model import get_model
 from ._args import model_choices
 
 
@@ -16,14 +17,53 @@ def check_args(args) -> None:
         raise ValueError(f"invalid --n: must be an integer in [1, {MAX_CASES}] (got {args.n!r})")
     if not isinstance(args.seed, int) or args.seed < 0:
         raise ValueError(f"invalid --seed: must be an integer >= 0 (got {args.seed!r})")
-    for name in ("tol_position", "tol_angle", "t_max"):
+    for name in ("tol_position", "tol_angle", "t_max") + (("object_damping",) if getattr(args, "object_damping", None) is not None else ()):
         v = getattr(args, name)
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ValueError(f"invalid --{name.replace('_', '-')}: must be a finite number > 0 (got {v!r})")
+    if getattr(args, "object_damping", None) is not None and not hasattr(getattr(get_model(args.model), "options", None), "object_damping"):
+        raise ValueError(f"invalid --object-damping: only a model with a closing process has it (--model complete; got --model {args.model})")
     try:
         __import__("mujoco")  # is the extra installed?
     except ImportError:
         raise ValueError(MISSING_MUJOCO) from None
+
+
+def check_grid_args(args) -> None:
+    """``ValueError`` naming the first bad ``--grid`` parameter, before any work."""
+    import numpy as np
+
+    from .._design import Design, validate
+    from .._sweep import parse_range
+    from ._args import check_out
+
+    if args.out is None:
+        raise ValueError("invalid --out: --grid writes its tables and figures into a directory, give it with --out DIR")
+    r, b, p = (parse_range(getattr(args, f"grid_{k}"), f"--grid-{k}") for k in ("radius", "base", "rho"))
+    validate(Design(base=np.repeat(b, len(p)), rho=np.tile(p, len(b))), np.full(len(b) * len(p), float(r.min())))
+    validate(Design(base=float(b.min()), rho=float(p.min())), r)
+    if not (math.isfinite(args.grid_tol_position) and args.grid_tol_position > 0):
+        raise ValueError(f"invalid --grid-tol-position: must be a finite number > 0 (got {args.grid_tol_position!r})")
+    if args.workers is not None and not 1 <= args.workers <= 256:
+        raise ValueError(f"invalid --workers: must be an integer in [1, 256] (got {args.workers!r})")
+    check_out(args.out, directory=True)
+
+
+def run_grid(args, settings) -> int:
+    """``gripdesign validate --grid``: the MuJoCo map of a whole grid (``_gridmap``)."""
+    from .._gridmap import grid_validation
+
+    progress = None
+    if not args.quiet:
+        progress = lambda done, total: print(f"  simulated {done}/{total}", file=sys.stderr, flush=True)  # noqa: E731
+    summary = grid_validation(args.out, args.grid_radius, args.grid_base, args.grid_rho, settings, float(args.grid_tol_position),
+                              workers=args.workers, progress=progress, log=(lambda *a: None) if args.json else print)
+    if args.json:
+        print(dumps(summary))
+    else:
+        print(f"{summary['points']} designs simulated in {summary['seconds']['simulation']:.0f} s ({summary['seconds']['total']:.0f} s in all); "
+              f"tables and figures in {args.out}")
+    return 0
 
 
 def run(args) -> int:
@@ -31,12 +71,25 @@ def run(args) -> int:
     from .. import _validate
 
     check_args(args)
+    if getattr(args, "grid", False):
+        check_grid_args(args)
     settings = SimSettings(t_max=float(args.t_max), closing=args.closing)
+    model = get_model(getattr(args, "model", "study"))
+    if hasattr(getattr(model, "options", None), "closing"):  # a model with a closing process closes as the simulation does
+        model = model._replace(options=model.options._replace(closing=args.closing))
+    if getattr(args, "object_damping", None) is not None:
+        # one closing metric for both: the model's D = diag(1, 1, 1, 1, d, d), the simulation's
+        # disc (slide) damping d times its joint damping
+        d = float(args.object_damping)
+        model = model._replace(options=model.options._replace(object_damping=d))
+        settings = SimSettings(t_max=float(args.t_max), closing=args.closing, disc_damping=d * SimSettings.joint_damping)
     tol = Tolerances(position=float(args.tol_position), angle=float(args.tol_angle))
     progress = None
     if not args.json and not args.quiet:
         progress = lambda i, r: print(f"  case {i + 1}/{args.n}: {r['model_outcome']} / {r['simulated_outcome']}", file=sys.stderr, flush=True)  # noqa: E731
-    report = _validate.run_validation(args.n, args.seed, settings, tol, progress=progress, model=getattr(args, "model", "study"))
+    if getattr(args, "grid", False):
+        return run_grid(args, settings)
+    report = _validate.run_validation(args.n, args.seed, settings, tol, progress=progress, model=model)
     if args.json:
         print(dumps(report))
     else:
@@ -64,5 +117,21 @@ def register(subparsers) -> None:
         help="conform (default): the disc is held while the fingers close onto it, then let go; free: the disc is free from the start",
     )
     p.add_argument("--model", choices=model_choices(), default="study", help="study (default): the four-contact model; complete: MODEL.md section 9")
+    p.add_argument(
+        "--object-damping",
+        type=float,
+        default=None,
+        metavar="D",
+        help="--model complete: the closing's metric, the disc's damping relative to a joint's (> 0, default 0.05; the disc moves 1/D times as "
+        "fast as a finger under the same generalized force), used by the model's closing and as the simulation's slide damping",
+    )
+    p.add_argument("--grid", action="store_true", help="simulate every design of a grid (default: study 1's 8528, no stops) and map the agreement "
+                   "of both models with MuJoCo (--out DIR: grid_cases.csv, grid_summary.json, grid_max_radius.png, grid_disagreements.png)")
+    p.add_argument("--out", default=None, help="--grid: output directory")
+    p.add_argument("--grid-radius", default="4:12:0.2", help="--grid: radii start:stop:step (default 4:12:0.2)")
+    p.add_argument("--grid-base", default="2:14:1", help="--grid: palm widths (default 2:14:1)")
+    p.add_argument("--grid-rho", default="0.5:2.0:0.1", help="--grid: torque ratios (default 0.5:2.0:0.1)")
+    p.add_argument("--grid-tol-position", type=float, default=0.05, help="--grid: positions within this (r1) agree (default 0.05)")
+    p.add_argument("--workers", type=int, default=None, help="--grid: simulation processes (default: the CPUs)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=run)
