@@ -186,7 +186,8 @@ def _max_radius_figure(path, table, radius, base, rho, names) -> dict:
 
 
 def _sim_result(case, sim):
-    """The simulation's end state in the shape :func:`gripdesign._plots.draw_complete_grasp` draws."""
+    """The simulation's end state in the shape :func:`gripdesign._plots.draw_complete_grasp` draws
+    (as a held pose, so that a failed closing is drawn where it ended, not at the open pose)."""
     from .codes import COMPLETE_OUTCOMES
 
     held = sim["outcome"] in _HELD
@@ -195,7 +196,7 @@ def _sim_result(case, sim):
     for i in range(4):
         active[i] = f"link{i + 1}" in detail
     active[4] = "palm" in detail
-    return SimpleNamespace(outcome=COMPLETE_OUTCOMES.index(sim["outcome"] if held else "failed"), position=np.asarray(sim["position"]),
+    return SimpleNamespace(outcome=COMPLETE_OUTCOMES.index("other_grasp"), position=np.asarray(sim["position"]),
                            theta=np.asarray(sim["theta"]), active=active, ends=np.zeros(4, int), link_forces=np.asarray(sim["contact_forces"]),
                            palm_force=sim["palm_force"], start=np.asarray(sim["position"]), immobilized=False)
 
