@@ -118,7 +118,7 @@ MUTATIONS = {
     + [_m("--tol", t, REJECT) for t in ("radius=nan", "radius=-1", "bogus=1", "radius", "radius=abc")]
     + [_m("--robust-seed", "abc", REJECT), _m("--model", "bogus", REJECT), _m("--bogus", "1", REJECT)],
     "reproduce": [_m("--out", t, REJECT) for t in ("{blocker}", "{blocker}/sub", "/proc/figs", "{tmp}/\0x")]
-    + [_m("--out", "{tmp}/figs2", MAYBE), _m("--bogus", "1", REJECT)],
+    + [_m("--out", "{tmp}/figs2", MAYBE), _m("--bogus", "1", REJECT), _m("--model", "bogus", REJECT)],
     "optimize": [_m("--objective", t, REJECT) for t in ("bogus", "", "max-radius:nan", "max-radius:abc", "max-radius,bogus", ",")]
     + [_m("--vary", t, REJECT) for t in ("bogus", "", "base,base", "base,", "radius")]
     + [_m("--bounds", [t], REJECT) for t in ("base=14:2", "base=nan:3", "base=2", "k_a=0:1", "bogus=1:2", "base=0:5", "rho=-1:2", "base=2:inf", "base")]
@@ -129,7 +129,7 @@ MUTATIONS = {
     + [_m("--r-dist", p, REJECT, ["dist"]) for p in (["10", "6", "8"], ["6", "10", "inf"], ["6", "10", "nan"], ["6", "10", "0"], ["6", "10", "2.5"], ["0", "10", "8"], ["6", "10", "1e12"])]
     + [_m("--log-floor", t, REJECT) for t in ("nan", "inf", "abc")]
     + [_m("--tol", t, REJECT) for t in ("radius=nan", "radius=-1", "bogus=1", "radius")]
-    + [_m("--optimizer", "bogus", REJECT), _m("--model", "bogus", REJECT), _m("--model", "complete", REJECT)]
+    + [_m("--optimizer", "bogus", REJECT), _m("--model", "bogus", REJECT), _m("--model", "complete", VALID)]
     + [_m("--radius", [t], REJECT) for t in ("nan", "0", "-1", "inf", "abc")]
     + [_m("--lr", t, REJECT) for t in ("nan", "0", "-1", "inf")] + [_m("--lr", "1e300", MAYBE)]
     + [_m("--starts", t, REJECT) for t in NOT_INT1 + ["1000000000000"]]
@@ -142,7 +142,9 @@ MUTATIONS = {
     "validate": [_m("--n", t, REJECT) for t in NOT_INT1 + ["1000000000000"]]
     + [_m("--seed", t, REJECT) for t in NOT_INT0]
     + [_m(f, t, REJECT) for f in ("--tol-position", "--tol-angle", "--t-max") for t in ("nan", "inf", "0", "-1", "abc")]
-    + [_m("--closing", "bogus", REJECT), _m("--model", "bogus", REJECT), _m("--t-max", "1e300", MAYBE), _m("--bogus", "1", REJECT)],
+    + [_m("--closing", "bogus", REJECT), _m("--model", "bogus", REJECT), _m("--t-max", "1e300", MAYBE), _m("--bogus", "1", REJECT)]
+    # the study model has no closing metric: any --object-damping is refused with it, a bad one in any model
+    + [_m("--object-damping", t, REJECT) for t in ("nan", "0", "-1", "abc", "0.1")],
     "explore": [_m("--port", t, REJECT) for t in ("-1", "65536", "abc", "1.5", "", "nan")]
     + [_m("--grid", t, REJECT) for t in ("bogus", "")] + [_m("--port", "0", MAYBE), _m("--bogus", "1", REJECT)],
 }
