@@ -40,10 +40,11 @@ CLASSES = ("model_only", "sim_only", "position")
 _HELD = ("four_point", "five_point", "on_stop", "immobilized", "other_grasp")
 
 
-def grid_cases(radius="4:12:0.2", base="2:14:1", rho="0.5:2.0:0.1") -> list[dict]:
-    """The grid's cases, radius fastest (the order of ``gripdesign sweep``), no stops."""
+def grid_cases(radius="4:12:0.2", base="2:14:1", rho="0.5:2.0:0.1", stops=None) -> list[dict]:
+    """The grid's cases, radius fastest (the order of ``gripdesign sweep``); ``stops`` (left, right) or none."""
     radii, bases, rhos = parse_range(radius, "radius"), parse_range(base, "base"), parse_range(rho, "rho")
-    return [dict(radius=float(r), base=float(b), rho=float(p), stop_left=None, stop_right=None) for b in bases for p in rhos for r in radii]
+    sl, sr = (None, None) if stops is None else (float(stops[0]), float(stops[1]))
+    return [dict(radius=float(r), base=float(b), rho=float(p), stop_left=sl, stop_right=sr) for b in bases for p in rhos for r in radii]
 
 
 def _simulate_chunk(job):
@@ -53,7 +54,7 @@ def _simulate_chunk(job):
     cases, settings = job
     out = []
     for c in cases:
-        sim = simulate(Design(base=c["base"], rho=c["rho"]), c["radius"], settings)
+        sim = simulate(Design(base=c["base"], rho=c["rho"], stop_left=c["stop_left"], stop_right=c["stop_right"]), c["radius"], settings)
         out.append({k: sim[k] for k in ("outcome", "detail", "position", "theta", "contact_forces", "palm_force", "sim_time")})
     return out
 
@@ -97,23 +98,24 @@ def classify(held_model, pos_model, held_sim, pos_sim, tol_position):
 
 
 def grid_validation(out_dir, radius="4:12:0.2", base="2:14:1", rho="0.5:2.0:0.1", settings: SimSettings = SimSettings(), tol_position=0.05,
-                    models=("study", "complete"), workers=None, progress=None, log=print) -> dict:
+                    models=("study", "complete"), workers=None, progress=None, log=print, stops=None) -> dict:
     """Simulate every design of the grid, compare each model with it, write the tables and figures; the summary dict."""
     import pandas as pd
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    cases = grid_cases(radius, base, rho)
+    cases = grid_cases(radius, base, rho, stops)
     t0 = time.perf_counter()
     sims = simulate_grid(cases, settings, workers, progress=progress)
     t_sim = time.perf_counter() - t0
     held_sim = np.array([s["outcome"] in _HELD for s in sims])
     pos_sim = np.array([s["position"] for s in sims], float)
-    table = pd.DataFrame(cases).drop(columns=["stop_left", "stop_right"])
+    table = pd.DataFrame(cases)
     table["simulated"] = [s["outcome"] for s in sims]
     table["sim_detail"] = [s["detail"] for s in sims]
     table["sim_x"], table["sim_y"] = pos_sim[:, 0], pos_sim[:, 1]
-    summary = dict(points=len(cases), radius=radius, base=base, rho=rho, tol_position=tol_position, settings=asdict(settings),
+    summary = dict(points=len(cases), radius=radius, base=base, rho=rho, stops=None if stops is None else list(stops), tol_position=tol_position,
+                   settings=asdict(settings),
                    simulated_held=int(held_sim.sum()), seconds=dict(simulation=round(t_sim, 1)), workers=workers or os.cpu_count(), models={})
     answers = {}
     for name in models:
@@ -123,6 +125,9 @@ def grid_validation(out_dir, radius="4:12:0.2", base="2:14:1", rho="0.5:2.0:0.1"
         agree, cls, dist = classify(held, pos, held_sim, pos_sim, tol_position)
         answers[m.name] = (held, pos, recs, cls)
         table[f"{m.name}_outcome"] = [r["outcome"] for r in recs]
+        if "contact_mode" in recs[0]:
+            table[f"{m.name}_mode"] = [r.get("contact_mode") or "" for r in recs]
+            table[f"{m.name}_immobilized"] = [bool(r.get("immobilized")) for r in recs]
         table[f"{m.name}_x"], table[f"{m.name}_y"] = pos[:, 0], pos[:, 1]
         table[f"{m.name}_distance"] = np.where(held & held_sim, dist, np.nan)
         table[f"{m.name}_agrees"] = agree
@@ -133,7 +138,7 @@ def grid_validation(out_dir, radius="4:12:0.2", base="2:14:1", rho="0.5:2.0:0.1"
         log(f"{m.name}: agrees with MuJoCo on {int(agree.sum())}/{len(cases)} = {100 * agree.mean():.1f}% "
             + ", ".join(f"{k} {int(np.sum(cls == i))}" for i, k in enumerate(CLASSES)))
     table.to_csv(out / "grid_cases.csv", index=False)
-    summary["max_radius"] = _max_radius_figure(out / "grid_max_radius.png", table, radius, base, rho, list(answers))
+    summary["max_radius"] = _max_radius_figure(out / "grid_max_radius.png", table, radius, base, rho, list(answers), stops)
     summary["examples"] = _examples_figure(out / "grid_disagreements.png", cases, sims, answers)
     summary["seconds"]["total"] = round(time.perf_counter() - t0, 1)
     (out / "grid_summary.json").write_text(dumps(summary, indent=1))
@@ -146,7 +151,7 @@ def _top(table, held):
     return t.groupby(["base", "rho"])["_h"].max()
 
 
-def _max_radius_figure(path, table, radius, base, rho, names) -> dict:
+def _max_radius_figure(path, table, radius, base, rho, names, stops=None) -> dict:
     from ._plots import OKABE_ITO
 
     import matplotlib
@@ -178,7 +183,8 @@ def _max_radius_figure(path, table, radius, base, rho, names) -> dict:
         if ax.axison:
             ax.set_xlabel(r"torque ratio $\rho$")
             ax.set_ylabel("palm width $b_r$ [$r_1$]")
-    fig.suptitle(f"MuJoCo map of the grid ($O_r$ {radius}, $b_r$ {base}, $\\rho$ {rho}, no stops; closing from the open pose)", fontsize=10,
+    stops_text = "no stops" if stops is None else f"stops {stops[0]:g}/{stops[1]:g}"
+    fig.suptitle(f"MuJoCo map of the grid ($O_r$ {radius}, $b_r$ {base}, $\\rho$ {rho}, {stops_text}; closing from the open pose)", fontsize=10,
                  color=OKABE_ITO[0])
     fig.savefig(path)
     plt.close(fig)
@@ -218,7 +224,7 @@ def _examples_figure(path, cases, sims, answers) -> dict:
     fig, axes = plt.subplots(2, len(picks), figsize=(4.4 * len(picks), 8.4), dpi=100, squeeze=False)
     for col, (n, k, i) in enumerate(picks):
         c = cases[i]
-        d = Design(base=c["base"], rho=c["rho"])
+        d = Design(base=c["base"], rho=c["rho"], stop_left=c["stop_left"], stop_right=c["stop_right"])
         m = get_model(n)
         res = m.analyze(d, c["radius"])
         (draw_complete_grasp if hasattr(res, "closing_status") else draw_grasp)(axes[0, col], d, c["radius"], res)

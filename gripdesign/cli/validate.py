@@ -42,6 +42,10 @@ def check_grid_args(args) -> None:
     r, b, p = (parse_range(getattr(args, f"grid_{k}"), f"--grid-{k}") for k in ("radius", "base", "rho"))
     validate(Design(base=np.repeat(b, len(p)), rho=np.tile(p, len(b))), np.full(len(b) * len(p), float(r.min())))
     validate(Design(base=float(b.min()), rho=float(p.min())), r)
+    if args.grid_stops is not None:
+        for name, v in zip(("--grid-stops (left)", "--grid-stops (right)"), args.grid_stops):
+            if not (math.isfinite(v) and 0 <= v < math.pi / 2):
+                raise ValueError(f"invalid {name}: a proximal joint stop must be in [0, pi/2) rad (got {v!r})")
     if not (math.isfinite(args.grid_tol_position) and args.grid_tol_position > 0):
         raise ValueError(f"invalid --grid-tol-position: must be a finite number > 0 (got {args.grid_tol_position!r})")
     if args.workers is not None and not 1 <= args.workers <= 256:
@@ -57,7 +61,7 @@ def run_grid(args, settings) -> int:
     if not args.quiet:
         progress = lambda done, total: print(f"  simulated {done}/{total}", file=sys.stderr, flush=True)  # noqa: E731
     summary = grid_validation(args.out, args.grid_radius, args.grid_base, args.grid_rho, settings, float(args.grid_tol_position),
-                              workers=args.workers, progress=progress, log=(lambda *a: None) if args.json else print)
+                              workers=args.workers, progress=progress, log=(lambda *a: None) if args.json else print, stops=args.grid_stops)
     if args.json:
         print(dumps(summary))
     else:
@@ -131,6 +135,7 @@ def register(subparsers) -> None:
     p.add_argument("--grid-radius", default="4:12:0.2", help="--grid: radii start:stop:step (default 4:12:0.2)")
     p.add_argument("--grid-base", default="2:14:1", help="--grid: palm widths (default 2:14:1)")
     p.add_argument("--grid-rho", default="0.5:2.0:0.1", help="--grid: torque ratios (default 0.5:2.0:0.1)")
+    p.add_argument("--grid-stops", type=float, nargs=2, default=None, metavar=("LEFT", "RIGHT"), help="--grid: proximal joint stops of every design [rad] (default none)")
     p.add_argument("--grid-tol-position", type=float, default=0.05, help="--grid: positions within this (r1) agree (default 0.05)")
     p.add_argument("--workers", type=int, default=None, help="--grid: simulation processes (default: the CPUs)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
