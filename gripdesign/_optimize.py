@@ -523,7 +523,7 @@ class Objective(NamedTuple):
     seed      their seed
     per_finger  independent errors per finger (see :func:`gripdesign._robust.perturb`)
     model       the grasp model (a :class:`gripdesign.GraspModel` or its name): "study" (MODEL.md sections 2-6) or "complete" (section 9: the end of
-                the closing from :func:`gripdesign._complete.default_start`; ``stiffness``, ``holding``, ``immobilized-range``)
+                the closing from :func:`gripdesign._complete.default_start`; ``max-radius``, ``stiffness``, ``holding``, ``immobilized-range``)
     include_fragile  count ``fragile`` grasps (a contact within ``FRAGILE_MARGIN`` of a link end)
                 as grasped; default False: every objective treats them as failures
     vary        the varied design fields (``optimize`` sets them): an objective whose gradient falls
@@ -706,17 +706,7 @@ def model_max_radius(designs: Design, search: RadiusSearch, model, options: Solv
     first_fail = np.where(ok.all(axis=1), n, np.argmin(ok, axis=1))
     at_top = first_fail == n
     i = np.clip(first_fail, 1, n - 1)
-    lo, hi = radii[i - 1], radii[i]
-    frac = np.arange(1, refine_points + 1) / (refine_points + 1)
-    for _ in range(search.rounds + 2):
-        pts = lo[:, None] + (hi - lo)[:, None] * frac[None, :]
-        good, _ = held(pts)
-        # the first failure inside the bracket ends the contiguous run
-        j = np.where(good.all(axis=1), refine_points, np.argmin(good, axis=1))
-        new_lo = np.where(j > 0, pts[np.arange(s), np.maximum(j - 1, 0)], lo)
-        new_hi = np.where(j < refine_points, pts[np.arange(s), np.minimum(j, refine_points - 1)], hi)
-        lo, hi = new_lo, new_hi
-    root = lo
+    root, _ = _refine_first_failure(radii[i - 1], radii[i], held, search.rounds + 2, refine_points)
     scale = np.maximum(root, 1.0)
     r12 = np.stack([root - search.delta * scale, root - 4 * search.delta * scale], axis=1)
     _, a = held(r12)
@@ -740,6 +730,21 @@ def model_max_radius(designs: Design, search: RadiusSearch, model, options: Solv
         fd = _bracket_differences(designs, root, rough, fd_fields, held, refine_points)
         grad = grad._replace(**{k: np.where(rough, fd[k], getattr(grad, k)) for k in fd_fields})
     return jnp.asarray(value), jax.tree_util.tree_map(jnp.asarray, grad), found, smooth
+
+
+def _refine_first_failure(lo, hi, held, rounds: int, points: int):
+    """Shrink brackets [lo, hi] (held at lo, not at hi; arrays (S,)) around the first failure:
+    ``rounds`` rounds of ``points`` radii inside each, ``held(pts (S, points)) -> (bool (S, points), _)``.
+    Returns the last held and the first failing radius of each bracket."""
+    frac = np.arange(1, points + 1) / (points + 1)
+    rows = np.arange(len(lo))
+    for _ in range(rounds):
+        pts = lo[:, None] + (hi - lo)[:, None] * frac[None, :]
+        good, _ = held(pts)
+        # the first failure inside the bracket ends the contiguous run
+        j = np.where(good.all(axis=1), points, np.argmin(good, axis=1))
+        lo, hi = np.where(j > 0, pts[rows, np.maximum(j - 1, 0)], lo), np.where(j < points, pts[rows, np.minimum(j, points - 1)], hi)
+    return lo, hi
 
 
 #: Step of the finite differences of r* where it has no implicit derivative, half-width of the
@@ -767,13 +772,7 @@ def _bracket_differences(designs, root, rows, fields, held, refine_points):
     lo, hi = r0 - FD_BRACKET, r0 + FD_BRACKET
     ends, _ = held(np.stack([lo, hi], axis=1), d)
     ok = ends[:, 0] & ~ends[:, 1]
-    frac = np.arange(1, refine_points + 1) / (refine_points + 1)
-    rows_ = np.arange(len(r0))
-    for _ in range(FD_ROUNDS):
-        pts = lo[:, None] + (hi - lo)[:, None] * frac[None, :]
-        good, _ = held(pts, d)
-        j = np.where(good.all(axis=1), refine_points, np.argmin(good, axis=1))
-        lo, hi = (np.where(j > 0, pts[rows_, np.maximum(j - 1, 0)], lo), np.where(j < refine_points, pts[rows_, np.minimum(j, refine_points - 1)], hi))
+    lo, _ = _refine_first_failure(lo, hi, lambda pts: held(pts, d), FD_ROUNDS, refine_points)
     top = np.where(ok, lo, np.nan).reshape(len(fields), 2, len(idx))
     out = {}
     for i, k in enumerate(fields):
@@ -1130,8 +1129,8 @@ def optimize(
                 objectives (``max-radius``, ``max-radius-any``, ``grasp-range`` alone) the design
                 reported is the start whose *verified* value is best, so a gap narrower than the
                 scan step cannot make an optimum
-    model       a :class:`gripdesign.GraspModel` or its name, "study" or "complete" (MODEL.md section 9; objectives ``stiffness``,
-                ``holding`` and ``immobilized-range``, see :func:`_model_point_values`)
+    model       a :class:`gripdesign.GraspModel` or its name, "study" or "complete" (MODEL.md section 9; objectives ``max-radius``
+                (:func:`model_max_radius`), ``stiffness``, ``holding`` and ``immobilized-range`` (:func:`_model_point_values`))
     dist, log_floor     radius distribution (a, b, n) and log Q_k floor of ``mean-log-qk``
     tol, samples, robust_seed, per_finger   tolerances (:class:`~gripdesign._robust.Tolerance` or
                 ``"radius=0.2,base=0.05"``), Monte-Carlo samples, their seed and per-finger errors

@@ -49,7 +49,7 @@ def register(subparsers) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--include-fragile", action="store_true", help="count fragile grasps (a contact within FRAGILE_MARGIN of a link end) as grasped")
     p.add_argument("--verify-step", type=float, default=VERIFY_STEP, help="radius step of the dense check of every start's best design over --r-range (default 0.01; 0: off)")
-    p.add_argument("--model", choices=model_choices(), default="study", help="study (default) or complete (MODEL.md section 9: the grasp the closing reaches; objectives stiffness, holding, immobilized-range)")
+    p.add_argument("--model", choices=model_choices(), default="study", help="study (default) or complete (MODEL.md section 9: the grasp the closing reaches; objectives max-radius, stiffness, holding, immobilized-range)")
     p.set_defaults(func=run)
 
 
