@@ -16,21 +16,12 @@ from pathlib import Path
 import numpy as np
 
 from ._json import dumps
-from ._plots import OKABE_ITO, draw_complete_grasp, draw_grasp
+from ._plots import OKABE_ITO, draw_complete_grasp, draw_grasp, pyplot
 from ._reproduce import CHUNK, DRAWINGS, Grids, parse_studies, study1, study2, study3, study4, study5
 from ._sweep import parse_range
 
 #: The studies that run in both models.
 BOTH_STUDIES = (1, 2, 3, 4, 5)
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def parse_both_studies(spec) -> tuple:
@@ -48,7 +39,7 @@ def _held_top(values, floor):
 
 def compare_study1(out: Path, gs, gc, grids: Grids, model: str):
     """Study 1's max(O_r) maps of both models and their difference (other minus study)."""
-    plt = _plt()
+    plt = pyplot()
     bases, rhos, radii = parse_range(grids.bases, "base"), parse_range(grids.rhos, "rho"), parse_range(grids.radii, "radius")
     step = float(radii[1] - radii[0]) if radii.size > 1 else 1.0
     floor = float(radii[0]) - step
@@ -92,7 +83,7 @@ def compare_study1(out: Path, gs, gc, grids: Grids, model: str):
 
 def compare_study2(out: Path, ts, tc, grids: Grids, model: str):
     """Study 2's Q_k curves of both models and their ratio."""
-    plt = _plt()
+    plt = pyplot()
     keys = ["radius", "rho"]
     both = ts.merge(tc, on=keys, suffixes=("_study", f"_{model}"))
     qs, qc = both["Q_k_study"].to_numpy(float), both[f"Q_k_{model}"].to_numpy(float)
@@ -134,7 +125,7 @@ _CLASSES = ("neither", "both", "study only", "complete only")
 
 def compare_immobilized(out: Path, name: str, ds, dc, grids: Grids, bases, model: str):
     """Studies 3 and 4: where each model immobilizes (rho, O_r), per base, as one categorical map."""
-    plt = _plt()
+    plt = pyplot()
     from matplotlib.colors import ListedColormap
 
     keys = ["radius", "base", "rho"]
@@ -173,7 +164,7 @@ def compare_immobilized(out: Path, name: str, ds, dc, grids: Grids, bases, model
 
 def compare_study5(out: Path, rs, rc, model: str):
     """Study 5's configurations drawn in both models, one column per case."""
-    plt = _plt()
+    plt = pyplot()
     cols = 3
     rows = -(-len(DRAWINGS) // cols)
     fig, axes = plt.subplots(2 * rows, cols, figsize=(4.6 * cols, 4.1 * 2 * rows), dpi=110, squeeze=False)

@@ -10,7 +10,7 @@ import numpy as np
 from ._complete import CompleteOptions, acquisition_region
 from ._design import Design
 from ._json import dumps
-from ._plots import plot_acquisition
+from ._plots import plot_acquisition, pyplot
 from ._sweep import grasp_range, sweep
 
 
@@ -24,10 +24,7 @@ def findings(out_dir, radius="4:12:0.4", base="2:14:2", rho="0.5:2.0:0.25", acqu
     ((O_r, b_r, rho), ...) over starts x0 in +-(b_r/2 + 6), y0 in [O_r, O_r + 8].
     ``sweeps=False`` redraws the acquisition regions only.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

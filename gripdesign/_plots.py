@@ -96,13 +96,19 @@ def draw_grasp(ax, design: Design, radius, result=None, *, title=None, force_sca
     return ax
 
 
-def draw_figure(design: Design, radius, path, result=None):
-    """One drawing to ``path`` (PNG)."""
+def pyplot():
+    """``matplotlib.pyplot`` on the non-interactive Agg backend (figures written to files)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def draw_figure(design: Design, radius, path, result=None):
+    """One drawing to ``path`` (PNG)."""
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 6), dpi=150)
     draw_grasp(ax, design, radius, result)
     ax.text(0.01, 0.01, "arrows: real contact forces on the disc (units of T)", transform=ax.transAxes, fontsize=7, color="#444444")

@@ -11,7 +11,7 @@ import numpy as np
 
 from ._design import NO_STOP, SAME_AS_LEFT, Design
 from ._model import get_model
-from ._plots import OKABE_ITO, draw_grasp
+from ._plots import OKABE_ITO, draw_grasp, pyplot
 from ._sweep import grasp_range, immobilized_range, parse_range, sweep
 
 from typing import NamedTuple
@@ -44,15 +44,6 @@ DRAWINGS = (
 )
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _label(model) -> str:
     m = get_model(model)
     return f" ({m.name} model)" if m.file_tag else ""
@@ -80,7 +71,7 @@ POOLED_CHUNK = 4096
 
 def study1(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None, model="study"):
     """Study 1: max(O_r) over (rho, b_r), no stops; left every grasp, right fragile grasps hidden."""
-    plt = _plt()
+    plt = pyplot()
     df = _sweep(model, chunk_size, grids.radii, grids.bases, grids.rhos, progress=progress)
     gr = grasp_range(df)[["base", "rho", "max_radius", "n_graspable", "graspable_radii", "contiguous_max_radius", "n_fragile"]]
     robust = grasp_range(df, include_fragile=False)
@@ -121,7 +112,7 @@ def _max_radius_panel(ax, rhos, bases, m):
 
 
 def study2(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None, model="study"):
-    plt = _plt()
+    plt = pyplot()
     df = _sweep(model, chunk_size, list(grids.qk_radii), 9.0, grids.qk_rhos, progress=progress)
     tag = _tag(model)
     table = df[["radius", "rho", "outcome", "Q_k"] + (["contact_mode"] if "contact_mode" in df.columns else [])]
@@ -147,7 +138,7 @@ def study2(out: Path, grids=Grids(), chunk_size=CHUNK, progress=None, model="stu
 
 
 def _immobilized_figure(out: Path, grids, name, bases, stops, title, chunk_size, progress, model="study"):
-    plt = _plt()
+    plt = pyplot()
     import pandas as pd
 
     df = pd.concat([_sweep(model, chunk_size, grids.radii, b, grids.rhos, stops=stops, progress=progress) for b in bases], ignore_index=True)
@@ -201,7 +192,7 @@ def study5(out: Path, chunk_size=CHUNK, model="study"):
     from ._analyze import analyze
     from ._report import to_dict
 
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(13, 9), dpi=130)
     rows = []
     # all drawings in one batch of the studies' chunk size (no extra compilation)
@@ -233,7 +224,7 @@ def _study5_other(out: Path, model: str):
 
     from ._plots import draw_complete_grasp
 
-    plt = _plt()
+    plt = pyplot()
     m = get_model(model)
     fields = {k: np.asarray([_drawing_value(d, k) for _, _, d in DRAWINGS]) for k in Design._fields}
     batch = m.analyze(Design(**fields), np.asarray([r for _, r, _ in DRAWINGS]))
@@ -378,7 +369,7 @@ def _best_summary(best) -> dict:
 
 
 def _study6_figure(path: Path, table, best, grids):
-    plt = _plt()
+    plt = pyplot()
     bases = list(grids.stop_bases)
     fig, axes = plt.subplots(2, len(bases), figsize=(4.6 * len(bases), 8.6), dpi=130, squeeze=False)
     stops = parse_range(grids.stops, "stop")
