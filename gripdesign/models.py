@@ -41,6 +41,12 @@ def _numpy(tree):
     return jax.tree_util.tree_map(np.asarray, tree)
 
 
+def _strength_columns(a) -> dict:
+    """The grasp stiffness and holding-force columns of a batch (both models): K_xx, K_xy, K_yy, Q_k, H_+x .. H_min."""
+    return {"K_xx": a.stiffness[:, 0, 0], "K_xy": a.stiffness[:, 0, 1], "K_yy": a.stiffness[:, 1, 1], "Q_k": a.Q_k,
+            **{f"H_{k}": a.holding_force[:, i] for i, k in enumerate(HOLDING_DIRECTIONS)}}
+
+
 class StudyModel(NamedTuple):
     """The study's four-contact model (MODEL.md sections 2-6) with the search settings ``options``."""
 
@@ -112,8 +118,7 @@ def _study_columns(a) -> dict:
         out[f"c{i + 1}"] = a.contact_lengths[:, i]
     out.update({
         "stop_torque_left": a.stop_torques[:, 0], "stop_torque_right": a.stop_torques[:, 1], "palm_force": a.palm_force,
-        "K_xx": a.stiffness[:, 0, 0], "K_xy": a.stiffness[:, 0, 1], "K_yy": a.stiffness[:, 1, 1], "Q_k": a.Q_k,
-        "H_+x": a.holding_force[:, 0], "H_-x": a.holding_force[:, 1], "H_+y": a.holding_force[:, 2], "H_min": a.holding_force[:, 3],
+        **_strength_columns(a),
         "potential": a.potential, "fingers_collide": a.fingers_collide, "n_stable": np.sum(eq.unique, axis=1),
         "contact_margin": a.contact_margin, "fragile": a.fragile,
     })
@@ -199,8 +204,7 @@ class CompleteModel(NamedTuple):
             "palm_force": a.palm_force, "stop_torque_left": a.stop_torques[:, 0], "stop_torque_right": a.stop_torques[:, 1],
             "potential": a.potential, "fingers_collide": a.fingers_collide, "any_stable": a.any_stable,
             "closing_status": np.asarray(CLOSING_STATUSES)[a.closing_status], "closing_steps": a.closing_steps,
-            "immobilized": a.immobilized, "K_xx": a.stiffness[:, 0, 0], "K_xy": a.stiffness[:, 0, 1], "K_yy": a.stiffness[:, 1, 1], "Q_k": a.Q_k,
-            **{f"H_{k}": a.holding_force[:, i] for i, k in enumerate(HOLDING_DIRECTIONS)},
+            "immobilized": a.immobilized, **_strength_columns(a),
         })
         return out
 
