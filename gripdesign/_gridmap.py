@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict
 from pathlib import Path
 from types import SimpleNamespace
@@ -70,8 +70,6 @@ def simulate_grid(cases, settings: SimSettings = SimSettings(), workers=None, ch
     # spawn: the parent runs JAX (threads); a forked child would inherit its locks
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
         futures = {pool.submit(_simulate_chunk, job): i for i, job in enumerate(jobs)}
-        from concurrent.futures import as_completed
-
         for f in as_completed(futures):
             results[futures[f]] = f.result()
             done += len(jobs[futures[f]][0])
@@ -123,7 +121,7 @@ def grid_validation(out_dir, radius="4:12:0.2", base="2:14:1", rho="0.5:2.0:0.1"
         m = get_model(name)
         held, pos, recs = _model_answers(cases, m)
         agree, cls, dist = classify(held, pos, held_sim, pos_sim, tol_position)
-        answers[m.name] = (held, pos, recs, cls)
+        answers[m.name] = (m, cls)
         table[f"{m.name}_outcome"] = [r["outcome"] for r in recs]
         if "contact_mode" in recs[0]:
             table[f"{m.name}_mode"] = [r.get("contact_mode") or "" for r in recs]
@@ -134,6 +132,7 @@ def grid_validation(out_dir, radius="4:12:0.2", base="2:14:1", rho="0.5:2.0:0.1"
         table[f"{m.name}_class"] = [CLASSES[c] if c >= 0 else "" for c in cls]
         summary["models"][m.name] = dict(agreed=int(agree.sum()), agreement=float(agree.mean()), held=int(held.sum()),
                                          disagreements={k: int(np.sum(cls == i)) for i, k in enumerate(CLASSES)},
+                                         object_damping=getattr(getattr(m, "options", None), "object_damping", None),
                                          seconds=round(time.perf_counter() - t, 1))
         log(f"{m.name}: agrees with MuJoCo on {int(agree.sum())}/{len(cases)} = {100 * agree.mean():.1f}% "
             + ", ".join(f"{k} {int(np.sum(cls == i))}" for i, k in enumerate(CLASSES)))
@@ -152,13 +151,9 @@ def _top(table, held):
 
 
 def _max_radius_figure(path, table, radius, base, rho, names, stops=None) -> dict:
-    from ._plots import OKABE_ITO
+    from ._plots import OKABE_ITO, pyplot
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     bases, rhos, radii = parse_range(base, "base"), parse_range(rho, "rho"), parse_range(radius, "radius")
     sim_held = table["simulated"].isin(_HELD).to_numpy()
     maps = {"MuJoCo": _top(table, sim_held)}
@@ -208,16 +203,14 @@ def _sim_result(case, sim):
 
 
 def _examples_figure(path, cases, sims, answers) -> dict:
-    """One example of every (model, class): the model's grasp (top) and MuJoCo's end state (bottom)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """One example of every (model, class): the model's grasp (top) and MuJoCo's end state (bottom).
+    ``answers``: model name -> (the model object, disagreement class per case)."""
     from ._design import Design
-    from ._plots import draw_complete_grasp, draw_grasp
+    from ._plots import draw_complete_grasp, draw_grasp, pyplot
 
-    picks = [(n, k, int(np.flatnonzero(a[3] == k)[0])) for n, a in answers.items() for k in range(len(CLASSES)) if np.any(a[3] == k)]
+    plt = pyplot()
+
+    picks = [(n, k, int(np.flatnonzero(cls == k)[0])) for n, (_, cls) in answers.items() for k in range(len(CLASSES)) if np.any(cls == k)]
     out = {f"{n}/{CLASSES[k]}": dict(cases[i], simulated=sims[i]["outcome"], sim_detail=sims[i]["detail"]) for n, k, i in picks}
     if not picks:
         return out
@@ -225,8 +218,7 @@ def _examples_figure(path, cases, sims, answers) -> dict:
     for col, (n, k, i) in enumerate(picks):
         c = cases[i]
         d = Design(base=c["base"], rho=c["rho"], stop_left=c["stop_left"], stop_right=c["stop_right"])
-        m = get_model(n)
-        res = m.analyze(d, c["radius"])
+        res = answers[n][0].analyze(d, c["radius"])  # the model object compared (its settings, not the registered default)
         (draw_complete_grasp if hasattr(res, "closing_status") else draw_grasp)(axes[0, col], d, c["radius"], res)
         axes[0, col].set_title(f"{n} model, class {CLASSES[k]}\n" + axes[0, col].get_title(), fontsize=7)
         draw_complete_grasp(axes[1, col], d, c["radius"], _sim_result(c, sims[i]), title=f"MuJoCo: {sims[i]['outcome']}\n{sims[i]['detail']}")

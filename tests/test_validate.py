@@ -155,3 +155,16 @@ def test_grid_bad_input(tmp_path, capsys, argv, name):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and name in err[0]
     assert not (tmp_path / "g" / "grid_cases.csv").exists()
+
+
+def test_both_models_close_as_the_simulation_does():
+    """--closing and --object-damping reach the model with a closing process (in --grid, the complete
+    model beside the study's), and the simulation gets the same metric."""
+    import gripdesign as gd
+    from gripdesign.cli.validate import _closing_as_simulated
+
+    args = build_parser().parse_args(["validate", "--grid", "--model", "complete", "--closing", "free", "--object-damping", "0.5"])
+    m = _closing_as_simulated(gd.COMPLETE, args)
+    assert m.options.closing == "free" and m.options.object_damping == 0.5
+    assert m.options._replace(closing="conform", object_damping=0.05) == gd.COMPLETE.options
+    assert _closing_as_simulated(gd.STUDY, args) is gd.STUDY

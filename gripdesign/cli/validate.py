@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import replace
 
 from .._json import dumps
 from .._validate import MAX_CASES, MISSING_MUJOCO, SimSettings, Tolerances, format_report
@@ -53,15 +54,29 @@ def check_grid_args(args) -> None:
     check_out(args.out, directory=True)
 
 
+def _closing_as_simulated(model, args):
+    """``model`` closing as the simulation does, where it has a closing process: ``--closing``'s
+    mode and, with ``--object-damping``, its metric."""
+    opts = getattr(model, "options", None)
+    if not hasattr(opts, "closing"):
+        return model
+    opts = opts._replace(closing=args.closing)
+    if getattr(args, "object_damping", None) is not None:
+        opts = opts._replace(object_damping=float(args.object_damping))
+    return model._replace(options=opts)
+
+
 def run_grid(args, settings) -> int:
-    """``gripdesign validate --grid``: the MuJoCo map of a whole grid (``_gridmap``)."""
+    """``gripdesign validate --grid``: the MuJoCo map of a whole grid (``_gridmap``), both models
+    closing as the simulation does."""
     from .._gridmap import grid_validation
 
+    models = tuple(_closing_as_simulated(get_model(name), args) for name in ("study", "complete"))
     progress = None
     if not args.quiet:
         progress = lambda done, total: print(f"  simulated {done}/{total}", file=sys.stderr, flush=True)  # noqa: E731
     summary = grid_validation(args.out, args.grid_radius, args.grid_base, args.grid_rho, settings, float(args.grid_tol_position),
-                              workers=args.workers, progress=progress, log=(lambda *a: None) if args.json else print, stops=args.grid_stops)
+                              models=models, workers=args.workers, progress=progress, log=(lambda *a: None) if args.json else print, stops=args.grid_stops)
     if args.json:
         print(dumps(summary))
     else:
@@ -78,15 +93,11 @@ def run(args) -> int:
     if getattr(args, "grid", False):
         check_grid_args(args)
     settings = SimSettings(t_max=float(args.t_max), closing=args.closing)
-    model = get_model(getattr(args, "model", "study"))
-    if hasattr(getattr(model, "options", None), "closing"):  # a model with a closing process closes as the simulation does
-        model = model._replace(options=model.options._replace(closing=args.closing))
     if getattr(args, "object_damping", None) is not None:
         # one closing metric for both: the model's D = diag(1, 1, 1, 1, d, d), the simulation's
         # disc (slide) damping d times its joint damping
-        d = float(args.object_damping)
-        model = model._replace(options=model.options._replace(object_damping=d))
-        settings = SimSettings(t_max=float(args.t_max), closing=args.closing, disc_damping=d * SimSettings.joint_damping)
+        settings = replace(settings, disc_damping=float(args.object_damping) * settings.joint_damping)
+    model = _closing_as_simulated(get_model(getattr(args, "model", "study")), args)
     tol = Tolerances(position=float(args.tol_position), angle=float(args.tol_angle))
     progress = None
     if not args.json and not args.quiet:
