@@ -30,6 +30,7 @@ import jax
 from . import _cache
 
 _MEMO: dict = {}
+_FALLBACKS: dict = {}  # kernel name -> why its export failed (it runs jitted: traced in every process)
 _SOURCE_HASH = None
 _registered_types: set = set()
 
@@ -121,12 +122,23 @@ def call(name: str, fn, static, *args):
     if exp is None:
         try:
             exp = _load_or_export(Path(_cache.cache_dir) / "export" / f"{name}-{key}.jaxexport", fn, args)
-        except Exception:  # pragma: no cover - export unsupported here: the jitted path
+        except Exception as e:  # export unsupported here: the jitted path (same values, traced anew in every process)
+            _FALLBACKS[name] = f"{type(e).__name__}: {e}"
             exp = False
         _MEMO[key] = exp
     if exp is False:
         return fn(*args)
     return exp.call(*args)
+
+
+def fallbacks() -> dict:
+    """{kernel name: the error} of every kernel whose export failed in this process.
+
+    Such a kernel still gives the right values (the jitted path), but a warm process traces it
+    again: an input or output type left out of :func:`register_pytrees` silently cost the complete
+    model's solve pool ~2 s per pool size in every process until a test checked this list.
+    """
+    return dict(_FALLBACKS)
 
 
 class Kernel:

@@ -963,7 +963,7 @@ def assemble(eq: CompleteEquilibria, present, radius, start, ended) -> CompleteA
 
 
 # the exported kernels' inputs and outputs (gripdesign._aot serializes their structure)
-_aot.register_pytrees(Design, Equilibria, CompleteEquilibria, CompleteAnalysis, ClosingState)
+_aot.register_pytrees(Design, Equilibria, CompleteEquilibria, CompleteAnalysis, ClosingState, SolveState)
 
 #: Lane counts of the task pools (:func:`closings`, :func:`solves`), and steps per burst between two refills.
 POOL_LANES = (512, 64, 8)

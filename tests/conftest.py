@@ -30,6 +30,7 @@ if os.environ.get("GRIPDESIGN_TEST_OPT", "0") != "1" and "xla_backend_optimizati
 os.environ.setdefault("GRIPDESIGN_SERVER", "0")
 
 import jax
+import pytest
 
 jax.config.update("jax_enable_x64", True)
 
@@ -76,3 +77,17 @@ def pytest_configure(config):
 def pytest_collection_modifyitems(session, config, items):
     rank = {name: i for i, name in enumerate(HEAVY_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file's tests keep their order
+
+
+@pytest.fixture(scope="session", autouse=True)
+def every_kernel_exports():
+    """After the session: no kernel of the suite fell back from its ``jax.export`` to the jitted path.
+
+    A fallback still computes the right values, so no other test notices one; but the kernel is then
+    traced again in every process (the complete model's solve pool lost ~2 s per pool size that way,
+    its SolveState never registered for serialization)."""
+    from gripdesign import _aot
+
+    yield
+    failed = {k: v for k, v in _aot.fallbacks().items() if not k.startswith("test.")}
+    assert not failed, f"kernels that could not be exported: {failed}"

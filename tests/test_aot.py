@@ -5,6 +5,8 @@ every test that calls ``analyze`` with concrete inputs against ``analyze_point``
 (tests/test_kernels.py, tests/test_sweep.py).
 """
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -68,3 +70,21 @@ def test_traced_inputs_and_no_cache_take_the_jitted_path(cache, monkeypatch):
     monkeypatch.setattr(_cache, "cache_dir", None)
     _aot.call("test.kernel", FN, "t", d, r)
     assert not (cache / "export").exists() or not list((cache / "export").glob("*.jaxexport"))
+
+
+class _Unregistered(NamedTuple):
+    x: jnp.ndarray
+
+
+def test_an_export_that_fails_is_reported_and_still_gives_the_values(cache, monkeypatch):
+    """A kernel whose output type was never registered cannot be exported (jax.export refuses the
+    pytree): the call falls back to the jitted function with the same values, and ``fallbacks``
+    names it with the reason (tests/conftest.py fails the suite on any such kernel)."""
+    monkeypatch.setattr(_aot, "_FALLBACKS", {})
+    fn = jax.jit(lambda d, r: _Unregistered(d.base * r))
+    d, r = _args()
+    got = _aot.call("test.unregistered", fn, "s", d, r)
+    np.testing.assert_array_equal(np.asarray(got.x), np.asarray(d.base * r))
+    assert list(_aot.fallbacks()) == ["test.unregistered"]
+    assert "_Unregistered" in _aot.fallbacks()["test.unregistered"]
+    assert not list((cache / "export").glob("test.unregistered-*"))
