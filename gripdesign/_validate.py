@@ -349,17 +349,18 @@ def settle(hand: _Hand, settings: SimSettings, t_max=None):
 
 
 def _push(hand: _Hand, settings: SimSettings, force):
-    """Displacement of the disc under a constant external force (then the state is restored)."""
+    """(displacement of the disc, its contact set) under a constant external force (then the state is restored)."""
     d = hand.data
     saved = (d.time, np.array(d.qpos), np.array(d.qvel), np.array(d.qacc_warmstart))
     p0 = hand.position()
     d.qfrc_applied[hand.d_disc] = force
     hand.run(settings.push_time)
     moved = float(np.linalg.norm(hand.position() - p0))
+    contacts = _classify(hand.contacts())[1]
     d.time, d.qpos[:], d.qvel[:], d.qacc_warmstart[:] = saved[0], saved[1], saved[2], saved[3]
     d.qfrc_applied[hand.d_disc] = 0.0
     hand.mj.mj_forward(hand.model, d)
-    return moved
+    return moved, contacts
 
 
 def push_test(hand: _Hand, settings: SimSettings, holding=None) -> dict:
@@ -368,15 +369,23 @@ def push_test(hand: _Hand, settings: SimSettings, holding=None) -> dict:
     Where the model's holding force H of a direction is known (``holding``), push with
     ``push_below`` * H (an immobilized disc must stay) and ``push_above`` * H (it must move);
     elsewhere with one small force ``push_small``.
+
+    Each push records ``moves`` (the disc moves more than ``push_moves``), ``contacts`` (the
+    contact set it ends in) and ``gives_way``: it moves *or* its contact set changes. H is the
+    load at which the first contact force or stop torque reaches zero (MODEL.md section 6), so a
+    grasp gives way there even where another contact set then holds the disc nearly in place (a
+    finger leaves its stop, the disc stays within 1e-4 r1): ``gives_way`` is what the agreement uses.
     """
     out = {}
+    before = _classify(hand.contacts())[1]
     for k, (name, dvec) in enumerate((("+x", (1.0, 0.0)), ("-x", (-1.0, 0.0)), ("+y", (0.0, 1.0)))):
         h = None if holding is None else holding[k]
         known = h is not None and math.isfinite(h) and h > 0
         tests = {}
         for label, mag in (("below", settings.push_below * h), ("above", settings.push_above * h)) if known else (("below", settings.push_small),):
-            moved = _push(hand, settings, mag * np.asarray(dvec))
-            tests[label] = dict(force=float(mag), displacement=moved, moves=bool(moved > settings.push_moves))
+            moved, contacts = _push(hand, settings, mag * np.asarray(dvec))
+            moves = bool(moved > settings.push_moves)
+            tests[label] = dict(force=float(mag), displacement=moved, moves=moves, contacts=contacts, gives_way=moves or contacts != before)
         out[name] = dict(holding_force=h if known else None, below=tests["below"], above=tests.get("above"))
     return out
 
@@ -401,9 +410,10 @@ def simulate(design, radius, settings: SimSettings = SimSettings(), start=None, 
     the disc move from the start. Once at rest the disc is nudged sideways once and the
     hand settles again, so that no unstable rest state survives.
     ``holding``: the model's holding forces (+x, -x, +y) that size the pushes of an
-    immobilized rest state (see :func:`push_test`).
+    immobilized rest state (see :func:`push_test`); where they are given, any held rest state is
+    pushed (a lifted-link grasp is immobilized in the complete model without being a vertex).
     Returns a JSON-ready dict: outcome (one of :data:`SIM_OUTCOMES`), detail, position,
-    theta, contact forces, sim time, and for an immobilized state the pushes.
+    theta, contact forces, sim time, and for an immobilized (or, with ``holding``, any held) rest state the pushes.
     """
     hand = _Hand(design, radius, settings)
     pos0, th0 = open_pose(design, radius, settings) if start is None else start
@@ -457,7 +467,10 @@ def simulate(design, radius, settings: SimSettings = SimSettings(), start=None, 
         start=dict(position=np.asarray(pos0, float).tolist(), theta=np.asarray(th0, float).tolist()),
         pushes=None,
     )
-    if outcome == "immobilized":
+    # a four-contact vertex is pushed always; another rest state where the model gives holding
+    # forces (the complete model's immobilized grasps with a lifted link or a fingertip contact)
+    # is pushed with them, so those forces are checked by the simulation too
+    if outcome == "immobilized" or (holding is not None and status == "rest" and outcome not in ("failed", "not_at_rest")):
         res["pushes"] = push_test(hand, settings, holding)
     return res
 
@@ -561,7 +574,7 @@ def compare_case(case: dict, model: dict, settings: SimSettings = SimSettings(),
         dp, dth = _errors(model["position"], model["theta"], mp)
         holds = mp["outcome"] == model["outcome"] and dp <= tol.position and dth <= tol.angle
         if mp["pushes"] is not None:
-            holds = holds and not any(p["below"]["moves"] for p in mp["pushes"].values())
+            holds = holds and not any(p["below"]["gives_way"] for p in mp["pushes"].values())
         rec["model_pose"] = dict(outcome=mp["outcome"], detail=mp["detail"], position_error=dp, angle_error=dth, holds=bool(holds))
     rec["agree"], rec["disagreement"], rec["explanation"] = _judge(rec, tol)
     return rec
@@ -572,8 +585,8 @@ def _judge(rec, tol: Tolerances):
     model, sim = rec["model"], rec["simulated"]
     mo, so = model["outcome"], sim["outcome"]
     pushes = sim["pushes"] or {}
-    held_below = [d for d, p in pushes.items() if p["below"]["moves"]]
-    kept_above = [d for d, p in pushes.items() if p["above"] is not None and not p["above"]["moves"]]
+    held_below = [d for d, p in pushes.items() if p["below"]["gives_way"]]
+    kept_above = [d for d, p in pushes.items() if p["above"] is not None and not p["above"]["gives_way"]]
     if mo == so:
         if mo == "failed":
             return True, None, "both: no grasp"
@@ -584,7 +597,7 @@ def _judge(rec, tol: Tolerances):
             return True, None, "same grasp" + (" (pushes confirm the holding forces)" if pushes else "")
         if close:
             return False, "holding_force", (
-                f"immobilized, but pushes disagree with the model's holding force: moves below H in {held_below}, stays above H in {kept_above}"
+                f"immobilized, but pushes disagree with the model's holding force: gives way below H in {held_below}, holds above H in {kept_above}"
             )
         return False, "tolerance", f"same outcome, errors |dp| = {rec['position_error']:.3g}, |dtheta| = {rec['angle_error']:.3g}"
     if so == "not_at_rest":

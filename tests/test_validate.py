@@ -43,8 +43,9 @@ def test_immobilized_agrees_and_pushes_confirm_holding_force(report):
     assert "stop_left" in r["simulated"]["detail"] and "stop_right" in r["simulated"]["detail"]
     for name, p in r["simulated"]["pushes"].items():
         assert p["holding_force"] > 0
-        assert not p["below"]["moves"], name  # half the holding force: the disc stays put
-        assert p["above"]["moves"], name  # 1.5 times: it gives way
+        assert not p["below"]["moves"] and not p["below"]["gives_way"], name  # half the holding force: the disc stays put
+        assert p["below"]["contacts"] == r["simulated"]["detail"], name  # in the same contact set
+        assert p["above"]["moves"] and p["above"]["gives_way"], name  # 1.5 times: it gives way
 
 
 def test_failed_agrees(report):
@@ -168,3 +169,23 @@ def test_both_models_close_as_the_simulation_does():
     assert m.options.closing == "free" and m.options.object_damping == 0.5
     assert m.options._replace(closing="conform", object_damping=0.05) == gd.COMPLETE.options
     assert _closing_as_simulated(gd.STUDY, args) is gd.STUDY
+
+
+def test_pushes_confirm_holding_forces_of_a_lifted_link_grasp():
+    """The complete model's holding forces of a grasp that is immobilized with a lifted link (no
+    four-contact vertex: ``link1 + link2 + link4(tip) + palm + stops``, b_r = 9, where the study
+    immobilizes nothing) are checked by MuJoCo too: the simulated disc rests in the same contact set,
+    stays under half the model's H in +x, -x and +y, and gives way under 1.5 H."""
+    case = dict(radius=9.2, base=9.0, rho=1.5, stop_left=0.40, stop_right=0.35)
+    (model,) = val.model_results([case], "complete")
+    assert model["immobilized"] and model["outcome"] == "other_grasp"
+    assert model["contact_mode"] == "link1 + link2 + link4(tip) + palm + stop_left + stop_right"
+    rec = val.compare_case(case, model)
+    assert rec["agree"], rec["explanation"]
+    pushes = rec["simulated"]["pushes"]
+    assert set(pushes) == {"+x", "-x", "+y"}
+    for name, p in pushes.items():
+        assert p["holding_force"] == pytest.approx(model["holding_force"][["+x", "-x", "+y"].index(name)])
+        assert not p["below"]["gives_way"] and p["below"]["contacts"] == model["contact_mode"], name
+        assert p["above"]["gives_way"], name
+    assert "pushes confirm" in rec["explanation"] and rec["model_pose"]["holds"]
