@@ -478,13 +478,20 @@ def solve_tick(st: SolveState, design, radius, options) -> SolveState:
 
     A round ends at its first rejected step or after ``newton_iters``, as in :func:`_newton`, so
     ticking a state until ``done`` ends exactly where :func:`active_set_solve` ends.
+
+    It is also done early, where the remaining rounds cannot change anything: a round after the
+    first whose update drops and adds nothing and whose first step is rejected leaves (z, active)
+    as they were, so every later round repeats the same no-op (the update and the step are
+    functions of (z, active) alone). Same end point, a tick per remaining round saved.
     """
-    z, active = jax.lax.cond(st.it == 0, lambda: _round_update(st.z, st.active, st.round, design, radius, options), lambda: (st.z, st.active))
+    start = st.it == 0
+    z, active = jax.lax.cond(start, lambda: _round_update(st.z, st.active, st.round, design, radius, options), lambda: (st.z, st.active))
     z, rejected = _newton_iteration(z, active, design, radius, options)
     it = st.it + 1
     end = rejected | (it >= options.newton_iters)
     rnd = jnp.where(end, st.round + 1, st.round)
-    return SolveState(z, active, rnd, jnp.where(end, 0, it), rnd > options.active_set_rounds)
+    idle = start & (st.round > 0) & rejected & jnp.all(active == st.active)
+    return SolveState(z, active, rnd, jnp.where(end, 0, it), (rnd > options.active_set_rounds) | idle)
 
 
 def solve_advance(st: SolveState, design, radius, options, burst: int) -> SolveState:
