@@ -131,7 +131,9 @@ def test_profile_force_is_minus_grad_potential_and_stiffness_symmetric():
         fd = -(np.asarray(pot(p + e, d, r)) - np.asarray(pot(p - e, d, r))) / (2 * h)
         np.testing.assert_allclose(fd, f[:, k], rtol=1e-5, atol=1e-7 * np.abs(f).max())
     k_g = np.asarray(stiff(p, d, r))
-    np.testing.assert_allclose(k_g, np.swapaxes(k_g, 1, 2), rtol=1e-10, atol=1e-12)
+    # symmetric to rounding, on the scale of the matrix: an off-diagonal entry is a difference of
+    # terms of that size (at XLA's default -O2 it differs from its mirror by 3.7e-10 of itself)
+    np.testing.assert_allclose(k_g, np.swapaxes(k_g, 1, 2), rtol=0, atol=1e-10 * np.abs(k_g).max())
     # K_g = -dF/dp by central differences of F
     for k in range(2):
         e = np.zeros(2)
