@@ -97,13 +97,13 @@ def run(args) -> int:
         # one closing metric for both: the model's D = diag(1, 1, 1, 1, d, d), the simulation's
         # disc (slide) damping d times its joint damping
         settings = replace(settings, disc_damping=float(args.object_damping) * settings.joint_damping)
+    if getattr(args, "grid", False):
+        return run_grid(args, settings)
     model = _closing_as_simulated(get_model(getattr(args, "model", "study")), args)
     tol = Tolerances(position=float(args.tol_position), angle=float(args.tol_angle))
     progress = None
     if not args.json and not args.quiet:
         progress = lambda i, r: print(f"  case {i + 1}/{args.n}: {r['model_outcome']} / {r['simulated_outcome']}", file=sys.stderr, flush=True)  # noqa: E731
-    if getattr(args, "grid", False):
-        return run_grid(args, settings)
     report = _validate.run_validation(args.n, args.seed, settings, tol, progress=progress, model=model)
     if args.json:
         print(dumps(report))
