@@ -470,7 +470,7 @@ def simulate(design, radius, settings: SimSettings = SimSettings(), start=None, 
     # a four-contact vertex is pushed always; another rest state where the model gives holding
     # forces (the complete model's immobilized grasps with a lifted link or a fingertip contact)
     # is pushed with them, so those forces are checked by the simulation too
-    if outcome == "immobilized" or (holding is not None and status == "rest" and outcome not in ("failed", "not_at_rest")):
+    if outcome == "immobilized" or (holding is not None and status == "rest" and outcome != "failed"):
         res["pushes"] = push_test(hand, settings, holding)
     return res
 
