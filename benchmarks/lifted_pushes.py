@@ -23,12 +23,6 @@ from pathlib import Path
 import numpy as np
 
 
-def grid_cases():
-    """The study-1 grid with stops 0.40/0.35: a list of case dicts."""
-    r, b, rho = np.meshgrid(np.round(np.arange(4.0, 12.01, 0.2), 10), np.arange(2.0, 14.01, 1.0), np.round(np.arange(0.5, 2.01, 0.1), 10), indexing="ij")
-    return [dict(radius=float(x), base=float(y), rho=float(z), stop_left=0.40, stop_right=0.35) for x, y, z in zip(r.ravel(), b.ravel(), rho.ravel())]
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=60, help="grasps to simulate (split over the contact modes)")
@@ -38,9 +32,10 @@ def main() -> None:
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     from gripdesign import _validate as V
+    from gripdesign._gridmap import grid_cases
 
     t0 = time.perf_counter()
-    cases = grid_cases()
+    cases = grid_cases(stops=(0.40, 0.35))  # study 1's grid, as `validate --grid --grid-stops 0.40 0.35`
     models = V.model_results(cases, "complete")
     lifted = [(c, m) for c, m in zip(cases, models) if m.get("immobilized") and m["outcome"] == "other_grasp"]
     by_mode = collections.defaultdict(list)
