@@ -31,6 +31,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
+    if args.n < 1:
+        ap.error(f"invalid --n: must be an integer >= 1 (got {args.n})")
+    if not (0 < args.below < 1 < args.above < float("inf")):
+        ap.error(f"invalid --below/--above: need 0 < below < 1 < above, finite (got {args.below}, {args.above})")
     from gripdesign import _validate as V
     from gripdesign._gridmap import grid_cases
 
