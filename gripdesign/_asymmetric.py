@@ -79,9 +79,11 @@ def _solve_x(x0, y, design, radius, iters, x_max):
         f, ok = _force(jnp.stack([x, y]), design, radius)
         return f[0], ok
 
-    def merit(x):
-        f, ok = fx(x)
+    def merit_of(x, f, ok):
         return jnp.where(ok & (jnp.abs(x) <= x_max), jnp.abs(f), jnp.inf)
+
+    def merit(x):
+        return merit_of(x, *fx(x))
 
     def body(_, x):
         (f, ok), (df, _) = jax.jvp(fx, (x,), (jnp.ones_like(x),))
@@ -91,7 +93,8 @@ def _solve_x(x0, y, design, radius, iters, x_max):
         trials = x - alphas * step
         m = jax.vmap(merit)(trials)
         k = jnp.argmin(m)
-        return jnp.where(m[k] < merit(x), trials[k], x)
+        # the current point's merit from the values the tangent pass gave (no second trace of F)
+        return jnp.where(m[k] < merit_of(x, f, ok), trials[k], x)
 
     x = jax.lax.fori_loop(0, iters, body, x0)
     f, ok = _force(jnp.stack([x, y]), design, radius)
@@ -384,12 +387,18 @@ def _polish2(p, design, radius, iters: int):
     """
     alphas = jnp.asarray(_ALPHAS, dtype=p.dtype)
 
-    def merit(q):
-        f, ok = _force(q, design, radius)
+    def merit_of(f, ok):
         return jnp.where(ok, f[0] ** 2 + f[1] ** 2, jnp.inf)
 
+    def merit(q):
+        return merit_of(*_force(q, design, radius))
+
+    def with_force(z):
+        f, ok = _force(z, design, radius)
+        return f, (f, ok)
+
     def body(_, q):
-        jac, (f, ok) = jax.jacfwd(lambda z: (_force(z, design, radius)[0], _force(z, design, radius)), has_aux=True)(q)
+        jac, (f, ok) = jax.jacfwd(with_force, has_aux=True)(q)
         det = jac[0, 0] * jac[1, 1] - jac[0, 1] * jac[1, 0]
         safe = jnp.where(det != 0, det, 1.0)
         step = jnp.stack([jac[1, 1] * f[0] - jac[0, 1] * f[1], jac[0, 0] * f[1] - jac[1, 0] * f[0]]) / safe
@@ -397,6 +406,6 @@ def _polish2(p, design, radius, iters: int):
         trials = q[None, :] - alphas[:, None] * step[None, :]
         m = jax.vmap(merit)(trials)
         k = jnp.argmin(m)
-        return jnp.where(m[k] < merit(q), trials[k], q)
+        return jnp.where(m[k] < merit_of(f, ok), trials[k], q)
 
     return jax.lax.fori_loop(0, iters, body, p)

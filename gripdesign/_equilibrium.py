@@ -90,6 +90,12 @@ def _right_dir(theta):
 
 def residual(position, design: Design, radius, active_set):
     """r_A(p) of the table above and whether p is inside the tangent construction's domain."""
+    r, geom = residual_and_geometry(position, design, radius, active_set)
+    return r, geom.domain_ok
+
+
+def residual_and_geometry(position, design: Design, radius, active_set):
+    """r_A(p) and the hand geometry at p it was built from."""
     geom = hand_geometry(position, design, radius)
     force = resultant(tendon_forces(geom, design), geom.normal)
     th1, th3 = geom.theta[0], geom.theta[2]
@@ -109,7 +115,15 @@ def residual(position, design: Design, radius, active_set):
             jnp.stack([g_palm, g_right]),
         ]
     )
-    return rows[active_set], geom.domain_ok
+    return rows[active_set], geom
+
+
+class _NewtonState(NamedTuple):
+    p: jnp.ndarray  # iterate
+    r: jnp.ndarray  # its residual
+    jac: jnp.ndarray  # and Jacobian
+    m: jnp.ndarray  # |r|^2 (inf outside the domain)
+    alpha: jnp.ndarray  # step length
 
 
 def _newton(fun, p0, iters):
@@ -132,17 +146,20 @@ def _newton(fun, p0, iters):
         m = dot(r, r)
         return r, jac, jnp.where(ok & jnp.isfinite(m), m, jnp.inf)
 
-    def body(_, st):
-        p, r, jac, m, alpha = st
-        step, solvable = solve2(jac, r)
-        q = p - alpha * step
+    def body(i, st: _NewtonState) -> _NewtonState:
+        # iteration 0 evaluates p0 itself and takes it unconditionally: ``linearize`` is traced
+        # once (in this body) instead of once more for the initial point
+        first = i == 0
+        step, solvable = solve2(st.jac, st.r)
+        q = st.p - st.alpha * jnp.where(first, 0.0, step)
         r_q, jac_q, m_q = linearize(q)
-        better = solvable & (m_q < m)
+        better = first | (solvable & (m_q < st.m))
         pick = lambda new, old: jnp.where(better, new, old)  # noqa: E731
-        return pick(q, p), pick(r_q, r), pick(jac_q, jac), pick(m_q, m), jnp.where(better, 1.0, 0.25 * alpha).astype(dtype)
+        return _NewtonState(pick(q, st.p), pick(r_q, st.r), pick(jac_q, st.jac), pick(m_q, st.m), jnp.where(better, 1.0, 0.25 * st.alpha).astype(dtype))
 
-    r0, jac0, m0 = linearize(p0)
-    return jax.lax.fori_loop(0, iters, body, (p0, r0, jac0, m0, jnp.ones((), dtype)))[0]
+    zero = jnp.zeros_like(p0)
+    st0 = _NewtonState(p0, zero, jnp.zeros((2, 2), dtype), jnp.full((), jnp.inf, dtype), jnp.ones((), dtype))
+    return jax.lax.fori_loop(0, iters + 1, body, st0).p
 
 
 def _sample_fractions(n, geometric, dtype):
@@ -513,15 +530,23 @@ class _Multipliers(NamedTuple):
 
 
 def _converged(position, design: Design, radius, active_set, present):
-    """Whether Newton converged: |r_A| below tolerance, or below its rounding floor next to a joint; and max |r_A|."""
+    """Whether Newton converged: |r_A| below tolerance, or below its rounding floor next to a joint;
+    max |r_A|; and the hand geometry at ``position`` (no gradient flows through any of them)."""
     dtype = radius.dtype
     residual_tol, _ = tolerances(dtype)
-    r, domain_ok = residual(position, design, radius, active_set)
+    position, design, radius = jax.lax.stop_gradient((position, design, radius))
+
+    def with_geometry(q):
+        r, geom = residual_and_geometry(q, design, radius, active_set)
+        return r, (r, geom)
+
+    # one forward-mode pass gives r, its Jacobian and the geometry (one trace of the construction)
+    jac_r, (r, geom) = jax.jacfwd(with_geometry, has_aux=True)(position)
     # next to a joint the residual cannot drop below its rounding floor |dr/dp| ulp(p)
-    jac_r = jax.jacfwd(lambda q: residual(q, design, radius, active_set)[0])(jax.lax.stop_gradient(position))
-    floor = 8 * jnp.finfo(dtype).eps * (jnp.abs(jax.lax.stop_gradient(jac_r)) @ (jnp.abs(jax.lax.stop_gradient(position)) + 1))
+    floor = 8 * jnp.finfo(dtype).eps * (jnp.abs(jac_r) @ (jnp.abs(position) + 1))
     floor = jnp.where(jnp.isfinite(floor), floor, 0.0)
-    return present & domain_ok & jnp.all(jnp.abs(r) < residual_tol * (1 + radius) + floor), jnp.max(jnp.abs(r))
+    ok = present & geom.domain_ok & jnp.all(jnp.abs(r) < residual_tol * (1 + radius) + floor)
+    return ok, jnp.max(jnp.abs(r)), geom
 
 
 def _statics_at(p, design: Design, radius):
@@ -529,10 +554,16 @@ def _statics_at(p, design: Design, radius):
 
     K_g by the chain rule through the angles: K_g = sum_i dV/dth_i H(th_i) + J^T (d2V/dth2) J.
     """
-    geom = hand_geometry(p, design, radius)
-    theta_fn = lambda q: hand_geometry(q, design, radius).theta  # noqa: E731
-    jac_th = jax.jacfwd(theta_fn)(p)
-    hess_th = jax.jacfwd(jax.jacfwd(theta_fn))(p)
+    def theta_fn(q):
+        geom = hand_geometry(q, design, radius)
+        return geom.theta, geom
+
+    def jac_fn(q):
+        jac, geom = jax.jacfwd(theta_fn, has_aux=True)(q)
+        return jac, (jac, geom)
+
+    # nested forward mode: the geometry, its angle Jacobian and Hessians from one trace of the construction
+    hess_th, (jac_th, geom) = jax.jacfwd(jac_fn, has_aux=True)(p)
     dv = jax.grad(potential_of_angles)(geom.theta, design)
     d2v = jax.hessian(potential_of_angles)(geom.theta, design)
     k_g = jnp.einsum("i,ijk->jk", dv, hess_th) + jnp.einsum("il,ij,lk->jk", d2v, jac_th, jac_th)
@@ -591,8 +622,7 @@ def evaluate(position, design: Design, radius, active_set, present, options: Sol
     """All properties of one polished candidate (the position differentiated implicitly: :func:`implicit_root`)."""
     dtype = radius.dtype
     _, feas_tol = tolerances(dtype)
-    converged, res = _converged(position, design, radius, active_set, present)
-    geom_raw = hand_geometry(jax.lax.stop_gradient(position), jax.lax.stop_gradient(design), jax.lax.stop_gradient(radius))
+    converged, res, geom_raw = _converged(position, design, radius, active_set, present)
     # positions that are not usable are replaced by one that is far from every joint,
     # so that nothing below produces NaN values or NaN gradients
     far = jnp.stack([jnp.zeros_like(radius), 2 * (radius + design.thickness) + design.l1 + design.l2 + design.base])

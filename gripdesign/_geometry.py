@@ -43,7 +43,7 @@ def dot(a, b):
     return a[0] * b[0] + a[1] * b[1]
 
 
-def _tangent(d, reach):
+def _tangent_xy(dx, dy, reach):
     r"""Sine and cosine (unnormalized, common factor $1/|d|^2$) of the tangent angle, and ``ok``.
 
     The link through the joint whose contact surface touches the disc has inner normal
@@ -56,7 +56,7 @@ def _tangent(d, reach):
     replaced by $|d|$, so $\theta = \phi$; values and gradients stay finite (the position
     is invalid). Returns (a_eff, w, |d|^2, ok).
     """
-    dd = dot(d, d)
+    dd = dx * dx + dy * dy
     s = dd - reach**2
     ok = s > 0
     w = jnp.where(ok, jnp.sqrt(jnp.where(ok, s, 1.0)), 0.0)
@@ -66,31 +66,54 @@ def _tangent(d, reach):
     return a, w, jnp.where(pos, dd, 1.0), ok
 
 
-def _proximal(p, half_base, reach):
-    """Normal n1, direction u1, contact length c1, joint J1 and ``ok`` of the left proximal link."""
-    j1 = jnp.stack([-half_base, jnp.zeros_like(half_base)])
-    d1 = p - j1
-    a1, w1, dd1, ok1 = _tangent(d1, reach)
-    n1 = jnp.stack([d1[0] * a1 + d1[1] * w1, d1[1] * a1 - d1[0] * w1]) / dd1
-    u1 = jnp.stack([-n1[1], n1[0]])
-    return n1, u1, dot(d1, u1), j1, ok1
+# The constructions below work on (x, y) component pairs, not 2-vectors: indexing and stacking
+# 2-vectors made most of a kernel's primitives (a slice and a squeeze per component read), and
+# the traced program's size is what a cold process pays to trace and compile (issue #19).
+
+
+def _proximal_xy(px, py, half_base, reach):
+    """Normal n1, direction u1, contact length c1, joint J1 (component pairs) and ``ok`` of the left proximal link."""
+    j1 = (-half_base, jnp.zeros_like(half_base))
+    dx, dy = px + half_base, py
+    a1, w1, dd1, ok1 = _tangent_xy(dx, dy, reach)
+    n1 = ((dx * a1 + dy * w1) / dd1, (dy * a1 - dx * w1) / dd1)
+    u1 = (-n1[1], n1[0])
+    return n1, u1, dx * u1[0] + dy * u1[1], j1, ok1
+
+
+def _distal_xy(px, py, j1, n1, u1, l1, l2, reach):
+    """th2, c2, n2, J2, tip (component pairs) and ``ok`` of the distal link on a proximal link (J1, n1, u1)."""
+    j2 = (j1[0] + l1 * u1[0], j1[1] + l1 * u1[1])
+    dx, dy = px - j2[0], py - j2[1]
+    a2, w2, dd2, ok2 = _tangent_xy(dx, dy, reach)
+    # d2 in link 1's frame: phi2 = atan2(-d2.u1, d2.n1), th2 = phi2 + psi2
+    d2n, d2u = dx * n1[0] + dy * n1[1], dx * u1[0] + dy * u1[1]
+    sin2 = (d2n * w2 - d2u * a2) / dd2
+    cos2 = (d2n * a2 + d2u * w2) / dd2
+    th2 = jnp.arctan2(sin2, cos2)
+    n2 = (n1[0] * cos2 - u1[0] * sin2, n1[1] * cos2 - u1[1] * sin2)
+    u2 = (-n2[1], n2[0])
+    c2 = dx * u2[0] + dy * u2[1]
+    tip = (j2[0] + l2 * u2[0], j2[1] + l2 * u2[1])
+    return th2, c2, n2, j2, tip, ok2
+
+
+def _left_finger_xy(px, py, half_base, l1, l2, reach):
+    n1, u1, c1, j1, ok1 = _proximal_xy(px, py, half_base, reach)
+    th1 = jnp.arctan2(n1[0], n1[1])
+    th2, c2, n2, j2, tip, ok2 = _distal_xy(px, py, j1, n1, u1, l1, l2, reach)
+    return th1, th2, c1, c2, n1, n2, j1, j2, tip, ok1 & ok2
+
+
+def _vec(v):
+    return jnp.stack(v)
 
 
 def distal_link(p, j1, n1, u1, l1, l2, reach):
     """th2, c2, n2, J2, tip and ``ok`` of the distal link of a finger whose proximal link is (J1, n1, u1)."""
-    j2 = j1 + l1 * u1
-    d2 = p - j2
-    a2, w2, dd2, ok2 = _tangent(d2, reach)
-    # d2 in link 1's frame: phi2 = atan2(-d2.u1, d2.n1), th2 = phi2 + psi2
-    d2n, d2u = dot(d2, n1), dot(d2, u1)
-    sin2 = (d2n * w2 - d2u * a2) / dd2
-    cos2 = (d2n * a2 + d2u * w2) / dd2
-    th2 = jnp.arctan2(sin2, cos2)
-    n2 = n1 * cos2 - u1 * sin2
-    u2 = jnp.stack([-n2[1], n2[0]])
-    c2 = dot(d2, u2)
-    tip = j2 + l2 * u2
-    return th2, c2, n2, j2, tip, ok2
+    pair = lambda v: (v[0], v[1])  # noqa: E731
+    th2, c2, n2, j2, tip, ok2 = _distal_xy(p[0], p[1], pair(j1), pair(n1), pair(u1), l1, l2, reach)
+    return th2, c2, _vec(n2), _vec(j2), _vec(tip), ok2
 
 
 def left_finger(p, half_base, l1, l2, reach):
@@ -100,17 +123,16 @@ def left_finger(p, half_base, l1, l2, reach):
     (-pi, pi]: every physical configuration lies well inside that range (a larger angle
     would put the contact off its link).
     """
-    n1, u1, c1, j1, ok1 = _proximal(p, half_base, reach)
-    th1 = jnp.arctan2(n1[0], n1[1])
-    th2, c2, n2, j2, tip, ok2 = distal_link(p, j1, n1, u1, l1, l2, reach)
-    return th1, th2, c1, c2, n1, n2, j1, j2, tip, ok1 & ok2
+    th1, th2, c1, c2, n1, n2, j1, j2, tip, ok = _left_finger_xy(p[0], p[1], half_base, l1, l2, reach)
+    return th1, th2, c1, c2, _vec(n1), _vec(n2), _vec(j1), _vec(j2), _vec(tip), ok
 
 
 def finger_domain(p, half_base, l1, reach):
     """Whether the left finger's tangent construction exists at p (``left_finger``'s ``ok``, cheaply)."""
-    n1, u1, _, j1, ok1 = _proximal(p, half_base, reach)
-    d2 = p - (j1 + l1 * u1)
-    return ok1 & (dot(d2, d2) - reach**2 > 0)
+    px, py = p[0], p[1]
+    _, u1, _, j1, ok1 = _proximal_xy(px, py, half_base, reach)
+    dx, dy = px - (j1[0] + l1 * u1[0]), py - (j1[1] + l1 * u1[1])
+    return ok1 & (dx * dx + dy * dy - reach**2 > 0)
 
 
 def mirror(v):
@@ -120,20 +142,21 @@ def mirror(v):
 def hand_geometry(position, design: Design, radius) -> HandGeometry:
     """Four-contact configuration of the hand for object centre ``position`` (x, y)."""
     p = jnp.asarray(position)
+    px, py = p[0], p[1]
     reach = radius + design.thickness
     half = design.base / 2
     fl, fr = finger(design, 0), finger(design, 1)
-    left = left_finger(p, half, fl.l1, fl.l2, reach)
-    right = left_finger(mirror(p), half, fr.l1, fr.l2, reach)
-    th1, th2, c1, c2, n1, n2, j1, j2, tip_l, ok_l = left
-    th3, th4, c3, c4, n3, n4, j3, j4, tip_r, ok_r = right
-    n3, n4, j3, j4, tip_r = (mirror(v) for v in (n3, n4, j3, j4, tip_r))
+    th1, th2, c1, c2, n1, n2, j1, j2, tip_l, ok_l = _left_finger_xy(px, py, half, fl.l1, fl.l2, reach)
+    th3, th4, c3, c4, n3, n4, j3, j4, tip_r, ok_r = _left_finger_xy(-px, py, half, fr.l1, fr.l2, reach)
+    flip = lambda v: (-v[0], v[1])  # noqa: E731  (the right finger's mirrored frame back to the hand's)
+    n3, n4, j3, j4, tip_r = (flip(v) for v in (n3, n4, j3, j4, tip_r))
+    rows = lambda *vs: jnp.stack([c for v in vs for c in v]).reshape(len(vs), 2)  # noqa: E731
     return HandGeometry(
         theta=jnp.stack([th1, th2, th3, th4]),
         contact_length=jnp.stack([c1, c2, c3, c4]),
-        normal=jnp.stack([n1, n2, n3, n4]),
-        joint=jnp.stack([j1, j2, j3, j4]),
-        tip=jnp.stack([tip_l, tip_r]),
+        normal=rows(n1, n2, n3, n4),
+        joint=rows(j1, j2, j3, j4),
+        tip=rows(tip_l, tip_r),
         domain_ok=ok_l & ok_r,
     )
 
