@@ -177,14 +177,6 @@ def grasp_margin(design: Design, radius, options: SolverOptions = SolverOptions(
     return m[k], k
 
 
-def _margin_of(design, radius, k, options, vertex_only=False, end_margin=0.0):
-    eq = equilibria(design, radius, options)
-    m = candidate_margins(eq, design, radius, end_margin)
-    if vertex_only:
-        m = jnp.where(jnp.asarray(N_ACTIVE)[eq.active_set] == 2, m, _NO_GRASP)
-    return m[k]
-
-
 # ----------------------------------------------------------------------------- max radius
 
 
@@ -216,13 +208,13 @@ def _margin_ratio_fn(options: SolverOptions):
     """jit: for designs (S,), radii (S, 2) and end margins (S,): margins (S, 2) and -dm/d(design) / (dm/dr) (Design of (S, 2))."""
 
     def one(d, r, e):
-        m, k = grasp_margin(d, r, options, end_margin=e)
-        k = jax.lax.stop_gradient(k)
-
         def f(d_, r_):
-            return _margin_of(d_, r_, k, options, end_margin=e)
+            eq = equilibria(d_, r_, options)
+            return candidate_margins(eq, d_, r_, e)
 
-        # forward mode: one jvp per design field and one for the radius
+        # forward mode over every candidate's margin (one jvp per design field and one for the
+        # radius, vmapped): one trace of the solver gives the margins, the best one's index k
+        # (no derivative flows through the choice) and its tangents
         leaves, tree = jax.tree_util.tree_flatten(d)
         zeros = [jnp.zeros_like(x) for x in leaves]
         basis = []
@@ -233,7 +225,9 @@ def _margin_ratio_fn(options: SolverOptions):
         basis.append((jax.tree_util.tree_unflatten(tree, zeros), jnp.ones_like(r)))
         dirs_d = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[b[0] for b in basis])
         dirs_r = jnp.stack([b[1] for b in basis])
-        tang = jax.vmap(lambda td, tr: jax.jvp(f, (d, r), (td, tr))[1])(dirs_d, dirs_r)
+        m_all, tang_all = jax.vmap(lambda td, tr: jax.jvp(f, (d, r), (td, tr)), out_axes=(None, 0))(dirs_d, dirs_r)
+        k = jnp.argmax(jax.lax.stop_gradient(m_all))
+        m, tang = m_all[k], tang_all[:, k]
         gr = tang[-1]
         good = (m > 0) & (gr != 0) & jnp.isfinite(gr)
         ratio = jnp.where(good, -tang[:-1] / jnp.where(good, gr, 1.0), 0.0)
@@ -587,8 +581,14 @@ def _point_objective_fn(options: SolverOptions, penalty: float, log: bool, log_f
 
     def value_and_jac(d, rr):
         # forward mode (one tangent per design field, vmapped): its program compiles in ~25% less
-        # CPU than jacrev's for the three outputs (33 s against 44 s at -O0, 16 designs)
-        return f(d, rr), jax.jacfwd(f)(d, rr)
+        # CPU than jacrev's for the three outputs (33 s against 44 s at -O0, 16 designs); the
+        # value is the forward pass's primal (``has_aux``), not a second trace of the solver
+        def with_value(d_):
+            v = f(d_, rr)
+            return v, v
+
+        jac, value = jax.jacfwd(with_value, has_aux=True)(d)
+        return value, jac
 
     return jax.jit(jax.vmap(value_and_jac, in_axes=(0, None)))
 
