@@ -277,22 +277,38 @@ def closing_init(q0, options: CompleteOptions, first_phase) -> ClosingState:
     )
 
 
+def _constraint_derivatives(q, lam, design: Design, radius, options: CompleteOptions):
+    r"""(g, present) of :func:`constraints`, the Jacobian of g (m, 6) and $\nabla^2 (\lambda \cdot g)$ (6, 6)
+    over the present constraints, from one trace of the constraints.
+
+    The forward pass over $q \mapsto (g, \nabla(\lambda \cdot g))$ (a vjp inside a jacfwd) gives
+    both derivatives, with g as its primal: separate ``jacfwd`` and ``hessian`` calls traced the
+    constraints three times, and the closing step is the complete model's largest program.
+    """
+
+    def g_and_grad(z):
+        g, pullback, present = jax.vjp(lambda w: constraints(w, design, radius, options), z, has_aux=True)
+        return (g, pullback(jnp.where(present, lam, 0.0))[0]), (g, present)
+
+    (jac, h_g), (g, present) = jax.jacfwd(g_and_grad, has_aux=True)(q)
+    return g, present, jac, h_g
+
+
 def _closing_step(state: ClosingState, design: Design, radius, options: CompleteOptions) -> ClosingState:
     """One proximal step of the closing (module docstring); a phase ends at rest or after max_steps."""
     dtype = state.q.dtype
     rest_tol = 0.7 * jnp.finfo(dtype).eps ** 0.5  # 1e-8 in float64, 2.4e-4 in float32: then Newton polishes
     h_max = 1e4
-    gfun = lambda z: constraints(z, design, radius, options)[0]  # noqa: E731
     d_free = jnp.asarray([1.0, 1.0, 1.0, 1.0, options.object_damping, options.object_damping], dtype)
     d_hold = jnp.asarray([1.0, 1.0, 1.0, 1.0, 1e12, 1e12], dtype)
     k, k_phase, phase, q, lam, h, status = state
     hold = phase == 0
-    g, present = constraints(q, design, radius, options)
-    jac = jax.jacfwd(gfun)(q) * present[:, None]
-    g = jnp.where(present, g, 1.0)
+    g, present, jac, h_g = _constraint_derivatives(q, lam, design, radius, options)
     lam = jnp.where(present, lam, 0.0)
+    jac = jac * present[:, None]
+    g = jnp.where(present, g, 1.0)
     grad_v = jax.grad(potential_q)(q, design)
-    h_l = jax.hessian(potential_q)(q, design) - jax.hessian(lambda z: lam @ gfun(z))(q)
+    h_l = jax.hessian(potential_q)(q, design) - h_g
     w, u = jnp.linalg.eigh(0.5 * (h_l + h_l.T))
     mat = jnp.diag(jnp.where(hold, d_hold, d_free) / h) + (u * jnp.maximum(w, 0.0)) @ u.T
     sol = jnp.linalg.solve(mat, jnp.concatenate([grad_v[:, None], jac.T], axis=1))
@@ -377,11 +393,21 @@ def closing(design: Design, radius, start, options: CompleteOptions = CompleteOp
 # ----------------------------------------------------------------------------- active-set Newton
 
 
+def _value_too(fun):
+    """``z -> (fun(z), fun(z))`` for ``jacfwd(..., has_aux=True)``: the value comes out as the
+    forward pass's primal instead of from a second trace of ``fun``."""
+
+    def both(z):
+        v = fun(z)
+        return v, v
+
+    return both
+
+
 def _kkt_system(z, active, design, radius, options):
     q, lam = z[:6], z[6:]
     gfun = lambda w: constraints(w, design, radius, options)[0]  # noqa: E731
-    g = gfun(q)
-    jac = jax.jacfwd(gfun)(q)
+    jac, g = jax.jacfwd(_value_too(gfun), has_aux=True)(q)
     stat = jax.grad(potential_q)(q, design) - jac.T @ jnp.where(active, lam, 0.0)
     return jnp.concatenate([stat, jnp.where(active, g, lam)])
 
@@ -395,17 +421,17 @@ def _newton_iteration(w, active, design, radius, options):
     alphas = jnp.asarray([1.0, 0.5, 0.25, 0.1], w.dtype)
     fun = lambda v: _kkt_system(v, active, design, radius, options)  # noqa: E731
 
-    def merit(v):
-        r = fun(v)
+    def merit_of(r):
         m = r @ r
         return jnp.where(jnp.isfinite(m), m, jnp.inf)
 
-    step = jnp.linalg.solve(jax.jacfwd(fun)(w), fun(w))
+    jac, r_w = jax.jacfwd(_value_too(fun), has_aux=True)(w)
+    step = jnp.linalg.solve(jac, r_w)
     ok = jnp.all(jnp.isfinite(step))
     trials = w[None, :] - alphas[:, None] * jnp.where(ok, step, 0.0)[None, :]
-    vals = jax.vmap(merit)(trials)
+    vals = jax.vmap(lambda v: merit_of(fun(v)))(trials)
     k = jnp.argmin(vals)
-    better = ok & (vals[k] < merit(w))
+    better = ok & (vals[k] < merit_of(r_w))
     return jnp.where(better, trials[k], w), ~better
 
 
