@@ -178,6 +178,38 @@ def constraints(q, design: Design, radius, options: CompleteOptions = CompleteOp
     return jnp.concatenate(g), jnp.concatenate(present)
 
 
+class ConstraintDerivatives(NamedTuple):
+    """:func:`constraints` at q with its first and second derivatives in q (one trace of them)."""
+
+    g: jnp.ndarray  # (m,)
+    present: jnp.ndarray  # (m,)
+    jac: jnp.ndarray  # (m, 6)
+    hess: jnp.ndarray  # (m, 6, 6)
+
+
+def constraint_derivatives(q, design: Design, radius, options: CompleteOptions = CompleteOptions()) -> ConstraintDerivatives:
+    r"""g, present, $\partial g/\partial q$ and every $\nabla^2 g_j$ by nested forward mode, the lower
+    orders as primals (``has_aux``): one trace of the constraints serves the multipliers'
+    Hessian $\sum_j \lambda_j \nabla^2 g_j$ for any $\lambda$ (linear in it), where a
+    ``jax.hessian`` of $\lambda \cdot g$ per use traced them once per multiplier vector."""
+
+    def value(w):
+        g, present = constraints(w, design, radius, options)
+        return g, (g, present)
+
+    def first(w):
+        jac, (g, present) = jax.jacfwd(value, has_aux=True)(w)
+        return jac, (jac, g, present)
+
+    hess, (jac, g, present) = jax.jacfwd(first, has_aux=True)(q)
+    return ConstraintDerivatives(g, present, jac, hess)
+
+
+def weighted_hessian(lam, derivs: ConstraintDerivatives):
+    r"""$\sum_j \lambda_j \nabla^2 g_j$ (6, 6)."""
+    return jnp.einsum("j,jkl->kl", lam, derivs.hess)
+
+
 def potential_q(q, design: Design):
     """V(q) = potential_of_angles(q[:4]) (units of T r1); independent of the disc position."""
     return potential_of_angles(q[:4], design)
@@ -606,7 +638,7 @@ def _gauss_solve(m, b):
     return x.reshape(b.shape)
 
 
-def grasp_stiffness(q, multipliers, active, design: Design, radius, options: CompleteOptions = CompleteOptions()):
+def grasp_stiffness(q, multipliers, active, design: Design, radius, options: CompleteOptions = CompleteOptions(), derivs=None):
     r"""Grasp stiffness $K_g$ (2, 2) of the disc at a KKT point, units of T / r1, and whether it is defined.
 
     MODEL.md section 6 in the complete model: the Hessian of $V$ felt by the disc when the
@@ -624,14 +656,14 @@ def grasp_stiffness(q, multipliers, active, design: Design, radius, options: Com
     $V(\theta(p))$, stops and palm included (tested). Not defined (``ok`` False, NaN) where the
     link contacts alone cannot balance the tendon (a stop holds a finger that touches the
     disc with fewer than two links) or the system is singular (a free finger direction of
-    zero curvature).
+    zero curvature). ``derivs``: :func:`constraint_derivatives` at q, if the caller has them.
     """
     dtype = q.dtype
     m = _n_constraints(options)
-    gfun = lambda w: constraints(w, design, radius, options)[0]  # noqa: E731
+    derivs = constraint_derivatives(q, design, radius, options) if derivs is None else derivs
     idx = jnp.arange(m)
     follow = active & ((idx < 4) | (idx >= 7))
-    jac = jax.jacfwd(gfun)(q) * follow[:, None]
+    jac = derivs.jac * follow[:, None]
     a_th, a_p = jac[:, :4], jac[:, 4:]
     dv = jax.grad(potential_q)(q, design)[:4]
     off = jnp.diag(jnp.where(follow, 0.0, 1.0).astype(dtype))
@@ -643,7 +675,7 @@ def grasp_stiffness(q, multipliers, active, design: Design, radius, options: Com
 
     lam = solve(a_th @ a_th.T + off, a_th @ dv, finite)
     balance = jnp.max(jnp.abs(a_th.T @ lam - dv))
-    h = jax.hessian(potential_q)(q, design) - jax.hessian(lambda w: lam @ gfun(w))(q)
+    h = jax.hessian(potential_q)(q, design) - weighted_hessian(lam, derivs)
     h = 0.5 * (h + h.T)
     kkt = jnp.block([[h[:4, :4], a_th.T], [a_th, off]])
     rhs = -jnp.concatenate([h[:4, 4:], a_p])
@@ -659,13 +691,14 @@ def grasp_stiffness(q, multipliers, active, design: Design, radius, options: Com
     return jnp.where(ok, 0.5 * (k + k.T), jnp.nan), ok
 
 
-def reduced_hessian_margin(q, multipliers, active, design, radius, options: CompleteOptions = CompleteOptions()):
+def reduced_hessian_margin(q, multipliers, active, design, radius, options: CompleteOptions = CompleteOptions(), derivs=None):
     r"""Smallest eigenvalue of $Z^T(\nabla^2 V - \sum_j \lambda_j\nabla^2 g_j)Z$, Z a basis of the
-    null space of the active gradients (no null space: the smallest active multiplier)."""
-    gfun = lambda w: constraints(w, design, radius, options)[0]  # noqa: E731
+    null space of the active gradients (no null space: the smallest active multiplier).
+    ``derivs``: :func:`constraint_derivatives` at q, if the caller has them."""
+    derivs = constraint_derivatives(q, design, radius, options) if derivs is None else derivs
     lam = jnp.where(active, multipliers, 0.0)
-    h_l = jax.hessian(potential_q)(q, design) - jax.hessian(lambda w: lam @ gfun(w))(q)
-    jac = jax.lax.stop_gradient(jax.jacfwd(gfun)(q) * active[:, None])
+    h_l = jax.hessian(potential_q)(q, design) - weighted_hessian(lam, derivs)
+    jac = jax.lax.stop_gradient(derivs.jac * active[:, None])
     _, s, vt = jnp.linalg.svd(jac, full_matrices=True)
     s = jnp.concatenate([s, jnp.zeros(6 - s.shape[0], s.dtype)]) if s.shape[0] < 6 else s[:6]
     null = s <= 1e-8 * jnp.maximum(jnp.max(s), 1.0)
@@ -676,7 +709,7 @@ def reduced_hessian_margin(q, multipliers, active, design, radius, options: Comp
     return jnp.where(jnp.any(null), eig, jnp.min(jnp.where(active, lam, jnp.inf)))
 
 
-def holding_forces(q, multipliers, active, design: Design, radius, options: CompleteOptions = CompleteOptions()):
+def holding_forces(q, multipliers, active, design: Design, radius, options: CompleteOptions = CompleteOptions(), derivs=None):
     r"""Immobilization and holding forces of a KKT point (MODEL.md section 6 in the complete model).
 
     Returns ``(immobilized, H)``: H (4,) for +x, -x, +y (out of the hand) and the minimum over all
@@ -694,12 +727,13 @@ def holding_forces(q, multipliers, active, design: Design, radius, options: Comp
     (the largest circle of loads inside the polygon $\lambda_0 + S w \ge 0$).
     With all four links in contact this is the study's definition: the unstopped fingers' rows fix
     their forces, and a stopped finger's proximal force $f_1 = f_a + \lambda_L / c_1$ is its
-    multiplier here (tested against :func:`gripdesign.analyze`).
+    multiplier here (tested against :func:`gripdesign.analyze`). ``derivs``: :func:`constraint_derivatives`
+    at q, if the caller has them.
     """
     dtype = q.dtype
     m = _n_constraints(options)
-    gfun = lambda w: constraints(w, design, radius, options)[0]  # noqa: E731
-    g = (jax.jacfwd(gfun)(q) * active[:, None]).T  # (6, m), inactive columns zero
+    jac = (constraint_derivatives(q, design, radius, options) if derivs is None else derivs).jac
+    g = (jac * active[:, None]).T  # (6, m), inactive columns zero
     e = jnp.concatenate([jnp.zeros((4, 2), dtype), jnp.eye(2, dtype=dtype)])
     gram = g.T @ g + jnp.diag(jnp.where(active, 0.0, 1.0).astype(dtype))
     finite = jnp.all(jnp.isfinite(gram))
@@ -736,7 +770,8 @@ def _evaluate(z, active, present_slot, design, radius, options):
     # dz/dxi = -(dr/dz)^{-1} dr/dxi at the solved KKT point: one linear solve, no unrolled Newton
     z = implicit_root(functools.partial(_kkt_system, options=options), solve_dense, z, converged, active, design, radius)
     q, lam = z[:6], jnp.where(active, z[6:], 0.0)
-    g, present = constraints(q, design, radius, options)
+    derivs = constraint_derivatives(q, design, radius, options)  # shared by the margin, K_g and H
+    g, present = derivs.g, derivs.present
     inactive_ok = jnp.all(jnp.where(present & ~active, g >= -feas_tol, True))
     active_ok = jnp.all(jnp.where(active, present & (lam > 0), True))
     starts, ends = link_segments(q, design)
@@ -749,11 +784,11 @@ def _evaluate(z, active, present_slot, design, radius, options):
     gap = jnp.min(jnp.stack([segment_distance(sg(starts[a]), sg(ends[a]), sg(starts[b]), sg(ends[b])) for a, b in pairs]))
     collide = gap < 2 * design.thickness - feas_tol
     feasible = inactive_ok & active_ok & ~(options.reject_collisions & collide)
-    margin = reduced_hessian_margin(q, lam, active, design, radius, options)
+    margin = reduced_hessian_margin(q, lam, active, design, radius, options, derivs=derivs)
     stable = converged & feasible & (margin > 1e-10) & jnp.any(active)
-    k_g, k_ok = grasp_stiffness(q, lam, active, design, radius, options)
+    k_g, k_ok = grasp_stiffness(q, lam, active, design, radius, options, derivs=derivs)
     q_k = jnp.where(k_ok, det2(k_g), jnp.nan)
-    immobilized, holding = holding_forces(q, lam, active, design, radius, options)
+    immobilized, holding = holding_forces(q, lam, active, design, radius, options, derivs=derivs)
     immobilized = immobilized & stable
     links_on = active[:4]
     study_like = jnp.all(links_on) & jnp.all(end_code == ContactEnd.INSIDE)
