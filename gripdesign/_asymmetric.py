@@ -358,24 +358,32 @@ def _refine(a, b, xa, xb, height, design, radius, bisect_iters: int, iters: int,
         x, hm, _ = _land(y, jnp.stack([st.xa, st.xb, *moved]), 2, design, radius, iters, x_max)
         return x, hm
 
-    st = _BracketState(a, b, xa, xb, jnp.nan, jnp.nan)
-    st = st._replace(ha=at(a, st._replace(xb=xa, b=a))[1], hb=at(b, st._replace(xa=xb, a=b))[1])
+    # F_y at both ends, one vmapped landing (each end's state holds only that end)
+    ends, x_ends = jnp.stack([a, b]), jnp.stack([xa, xb])
+    h_ends = jax.vmap(lambda si, xi: at(si, _BracketState(si, si, xi, xi, jnp.nan, jnp.nan))[1])(ends, x_ends)
+    st = _BracketState(a, b, xa, xb, h_ends[0], h_ends[1])
 
-    def body(_, st: _BracketState):
-        m = 0.5 * (st.a + st.b)
+    def secant(st: _BracketState):
+        w = jnp.where(jnp.isfinite(st.ha) & jnp.isfinite(st.hb) & (st.ha != st.hb), st.ha / jnp.where(st.ha != st.hb, st.ha - st.hb, 1.0), 0.5)
+        return st.a + jnp.clip(w, 0.0, 1.0) * (st.b - st.a)
+
+    def body(i, carry):
+        st, _, _ = carry
+        # iterations 0 .. bisect_iters - 1 bisect; the last one lands at the final bracket's
+        # secant point instead (one traced landing for both), and its bracket update is unused
+        last = i == bisect_iters
+        m = jnp.where(last, secant(st), 0.5 * (st.a + st.b))
         xm, hm = at(m, st)
         left = st.ha * hm <= 0  # the root is in [a, m]
         right = st.ha * hm > 0
         # an undefined midpoint (NaN) keeps the bracket: neither end moves
-        return _BracketState(
+        st_new = _BracketState(
             jnp.where(right, m, st.a), jnp.where(left, m, st.b), jnp.where(right, xm, st.xa), jnp.where(left, xm, st.xb),
             jnp.where(right, hm, st.ha), jnp.where(left, hm, st.hb),
         )
+        return jax.tree_util.tree_map(lambda new, old: jnp.where(last, old, new), st_new, st), m, xm
 
-    st = jax.lax.fori_loop(0, bisect_iters, body, st)
-    w = jnp.where(jnp.isfinite(st.ha) & jnp.isfinite(st.hb) & (st.ha != st.hb), st.ha / jnp.where(st.ha != st.hb, st.ha - st.hb, 1.0), 0.5)
-    m = st.a + jnp.clip(w, 0.0, 1.0) * (st.b - st.a)
-    xm, _ = at(m, st)
+    _, m, xm = jax.lax.fori_loop(0, bisect_iters + 1, body, (st, a, xa))
     return _polish2(jnp.stack([xm, height(m)]), design, radius, iters)
 
 
