@@ -315,6 +315,28 @@ def test_constraint_gradients_match_finite_differences_and_are_finite_at_singula
     assert np.all(np.isfinite(np.asarray(jac(qq))))
 
 
+def test_constraint_derivatives_match_finite_differences():
+    """The one nested forward pass the closing and the evaluation share (g, its Jacobian, every
+    constraint's Hessian) against central differences of ``constraints`` and of its Jacobian."""
+    d = normalize(gd.Design(base=8.0, rho=1.3, stop_left=0.4, stop_right=0.35))
+    r = jnp.asarray(7.6)
+    opts = C.CompleteOptions(finger_contact=True)
+    g = lambda q: C.constraints(q, d, r, opts)[0]  # noqa: E731
+    derivs = jax.jit(lambda q: C.constraint_derivatives(q, d, r, opts))
+    jac = jax.jit(jax.jacfwd(g))
+    h = 1e-5
+    for q in (jnp.array([0.7, 1.7, 0.6, 1.9, 0.3, 9.0]), jnp.array([0.35, 0.9, 0.5, 1.1, -1.2, 14.0])):
+        cd = derivs(q)
+        np.testing.assert_allclose(np.asarray(cd.g), np.asarray(g(q)), rtol=1e-12, atol=1e-12)
+        assert np.array_equal(np.asarray(cd.present), np.asarray(C.constraints(q, d, r, opts)[1]))
+        np.testing.assert_allclose(np.asarray(cd.jac), _fd_jacobian(g, q, h), rtol=1e-5, atol=1e-7)
+        # Hessian of each g_j: central differences of the Jacobian, (m, 6, 6)
+        np.testing.assert_allclose(np.asarray(cd.hess), _fd_jacobian(jac, q, h), rtol=1e-4, atol=1e-6)
+        lam = jnp.linspace(0.1, 1.0, cd.g.shape[0])
+        h_l = np.einsum("j,jkl->kl", np.asarray(lam), _fd_jacobian(jac, q, h))
+        np.testing.assert_allclose(np.asarray(C.weighted_hessian(lam, cd)), h_l, rtol=1e-4, atol=1e-6)
+
+
 @pytest.mark.slow
 def test_implicit_gradient_of_the_liftoff_grasp(batch):
     """d(theta)/d(rho) of the polished grasp by implicit differentiation vs central differences."""
