@@ -157,8 +157,8 @@ def _newton(fun, p0, iters):
         pick = lambda new, old: jnp.where(better, new, old)  # noqa: E731
         return _NewtonState(pick(q, st.p), pick(r_q, st.r), pick(jac_q, st.jac), pick(m_q, st.m), jnp.where(better, 1.0, 0.25 * st.alpha).astype(dtype))
 
-    zero = jnp.zeros_like(p0)
-    st0 = _NewtonState(p0, zero, jnp.zeros((2, 2), dtype), jnp.full((), jnp.inf, dtype), jnp.ones((), dtype))
+    n = p0.shape[0]  # a square system: r and p have the same length
+    st0 = _NewtonState(p0, jnp.zeros_like(p0), jnp.zeros((n, n), dtype), jnp.full((), jnp.inf, dtype), jnp.ones((), dtype))
     return jax.lax.fori_loop(0, iters + 1, body, st0).p
 
 
