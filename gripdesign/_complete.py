@@ -79,7 +79,7 @@ from ._design import Design, has_stop, normalize, safe_stop, validate
 from ._equilibrium import Equilibria, SolverOptions, tolerances, equilibria, slot_count
 from .codes import ACTIVE_CONSTRAINTS, CandidateStatus, ClosingStatus, ContactEnd, Outcome, Status
 from ._geometry import segment_distance
-from ._numerics import det2, implicit_root, safe_norm, solve_dense
+from ._numerics import det2, implicit_root, safe_norm, solve_dense, value_and_jacfwd
 from ._statics import potential_of_angles
 
 try:  # per-finger parameters (issue 8) where the design has them
@@ -309,13 +309,15 @@ def closing_init(q0, options: CompleteOptions, first_phase) -> ClosingState:
     )
 
 
-def _constraint_derivatives(q, lam, design: Design, radius, options: CompleteOptions):
+def _closing_derivatives(q, lam, design: Design, radius, options: CompleteOptions):
     r"""(g, present) of :func:`constraints`, the Jacobian of g (m, 6) and $\nabla^2 (\lambda \cdot g)$ (6, 6)
     over the present constraints, from one trace of the constraints.
 
     The forward pass over $q \mapsto (g, \nabla(\lambda \cdot g))$ (a vjp inside a jacfwd) gives
     both derivatives, with g as its primal: separate ``jacfwd`` and ``hessian`` calls traced the
-    constraints three times, and the closing step is the complete model's largest program.
+    constraints three times, and the closing step is the complete model's largest program. Not
+    :func:`constraint_derivatives`: the step needs one multiplier vector's Hessian, and this hot
+    loop would pay for all m constraint Hessians (36 tangent pairs) there.
     """
 
     def g_and_grad(z):
@@ -335,7 +337,7 @@ def _closing_step(state: ClosingState, design: Design, radius, options: Complete
     d_hold = jnp.asarray([1.0, 1.0, 1.0, 1.0, 1e12, 1e12], dtype)
     k, k_phase, phase, q, lam, h, status = state
     hold = phase == 0
-    g, present, jac, h_g = _constraint_derivatives(q, lam, design, radius, options)
+    g, present, jac, h_g = _closing_derivatives(q, lam, design, radius, options)
     lam = jnp.where(present, lam, 0.0)
     jac = jac * present[:, None]
     g = jnp.where(present, g, 1.0)
@@ -425,21 +427,10 @@ def closing(design: Design, radius, start, options: CompleteOptions = CompleteOp
 # ----------------------------------------------------------------------------- active-set Newton
 
 
-def _value_too(fun):
-    """``z -> (fun(z), fun(z))`` for ``jacfwd(..., has_aux=True)``: the value comes out as the
-    forward pass's primal instead of from a second trace of ``fun``."""
-
-    def both(z):
-        v = fun(z)
-        return v, v
-
-    return both
-
-
 def _kkt_system(z, active, design, radius, options):
     q, lam = z[:6], z[6:]
     gfun = lambda w: constraints(w, design, radius, options)[0]  # noqa: E731
-    jac, g = jax.jacfwd(_value_too(gfun), has_aux=True)(q)
+    g, jac = value_and_jacfwd(gfun, q)
     stat = jax.grad(potential_q)(q, design) - jac.T @ jnp.where(active, lam, 0.0)
     return jnp.concatenate([stat, jnp.where(active, g, lam)])
 
@@ -457,7 +448,7 @@ def _newton_iteration(w, active, design, radius, options):
         m = r @ r
         return jnp.where(jnp.isfinite(m), m, jnp.inf)
 
-    jac, r_w = jax.jacfwd(_value_too(fun), has_aux=True)(w)
+    r_w, jac = value_and_jacfwd(fun, w)
     step = jnp.linalg.solve(jac, r_w)
     ok = jnp.all(jnp.isfinite(step))
     trials = w[None, :] - alphas[:, None] * jnp.where(ok, step, 0.0)[None, :]
@@ -732,7 +723,8 @@ def holding_forces(q, multipliers, active, design: Design, radius, options: Comp
     """
     dtype = q.dtype
     m = _n_constraints(options)
-    jac = (constraint_derivatives(q, design, radius, options) if derivs is None else derivs).jac
+    # alone, only the Jacobian (constraint_derivatives would build every Hessian to discard it)
+    jac = jax.jacfwd(lambda w: constraints(w, design, radius, options)[0])(q) if derivs is None else derivs.jac
     g = (jac * active[:, None]).T  # (6, m), inactive columns zero
     e = jnp.concatenate([jnp.zeros((4, 2), dtype), jnp.eye(2, dtype=dtype)])
     gram = g.T @ g + jnp.diag(jnp.where(active, 0.0, 1.0).astype(dtype))

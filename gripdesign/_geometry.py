@@ -105,15 +105,11 @@ def _left_finger_xy(px, py, half_base, l1, l2, reach):
     return th1, th2, c1, c2, n1, n2, j1, j2, tip, ok1 & ok2
 
 
-def _vec(v):
-    return jnp.stack(v)
-
-
 def distal_link(p, j1, n1, u1, l1, l2, reach):
     """th2, c2, n2, J2, tip and ``ok`` of the distal link of a finger whose proximal link is (J1, n1, u1)."""
     pair = lambda v: (v[0], v[1])  # noqa: E731
     th2, c2, n2, j2, tip, ok2 = _distal_xy(p[0], p[1], pair(j1), pair(n1), pair(u1), l1, l2, reach)
-    return th2, c2, _vec(n2), _vec(j2), _vec(tip), ok2
+    return th2, c2, jnp.stack(n2), jnp.stack(j2), jnp.stack(tip), ok2
 
 
 def left_finger(p, half_base, l1, l2, reach):
@@ -124,7 +120,7 @@ def left_finger(p, half_base, l1, l2, reach):
     would put the contact off its link).
     """
     th1, th2, c1, c2, n1, n2, j1, j2, tip, ok = _left_finger_xy(p[0], p[1], half_base, l1, l2, reach)
-    return th1, th2, c1, c2, _vec(n1), _vec(n2), _vec(j1), _vec(j2), _vec(tip), ok
+    return th1, th2, c1, c2, jnp.stack(n1), jnp.stack(n2), jnp.stack(j1), jnp.stack(j2), jnp.stack(tip), ok
 
 
 def finger_domain(p, half_base, l1, reach):

@@ -39,6 +39,18 @@ def perp(v):
     return jnp.stack([-v[1], v[0]])
 
 
+def value_and_jacfwd(fun, x):
+    """``(fun(x), jacfwd(fun)(x))`` from one forward pass: the value is the pass's primal
+    (``has_aux``), where calling ``fun`` beside ``jacfwd(fun)`` traced it twice."""
+
+    def both(z):
+        v = fun(z)
+        return v, v
+
+    jac, value = jax.jacfwd(both, has_aux=True)(x)
+    return value, jac
+
+
 def solve_dense(m, b):
     """``(x, ok)`` of ``m x = b`` by LU (``jnp.linalg.solve``); ``ok``: x is finite."""
     x = jnp.linalg.solve(m, b)

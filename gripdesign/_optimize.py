@@ -88,6 +88,7 @@ from ._equilibrium import SolverOptions, tolerances, equilibria
 from .codes import ACTIVE_CONSTRAINTS, CandidateStatus, N_ACTIVE, Outcome
 from ._geometry import link_lengths
 from ._model import get_model
+from ._numerics import value_and_jacfwd
 from ._metrics import VERIFY_STEP, longest_run_length, verification_to_dict, verify_many
 from ._robust import Tolerance, draws, parse_tolerance, perturb
 
@@ -582,13 +583,8 @@ def _point_objective_fn(options: SolverOptions, penalty: float, log: bool, log_f
     def value_and_jac(d, rr):
         # forward mode (one tangent per design field, vmapped): its program compiles in ~25% less
         # CPU than jacrev's for the three outputs (33 s against 44 s at -O0, 16 designs); the
-        # value is the forward pass's primal (``has_aux``), not a second trace of the solver
-        def with_value(d_):
-            v = f(d_, rr)
-            return v, v
-
-        jac, value = jax.jacfwd(with_value, has_aux=True)(d)
-        return value, jac
+        # value is the forward pass's primal, not a second trace of the solver
+        return value_and_jacfwd(lambda d_: f(d_, rr), d)
 
     return jax.jit(jax.vmap(value_and_jac, in_axes=(0, None)))
 
