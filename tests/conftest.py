@@ -1,4 +1,5 @@
 import os
+import sys
 from pathlib import Path
 
 # The persistent XLA cache is on in tests, as for every user (gripdesign/_cache.py, issue #19):
@@ -91,3 +92,20 @@ def every_kernel_exports():
     yield
     failed = {k: v for k, v in _aot.fallbacks().items() if not k.startswith("test.")}
     assert not failed, f"kernels that could not be exported: {failed}"
+
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    # An xdist worker used to take 10-16 s to exit after its last test, and the controller waits for
+    # its slowest worker: faulthandler dumps showed jax's atexit ``clean_up`` clearing every
+    # compilation and staging cache object by object, pytest's final ``gc_collect_harder`` and the
+    # interpreter's teardown, each walking the worker's heap of thousands of jaxprs and executables.
+    # By now the worker has sent every report and its exit status (xdist's ``workerfinished``, in
+    # pytest_sessionfinish) and the fixtures are torn down, so it leaves at once and lets the OS
+    # free its memory. Single-process runs exit the ordinary way, and so does a pytest started from
+    # inside a worker (it inherits PYTEST_XDIST_WORKER, not xdist's ``workerinput``; its exit status counts).
+    if hasattr(config, "workerinput"):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)

@@ -526,7 +526,9 @@ def test_complete_max_radius_gradient_against_finite_differences_of_the_search()
     designs = gd.Design(base=np.array([8.34, 8.34, 8.0, 8.0]), rho=rho)
     ends = np.asarray(C.analyze_complete(designs, np.stack([lo, hi])).outcome) != gd.Outcome.FAILED
     assert ends[0].all() and not ends[1].any()
-    for _ in range(24):
+    # 16 halvings: lo to 0.1 / 2**16 = 1.5e-6, so each difference quotient to 1.5e-3, eight times below
+    # the tolerance (2e-3 of |dr*/drho| = 8.9 and 6.2); every halving is a 0.4 s pipeline call at -O0
+    for _ in range(16):
         mid = 0.5 * (lo + hi)
         ok = np.asarray(C.analyze_complete(designs, mid).outcome) != gd.Outcome.FAILED
         lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
