@@ -94,7 +94,6 @@ def every_kernel_exports():
     assert not failed, f"kernels that could not be exported: {failed}"
 
 
-
 @pytest.hookimpl(trylast=True)
 def pytest_unconfigure(config):
     # An xdist worker used to take 10-16 s to exit after its last test, and the controller waits for
