@@ -96,7 +96,7 @@ def every_kernel_exports():
 
 @pytest.hookimpl(trylast=True)
 def pytest_unconfigure(config):
-    # An xdist worker used to take 10-16 s to exit after its last test, and the controller waits for
+    # An xdist worker used to take 10-12 s to exit after its last test, and the controller waits for
     # its slowest worker: faulthandler dumps showed jax's atexit ``clean_up`` clearing every
     # compilation and staging cache object by object, pytest's final ``gc_collect_harder`` and the
     # interpreter's teardown, each walking the worker's heap of thousands of jaxprs and executables.
