@@ -655,11 +655,11 @@ def _model_point_fn(model, options: SolverOptions, log: bool, log_floor: float):
     """
 
     def value_and_jac(d, rr, k):
-        def f(d_, rr_):
-            v = jax.vmap(lambda r: _model_point_values(d_, r, model, options, log, log_floor, k))(rr_)
-            return v, v
+        def f(args):
+            d_, rr_ = args
+            return jax.vmap(lambda r: _model_point_values(d_, r, model, options, log, log_floor, k))(rr_)
 
-        (g_d, g_r), v = jax.jacfwd(f, argnums=(0, 1), has_aux=True)(d, rr)
+        v, (g_d, g_r) = value_and_jacfwd(f, (d, rr))
         return v, g_d, jnp.diagonal(g_r, axis1=0, axis2=2).T  # d v_i / d r_i
 
     return jax.jit(jax.vmap(value_and_jac, in_axes=(0, 0, 0)))

@@ -331,9 +331,10 @@ def test_constraint_derivatives_match_finite_differences():
         assert np.array_equal(np.asarray(cd.present), np.asarray(C.constraints(q, d, r, opts)[1]))
         np.testing.assert_allclose(np.asarray(cd.jac), _fd_jacobian(g, q, h), rtol=1e-5, atol=1e-7)
         # Hessian of each g_j: central differences of the Jacobian, (m, 6, 6)
-        np.testing.assert_allclose(np.asarray(cd.hess), _fd_jacobian(jac, q, h), rtol=1e-4, atol=1e-6)
+        fd_hess = _fd_jacobian(jac, q, h)
+        np.testing.assert_allclose(np.asarray(cd.hess), fd_hess, rtol=1e-4, atol=1e-6)
         lam = jnp.linspace(0.1, 1.0, cd.g.shape[0])
-        h_l = np.einsum("j,jkl->kl", np.asarray(lam), _fd_jacobian(jac, q, h))
+        h_l = np.einsum("j,jkl->kl", np.asarray(lam), fd_hess)
         np.testing.assert_allclose(np.asarray(C.weighted_hessian(lam, cd)), h_l, rtol=1e-4, atol=1e-6)
 
 
