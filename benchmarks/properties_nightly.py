@@ -34,7 +34,7 @@ def main(argv=None) -> int:
     if args.examples < 1:
         ap.error(f"--examples must be >= 1 (got {args.examples})")
     env = dict(os.environ, GRIPDESIGN_HYPOTHESIS_PROFILE="gripdesign-nightly", GRIPDESIGN_HYPOTHESIS_EXAMPLES=str(args.examples))
-    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--durations=10", str(ROOT / "tests" / "test_properties.py")]
+    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--durations=10", "--tier", "all", str(ROOT / "tests" / "test_properties.py")]
     if args.seed is not None:
         cmd += [f"--hypothesis-seed={args.seed}"]
     if args.k:

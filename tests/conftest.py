@@ -47,25 +47,26 @@ import gripdesign  # noqa: E402,F401  (turns the cache on before any test compil
 # list scheduling over the two workers; files not named here follow in collection order. Only the
 # order changes: every test still runs, in its file's own order.
 HEAVY_FIRST = (
-    "test_optimize.py",
-    "test_profile.py",
     "test_complete.py",
-    "test_properties.py",
+    "test_optimize.py",
     "test_readme.py",
     "test_beyond.py",
     "test_equilibrium.py",
+    "test_profile.py",
+    "test_server.py",  # mostly waits on its CLI and server processes: better early, beside CPU-bound work, than last
+    "test_cache.py",
+    "test_properties.py",
+    "test_reproduce.py",
     "test_kernels.py",
     "test_gradients.py",
-    "test_cache.py",
-    "test_server.py",  # mostly waits on its CLI and server processes: better early, beside CPU-bound work, than last
+    "test_distributed.py",
     "test_sweep.py",
-    "test_asymmetric.py",
-    "test_cli.py",
-    "test_reproduce.py",
     "test_explorer.py",
     "test_fuzz.py",
+    "test_validate.py",
+    "test_asymmetric.py",
     "test_storage.py",
-    "test_distributed.py",
+    "test_cli.py",
 )
 
 
@@ -75,9 +76,33 @@ def pytest_configure(config):
         config.option.loadscopereorder = False
 
 
+# --- two tiers (issue #19: the README command in six minutes, every check still run by CI) ---------
+# A test marked ``deep`` is a reference check that compiles a program no other test needs (the
+# asymmetric solver's jacfwd, its float32 stop search, the complete model's objective programs) or
+# reruns a whole search for its finite differences. The README command runs the core tier and
+# reports each deep test as skipped; .ci/run runs the deep tier right after it, on the same warm
+# cache, so CI makes every check. ``--tier all`` runs both in one command.
+TIERS = ("core", "deep", "all")
+DEEP_SKIP = "deep tier: python -m pytest --tier deep (.ci/run runs it after the README command)"
+
+
+def pytest_addoption(parser):
+    parser.addoption("--tier", choices=TIERS, default="core",
+                     help="core: every test not marked deep (the default, README.md's command); deep: only those; all: both")
+
+
 def pytest_collection_modifyitems(session, config, items):
     rank = {name: i for i, name in enumerate(HEAVY_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file's tests keep their order
+    tier = config.getoption("tier")
+    deep = [item.get_closest_marker("deep") is not None for item in items]
+    if tier == "deep":
+        config.hook.pytest_deselected(items=[item for item, d in zip(items, deep) if not d])
+        items[:] = [item for item, d in zip(items, deep) if d]
+    elif tier == "core":
+        for item, d in zip(items, deep):
+            if d:
+                item.add_marker(pytest.mark.skip(reason=DEEP_SKIP))
 
 
 @pytest.fixture(scope="session", autouse=True)

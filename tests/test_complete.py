@@ -359,8 +359,8 @@ def test_implicit_gradient_of_the_liftoff_grasp(batch):
     np.testing.assert_allclose(np.asarray(ad), np.asarray(fd), rtol=1e-4, atol=1e-7)
 
 
-@pytest.mark.slow
-def test_optimize_complete_stiffness_value_and_gradient(capsys):
+@pytest.mark.deep  # the complete model's objective program (value and jacfwd), shared only with the next test
+def test_optimize_complete_stiffness_value_and_gradient():
     """``optimize --model complete``: the objective is the closing's grasp Q_k (as ``analyze_complete``
     reports it) and its implicit gradient matches central differences of that Q_k."""
     from gripdesign._optimize import optimize
@@ -371,12 +371,15 @@ def test_optimize_complete_stiffness_value_and_gradient(capsys):
     np.testing.assert_allclose(res.value, q_k(1.3), rtol=1e-9)
     h = 1e-4
     np.testing.assert_allclose(res.gradient["rho"], (q_k(1.3 + h) - q_k(1.3 - h)) / (2 * h), rtol=1e-4)
+
+
+def test_optimize_complete_rejects_an_objective_it_lacks(capsys):
     rc = main(["optimize", "--objective", "grasp-range", "--vary", "rho", "--model", "complete"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "invalid model" in err[0] and "max-radius, stiffness, holding, immobilized-range" in err[0]
 
 
-@pytest.mark.slow
+@pytest.mark.deep
 def test_optimize_complete_holding_and_immobilized_range_against_finite_differences():
     """``holding`` (H_min of a lifted-link immobilized grasp) and ``immobilized-range`` (sum of
     dr sigma(m/tau) over a radius grid, m = H_min where immobilized, minus the open stop's slack
@@ -507,7 +510,7 @@ def test_holding_forces_of_liftoff_grasps_against_a_linear_program():
         assert a.holding_force[i, 3] * (1 - 1e-6) <= h_min <= a.holding_force[i, 3] * 1.01
 
 
-@pytest.mark.slow
+@pytest.mark.deep  # 16 bisections of the whole closing at rho -+ h
 def test_complete_max_radius_gradient_against_finite_differences_of_the_search():
     """``max-radius`` in the complete model: r* is the first radius the closing no longer holds.
     Where r* ends the grasp's branch (b_r = 8.34, rho = 0.51: a sign margin reaches zero) the

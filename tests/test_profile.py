@@ -299,6 +299,7 @@ def _grad_fn():
     return jax.jit(jax.vmap(jax.jacfwd(f)))
 
 
+@pytest.mark.deep  # jacfwd of the asymmetric solver: a program no core test needs
 def test_implicit_gradients_of_profile_and_right_finger_match_finite_differences():
     radii = np.array([c[0] for c in GRAD_CASES])
     templates = _stack([c[1] for c in GRAD_CASES])

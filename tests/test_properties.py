@@ -38,6 +38,7 @@ import os
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
@@ -437,6 +438,7 @@ def test_selected_grasp_is_a_kkt_point(points):
 DELTA = 1e-3
 
 
+@pytest.mark.deep  # the float32 asymmetric stop search: a program of its own (core keeps test_complete's float32 check)
 @settings(PROFILE)
 @given(cases(5))
 def test_float32_outcomes_equal_float64_away_from_boundaries(points):
