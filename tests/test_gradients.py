@@ -83,9 +83,10 @@ def test_implicit_gradients_match_finite_differences(name, radius, design):
 @pytest.mark.deep  # a program of its own: see the comment below
 def test_reverse_mode_equals_forward_mode():
     # The README's example, written the same way. Alone, the two compile to one cached program; in
-    # the suite they do not: lowering numbers the module's private functions (_where_81, closed_call_82)
-    # by the state of jax's trace caches, which the tests run in between change, and the persistent
-    # cache key hashes those names (two keys, two 17-21 s compiles, measured 2026-12-17).
+    # the suite they need not: lowering names the module's private functions (_where_81 or
+    # _where_82, closed_call_82 or _83) by the state of jax's trace caches, which the tests run in
+    # between change, and the persistent cache key hashes those names (measured 2026-12-17: in a hooked
+    # run of the suite, two keys and two compiles of 17 and 21 s).
     q_k = lambda b, r: gd.analyze(gd.Design(base=b, rho=1.6, stop_left=0.40, stop_right=0.35), r).Q_k  # noqa: E731
     design = gd.Design(base=4.0, rho=1.6, **S1)
     # jitted: one program (un-jitted, reverse mode dispatches the solver op by op: 2-4x slower here)
