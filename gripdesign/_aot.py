@@ -30,6 +30,7 @@ import jax
 from . import _cache
 
 _MEMO: dict = {}
+_COMPILED: dict = {}  # (key, compile options) -> the executable compiled with them
 _FALLBACKS: dict = {}  # kernel name -> why its export failed (it runs jitted: traced in every process)
 _SOURCE_HASH = None
 _registered_types: set = set()
@@ -109,11 +110,13 @@ def _write_atomic(path: Path, data: bytes) -> None:
         pass  # a read-only cache: this process just keeps its export in memory
 
 
-def call(name: str, fn, static, *args):
+def call(name: str, fn, static, *args, compile_options: dict | None = None):
     """``fn(*args)`` through a cached ``jax.export`` of ``fn`` (a jitted function of array pytrees).
 
     ``name`` and ``static`` (a hashable value with a stable ``repr``) identify the kernel and the
-    static arguments ``fn`` closes over. Falls back to ``fn(*args)`` wherever export cannot be used.
+    static arguments ``fn`` closes over. ``compile_options`` (XLA debug options, e.g.
+    ``{"xla_backend_optimization_level": 0}``) compile the exported kernel with those settings; they
+    are part of the XLA cache's key. Falls back to ``fn(*args)`` wherever export cannot be used.
     """
     if not _usable(args):
         return fn(*args)
@@ -128,7 +131,13 @@ def call(name: str, fn, static, *args):
         _MEMO[key] = exp
     if exp is False:
         return fn(*args)
-    return exp.call(*args)
+    if not compile_options:
+        return exp.call(*args)
+    ckey = (key, tuple(sorted(compile_options.items())))
+    compiled = _COMPILED.get(ckey)
+    if compiled is None:
+        compiled = _COMPILED[ckey] = jax.jit(exp.call).lower(*args).compile(compiler_options=dict(compile_options))
+    return compiled(*args)
 
 
 def fallbacks() -> dict:

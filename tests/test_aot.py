@@ -88,3 +88,21 @@ def test_an_export_that_fails_is_reported_and_still_gives_the_values(cache, monk
     assert list(_aot.fallbacks()) == ["test.unregistered"]
     assert "_Unregistered" in _aot.fallbacks()["test.unregistered"]
     assert not list((cache / "export").glob("test.unregistered-*"))
+
+
+def test_compile_options_reach_xla(cache):
+    d, r = _args()
+    got = _aot.call("test.kernel", FN, "o", d, r, compile_options={"xla_backend_optimization_level": 0})
+    np.testing.assert_allclose(np.asarray(got["reach"]), np.asarray(FN(d, r)["reach"]), rtol=1e-14)
+    assert isinstance(got["design"], gd.Design)
+    # passed to XLA, not dropped on the way: XLA rejects an option it does not know
+    with pytest.raises(Exception, match="xla_no_such_option"):
+        _aot.call("test.kernel", FN, "o", d, r, compile_options={"xla_no_such_option": 1})
+
+
+def test_the_smallest_bucket_compiles_with_its_options():
+    from gripdesign._analyze import SMALL_BUCKET_COMPILE
+
+    gd.analyze(gd.Design(base=6.0, rho=1.0), 8.0)
+    options = tuple(sorted(SMALL_BUCKET_COMPILE.items()))
+    assert any(k[1] == options for k in _aot._COMPILED)
