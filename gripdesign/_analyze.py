@@ -14,6 +14,7 @@ from ._batching import MAX_BATCH, MIN_BUCKET, bucket_size, chunked_map, shard_ba
 from ._design import Design, is_symmetric, normalize, validate
 from ._geometry import link_lengths
 from ._equilibrium import Equilibria, SolverOptions, seeds, equilibria, evaluate, mark_unique, needs_polish, polish
+from ._xla import small_batch_options
 from .codes import CandidateStatus, OUTCOME_OF_SET, Outcome, Status
 
 
@@ -243,25 +244,17 @@ def _flat_kernel(options: SolverOptions, compact: bool):
     return jax.jit(functools.partial(_analyze_flat, options=options, compact=compact))
 
 
-#: XLA options of the smallest bucket's kernel (one design, the CLI's ``analyze`` and ``draw``). A
-#: batch this small runs in milliseconds either way, while its first call is mostly compilation:
-#: LLVM at -O0 cuts a cold ``gripdesign analyze --stops`` from 13.9-15.6 s to 10.5-10.8 s (2 cores,
-#: benchmarks/README.md "Latency"). Code generation only, no fast-math: the values agree with a larger
-#: bucket's to ~1e-14 relative, the outcomes are the same.
-SMALL_BUCKET_COMPILE = {"xla_backend_optimization_level": 0}
-
-
 def analyze_flat(design: Design, radius, options: SolverOptions, compact: bool):
     """:func:`analyze_point` over a flat batch (fields of shape (n,)); the one entry of ``analyze`` and ``sweep``.
 
     Concrete inputs on one device go through an exported kernel (:func:`gripdesign._aot.call`:
     a warm process skips tracing; a batch of at most ``MIN_BUCKET`` points compiles with
-    :data:`SMALL_BUCKET_COMPILE`); traced inputs or several devices use the jitted function directly.
+    :func:`gripdesign._xla.small_batch_options`); traced inputs or several devices use the jitted function directly.
     """
     if compact and jax.device_count() == 1:
         small = np.shape(radius)[0] <= MIN_BUCKET
         return _aot.call("analyze_flat", _flat_kernel(options, True), (options, True), design, radius,
-                         compile_options=SMALL_BUCKET_COMPILE if small else None)
+                         compile_options=small_batch_options() if small else None)
     return _analyze_flat(*shard_batch(design, radius), options, compact)
 
 

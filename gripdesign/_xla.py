@@ -31,6 +31,13 @@ its flags once, when the first client is made).
 
 JAX's persistent cache hashes ``XLA_FLAGS`` into every key, so executables compiled with
 and without the setting never mix.
+
+The smallest bucket's ``analyze`` kernel (one design) also compiles at LLVM -O0
+(:func:`small_batch_options`, passed per kernel through ``gripdesign._aot.call``; the options
+are part of the cache key too). ``benchmarks/latency.py --quick``, 2 cores, 2026-12-17, without
+-> with it, one run after the other: cold ``analyze`` 13.7 -> 8.1 s, with stops 13.6 -> 10.5 s,
+``draw`` 13.9 -> 11.4 s; warm and served calls unchanged. The kernel's run time (a few
+milliseconds) is not what a user waits for. ``GRIPDESIGN_XLA_TUNING=0`` turns this off as well.
 """
 
 from __future__ import annotations
@@ -52,6 +59,20 @@ def _jaxlib_version() -> tuple[int, int] | None:
         return int(major), int(minor)
     except Exception:  # not installed as a distribution, or an unparsable local build
         return None
+
+
+#: XLA options of a kernel whose batch is the smallest bucket (one design: the CLI's ``analyze`` and
+#: ``draw``). Such a batch runs in milliseconds at any level while its first call is mostly
+#: compilation, and LLVM at -O0 compiles it in about a third less time (see the module docstring).
+#: Code generation only, no fast-math: the values agree with a larger bucket's to ~1e-14 relative.
+SMALL_BATCH_OPTIONS = {"xla_backend_optimization_level": 0}
+
+
+def small_batch_options() -> dict | None:
+    """:data:`SMALL_BATCH_OPTIONS`, or ``None`` where ``GRIPDESIGN_XLA_TUNING`` keeps XLA's defaults."""
+    if os.environ.get("GRIPDESIGN_XLA_TUNING", "1").strip().lower() in _OFF:
+        return None
+    return dict(SMALL_BATCH_OPTIONS)
 
 
 def tune_cpu_compiler() -> bool:

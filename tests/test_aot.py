@@ -100,9 +100,11 @@ def test_compile_options_reach_xla(cache):
         _aot.call("test.kernel", FN, "o", d, r, compile_options={"xla_no_such_option": 1})
 
 
-def test_the_smallest_bucket_compiles_with_its_options():
-    from gripdesign._analyze import SMALL_BUCKET_COMPILE
+def test_the_smallest_bucket_compiles_with_its_options(monkeypatch):
+    from gripdesign._xla import SMALL_BATCH_OPTIONS, small_batch_options
 
     gd.analyze(gd.Design(base=6.0, rho=1.0), 8.0)
-    options = tuple(sorted(SMALL_BUCKET_COMPILE.items()))
+    options = tuple(sorted(SMALL_BATCH_OPTIONS.items()))
     assert any(k[1] == options for k in _aot._COMPILED)
+    monkeypatch.setenv("GRIPDESIGN_XLA_TUNING", "0")  # XLA's defaults, as for the compiler flag
+    assert small_batch_options() is None

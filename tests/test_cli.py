@@ -118,3 +118,14 @@ def test_draw_makes_a_missing_folder(tmp_path, capsys):
     out = tmp_path / "new" / "deeper" / "g.png"
     assert main(["draw", "--radius", "10", "--base", "6", "--rho", "1", "--out", str(out)]) == 0
     assert out.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_closed_output_pipe_ends_quietly(tmp_path):
+    """``gripdesign analyze ... | head -c 1``: the reader is gone before the answer is written; the
+    command ends with status 1 and no traceback."""
+    argv = [sys.executable, "-m", "gripdesign", "analyze", "--radius", "7", "--base", "4", "--rho", "1.6", "--json"]
+    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
+    p.stdout.close()  # before the answer: its write meets a pipe with no reader
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=300) == 1, err
+    assert "Traceback" not in err and "BrokenPipe" not in err, err

@@ -10,6 +10,7 @@ kept for a resume.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from . import analyze, explore, optimize, sweep, validate
@@ -33,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """The ``gripdesign`` command: its exit status (0, 1 for a storage fault, 2 for bad input).
+    """The ``gripdesign`` command: its exit status (0, 1 for a storage fault or a closed output pipe, 2 for bad input).
 
     Run from the command line (``argv`` None), ``analyze``, ``draw`` and ``optimize`` are answered
     by a warm server when one is running, and start one otherwise (:mod:`gripdesign.cli._server`;
@@ -44,10 +45,16 @@ def main(argv=None) -> int:
     from . import _server
 
     argv = sys.argv[1:]
-    rc = _server.try_serve(argv)
-    if rc is None:
-        rc = run_command(argv)
-        _server.start_in_background(argv)
+    try:
+        rc = _server.try_serve(argv)
+        if rc is None:
+            rc = run_command(argv)
+            _server.start_in_background(argv)
+    except BrokenPipeError:
+        # the reader left (``gripdesign sweep ... | head``): stop quietly, without a traceback, and keep
+        # Python's exit-time flush of stdout from raising again (the recipe of Python's signal docs)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     return rc
 
 
