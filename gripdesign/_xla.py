@@ -51,6 +51,11 @@ TUNED_JAXLIB = ((0, 10), (0, 10))
 _OFF = {"0", "off", "false", "no"}
 
 
+def _tuning_off() -> bool:
+    """``GRIPDESIGN_XLA_TUNING`` asks for XLA's defaults (``0``/``off``/``false``/``no``)."""
+    return os.environ.get("GRIPDESIGN_XLA_TUNING", "1").strip().lower() in _OFF
+
+
 def _jaxlib_version() -> tuple[int, int] | None:
     try:
         from importlib.metadata import version
@@ -70,14 +75,14 @@ SMALL_BATCH_OPTIONS = {"xla_backend_optimization_level": 0}
 
 def small_batch_options() -> dict | None:
     """:data:`SMALL_BATCH_OPTIONS`, or ``None`` where ``GRIPDESIGN_XLA_TUNING`` keeps XLA's defaults."""
-    if os.environ.get("GRIPDESIGN_XLA_TUNING", "1").strip().lower() in _OFF:
+    if _tuning_off():
         return None
     return dict(SMALL_BATCH_OPTIONS)
 
 
 def tune_cpu_compiler() -> bool:
     """Add :data:`FLAG` to ``XLA_FLAGS`` where it is safe and useful; returns whether it is in effect."""
-    if os.environ.get("GRIPDESIGN_XLA_TUNING", "1").strip().lower() in _OFF:
+    if _tuning_off():
         return False
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_cpu_use_fusion_emitters" in flags:
