@@ -54,7 +54,9 @@ is a proximal (implicit-Euler) step with linearized constraints: $\min_{\Delta q
 \Delta q + \tfrac12\Delta q^T(D/h + [H_L]_+)\Delta q$ s.t. $g + J\Delta q \ge 0$, solved in its
 dual (an LCP in $\lambda$, projected Gauss-Seidel), $[H_L]_+$ the positive part of the
 Lagrangian's Hessian (so that the steps turn into Newton steps near rest), the step capped at
-``max_step`` (rad or r1) and $h$ adapted to it. ``closing="conform"`` (default, as in
+``max_step`` (rad or r1) and $h$ adapted to it. Where no contact is within reach the cap is
+lifted (``free_flight``): the links' lever arms bound how fast each constraint can fall, so a
+longer step provably crosses none, and in free flight (no springs) it follows the same line. ``closing="conform"`` (default, as in
 ``gripdesign validate``) first holds the disc while the fingers close onto it, then lets it go;
 ``"free"`` lets it go from the start. At rest the disc is displaced by ``nudge`` in $+x$ and the
 descent resumed (leaving a symmetric unstable rest state, as the validation's nudge does). The
@@ -109,6 +111,9 @@ class CompleteOptions(NamedTuple):
     newton_iters       Newton iterations per active-set round
     active_set_rounds  rounds of (Newton, drop a negative multiplier or add a violated constraint)
     study              options of the study model, whose equilibria seed the search
+    free_flight        lift the max_step cap where no nonlinear constraint can be reached within the
+                       step (:func:`_step_scale`; up to FREE_FLIGHT_STEP): the same path in fewer
+                       steps while the fingers close through free space
     """
 
     finger_contact: bool = False
@@ -122,6 +127,7 @@ class CompleteOptions(NamedTuple):
     newton_iters: int = 12
     active_set_rounds: int = 4
     study: SolverOptions = SolverOptions()
+    free_flight: bool = True
 
 
 def _n_constraints(options: CompleteOptions) -> int:
@@ -309,9 +315,9 @@ def closing_init(q0, options: CompleteOptions, first_phase) -> ClosingState:
     )
 
 
-def _closing_derivatives(q, lam, design: Design, radius, options: CompleteOptions):
+def _closing_derivatives(q, lam, design: Design, radius, options: CompleteOptions, mask_present: bool = True):
     r"""(g, present) of :func:`constraints`, the Jacobian of g (m, 6) and $\nabla^2 (\lambda \cdot g)$ (6, 6)
-    over the present constraints, from one trace of the constraints.
+    over the present constraints (over all, ``mask_present`` False), from one trace of the constraints.
 
     The forward pass over $q \mapsto (g, \nabla(\lambda \cdot g))$ (a vjp inside a jacfwd) gives
     both derivatives, with g as its primal: separate ``jacfwd`` and ``hessian`` calls traced the
@@ -322,10 +328,64 @@ def _closing_derivatives(q, lam, design: Design, radius, options: CompleteOption
 
     def g_and_grad(z):
         g, pullback, present = jax.vjp(lambda w: constraints(w, design, radius, options), z, has_aux=True)
-        return (g, pullback(jnp.where(present, lam, 0.0))[0]), (g, present)
+        return (g, pullback(jnp.where(present, lam, 0.0) if mask_present else lam)[0]), (g, present)
 
     (jac, h_g), (g, present) = jax.jacfwd(g_and_grad, has_aux=True)(q)
     return g, present, jac, h_g
+
+
+#: The longest step of the closing (rad, r1) where no contact is within reach (``free_flight``).
+FREE_FLIGHT_STEP = 0.5
+
+
+def _lever_bounds(design: Design, options: CompleteOptions):
+    r"""(m, 6) bounds $L_{jk} \ge |\partial g_j / \partial q_k|$ over all q of the nonlinear constraints
+    (the linear ones, palm and stops, have zero rows: the step's linearized constraints hold them
+    exactly).
+
+    A point of a link moves at most its distance from the joint per radian: $l_1$ for the
+    proximal link about $J_1$, $l_1 + l_2$ (about $J_1$) and $l_2$ (about $J_2$) for the distal
+    one; the disc's centre moves 1 per unit of x or y. A distance changes no faster than its
+    end points move, so $|g_j(q + \delta) - g_j(q)| \le \sum_k L_{jk} |\delta_k|$ along a straight
+    step; a finger pair adds both links' bounds."""
+    l1l, l2l, l1r, l2r = _finger_lengths(design)
+    z = jnp.zeros_like(l1l)
+    one = z + 1.0
+    rows = [
+        [l1l, z, z, z, one, one],
+        [l1l + l2l, l2l, z, z, one, one],
+        [z, z, l1r, z, one, one],
+        [z, z, l1r + l2r, l2r, one, one],
+    ]
+    lev = [r[:4] for r in rows]
+    rows += [[z] * 6] * 3
+    if options.finger_contact:
+        for a, b in [(0, 2), (0, 3), (1, 2), (1, 3)]:
+            rows.append([lev[a][k] + lev[b][k] for k in range(4)] + [z, z])
+    return jnp.stack([jnp.stack(r) for r in rows])
+
+
+def _step_scale(dq, g, present, design: Design, options: CompleteOptions):
+    r"""The fraction $a \le 1$ of the proximal step dq to take.
+
+    At least the ``max_step`` cap ($a |dq|_\infty \le$ ``max_step``). With ``free_flight`` also
+    any $a$ for which no nonlinear constraint can lose more than its slack plus ``max_step``/10
+    along the step, $a \sum_k L_{jk} |dq_k| \le \max(g_j, 0) + $ ``max_step``/10
+    (:func:`_lever_bounds`), up to a step of FREE_FLIGHT_STEP. A contact within reach, or an
+    active one whose coordinates move, keeps the cap; a finger in free space, or one whose
+    contacts do not move, takes the whole step.
+    """
+    size = jnp.max(jnp.abs(dq))
+    base = jnp.minimum(1.0, options.max_step / jnp.maximum(size, 1e-300))
+    if not options.free_flight:
+        return base
+    reach = _lever_bounds(design, options) @ jnp.abs(dq)
+    lin = jnp.arange(g.shape[0])
+    nonlinear = present & ((lin < 4) | (lin >= 7))
+    slack = jnp.maximum(g, 0.0) + 0.1 * options.max_step
+    a_j = jnp.where(nonlinear & (reach > 0), slack / jnp.where(reach > 0, reach, 1.0), jnp.inf)
+    free = jnp.minimum(jnp.min(a_j), FREE_FLIGHT_STEP / jnp.maximum(size, 1e-300))
+    return jnp.minimum(1.0, jnp.maximum(base, free))
 
 
 def _closing_step(state: ClosingState, design: Design, radius, options: CompleteOptions) -> ClosingState:
@@ -351,7 +411,7 @@ def _closing_step(state: ClosingState, design: Design, radius, options: Complete
     dq = -m_g + m_j @ lam_new
     dq = jnp.where(hold, dq.at[4:].set(0.0), dq)
     size = jnp.max(jnp.abs(dq))
-    scale = jnp.minimum(1.0, options.max_step / jnp.maximum(size, 1e-300))
+    scale = _step_scale(dq, g, present, design, options)
     q_new = q + scale * dq
     finite = jnp.all(jnp.isfinite(q_new)) & jnp.all(jnp.isfinite(lam_new))
     q_new = jnp.where(finite, q_new, q)
@@ -435,11 +495,30 @@ def _kkt_system(z, active, design, radius, options):
     return jnp.concatenate([stat, jnp.where(active, g, lam)])
 
 
+def _kkt_and_jacobian(z, active, design, radius, options):
+    r""":func:`_kkt_system` at z = (q, lam) and its Jacobian, assembled from the constraints' derivatives:
+
+    $$\begin{pmatrix} \nabla^2 V - \sum_{j \in A} \lambda_j \nabla^2 g_j & -J_A^T \\ J_A & 0 \\ 0 & I_{\bar A} \end{pmatrix}$$
+
+    (rows: stationarity, active constraints, inactive multipliers). The same matrix as forward
+    mode over the whole system, which nests a ``jacfwd`` of the constraints in 6 + m tangents.
+    """
+    q, lam = z[:6], z[6:]
+    lam_a = jnp.where(active, lam, 0.0)
+    g, _, jac, h_g = _closing_derivatives(q, lam_a, design, radius, options, mask_present=False)
+    value = jnp.concatenate([jax.grad(potential_q)(q, design) - jac.T @ lam_a, jnp.where(active, g, lam)])
+    top = jnp.concatenate([jax.hessian(potential_q)(q, design) - h_g, -jac.T * active[None, :]], axis=1)
+    bottom = jnp.concatenate([jac * active[:, None], jnp.diag(jnp.where(active, 0.0, 1.0).astype(z.dtype))], axis=1)
+    return value, jnp.concatenate([top, bottom])
+
+
 def _newton_iteration(w, active, design, radius, options):
-    """One damped Newton step on the KKT system of the active set: (w', rejected).
+    """One damped Newton step on the KKT system of the active set: (w', stop).
 
     The best of a few step lengths, never worse: a step that lowers no trial's merit is rejected
-    and ``w`` returned unchanged.
+    and ``w`` returned unchanged. ``stop``: the step was rejected, or it reached the round-off
+    floor of the residual (max |r| <= 100 eps (1 + max |w|)), where a further step could only
+    move w by round-off and would then be rejected: the tick that rejection cost is saved.
     """
     alphas = jnp.asarray([1.0, 0.5, 0.25, 0.1], w.dtype)
     fun = lambda v: _kkt_system(v, active, design, radius, options)  # noqa: E731
@@ -448,21 +527,23 @@ def _newton_iteration(w, active, design, radius, options):
         m = r @ r
         return jnp.where(jnp.isfinite(m), m, jnp.inf)
 
-    r_w, jac = value_and_jacfwd(fun, w)
+    r_w, jac = _kkt_and_jacobian(w, active, design, radius, options)
     step = jnp.linalg.solve(jac, r_w)
     ok = jnp.all(jnp.isfinite(step))
     trials = w[None, :] - alphas[:, None] * jnp.where(ok, step, 0.0)[None, :]
     vals = jax.vmap(lambda v: merit_of(fun(v)))(trials)
     k = jnp.argmin(vals)
     better = ok & (vals[k] < merit_of(r_w))
-    return jnp.where(better, trials[k], w), ~better
+    floor = 100 * jnp.finfo(w.dtype).eps * (1.0 + jnp.max(jnp.abs(w)))
+    return jnp.where(better, trials[k], w), ~better | (vals[k] <= floor**2)
 
 
 def _newton(z, active, design, radius, options):
     """Damped Newton (:func:`_newton_iteration`), at most ``newton_iters`` steps.
 
     A rejected step leaves z as it was, and every later iteration would reject the same step:
-    stopping at the first rejection ends exactly where the full ``newton_iters`` iterations end.
+    stopping at the first rejection ends exactly where the full ``newton_iters`` iterations end
+    (at the residual's round-off floor, to round-off).
     """
 
     def body(carry):
@@ -525,21 +606,22 @@ def solve_init(q, lam, active) -> SolveState:
 def solve_tick(st: SolveState, design, radius, options) -> SolveState:
     """One Newton step of :func:`active_set_solve` (with the active-set update at a round's start).
 
-    A round ends at its first rejected step or after ``newton_iters``, as in :func:`_newton`, so
-    ticking a state until ``done`` ends exactly where :func:`active_set_solve` ends.
+    A round ends at its first rejected step, at the residual's round-off floor or after
+    ``newton_iters``, as in :func:`_newton`, so ticking a state until ``done`` ends where
+    :func:`active_set_solve` ends.
 
-    It is also done early, where the remaining rounds cannot change anything: a round after the
-    first whose update drops and adds nothing and whose first step is rejected leaves (z, active)
-    as they were, so every later round repeats the same no-op (the update and the step are
-    functions of (z, active) alone). Same end point, a tick per remaining round saved.
+    It is also done early, where the remaining rounds cannot change anything beyond round-off: a
+    round after the first whose update drops and adds nothing and whose first step stops leaves
+    (z, active) as they were (to round-off), so every later round repeats the same no-op (the
+    update and the step are functions of (z, active) alone). A tick per remaining round saved.
     """
     start = st.it == 0
     z, active = jax.lax.cond(start, lambda: _round_update(st.z, st.active, st.round, design, radius, options), lambda: (st.z, st.active))
-    z, rejected = _newton_iteration(z, active, design, radius, options)
+    z, stop = _newton_iteration(z, active, design, radius, options)
     it = st.it + 1
-    end = rejected | (it >= options.newton_iters)
+    end = stop | (it >= options.newton_iters)
     rnd = jnp.where(end, st.round + 1, st.round)
-    idle = start & (st.round > 0) & rejected & jnp.all(active == st.active)
+    idle = start & (st.round > 0) & stop & jnp.all(active == st.active)
     return SolveState(z, active, rnd, jnp.where(end, 0, it), (rnd > options.active_set_rounds) | idle)
 
 
@@ -1025,9 +1107,10 @@ def assemble(eq: CompleteEquilibria, present, radius, start, ended) -> CompleteA
 # the exported kernels' inputs and outputs (gripdesign._aot serializes their structure)
 _aot.register_pytrees(Design, Equilibria, CompleteEquilibria, CompleteAnalysis, ClosingState, SolveState)
 
-#: Lane counts of the task pools (:func:`closings`, :func:`solves`), and steps per burst between two refills.
+#: Lane counts of the task pools (:func:`closings`, :func:`solves`), and steps per burst between two refills
+#: (a lane whose task ends mid-burst idles to its end: 8 steps waste less than 32 and cost few more refills).
 POOL_LANES = (512, 64, 8)
-BURST = 32
+BURST = 8
 SOLVE_BURST = 8
 
 

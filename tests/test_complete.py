@@ -338,6 +338,72 @@ def test_constraint_derivatives_match_finite_differences():
         np.testing.assert_allclose(np.asarray(C.weighted_hessian(lam, cd)), h_l, rtol=1e-4, atol=1e-6)
 
 
+@pytest.mark.parametrize("finger_contact", [False, True])
+def test_assembled_kkt_jacobian_matches_finite_differences(finger_contact):
+    """The Newton solves' KKT Jacobian, assembled from the constraints' derivatives, against
+    central differences of the KKT system itself; its value is the system's value."""
+    d = normalize(gd.Design(base=8.0, rho=1.3, stop_left=0.4, stop_right=NO_STOP))  # one stop absent
+    r = jnp.asarray(7.6)
+    opts = C.CompleteOptions(finger_contact=finger_contact)
+    m = 11 if finger_contact else 7
+    rng = np.random.default_rng(3)
+    fn = jax.jit(lambda z, a: C._kkt_and_jacobian(z, a, d, r, opts))
+    for _ in range(3):
+        z = jnp.asarray(np.concatenate([[0.7, 1.7, 0.6, 1.9, 0.3, 9.0] + rng.uniform(-0.2, 0.2, 6), rng.uniform(-1, 2, m)]))
+        active = jnp.asarray(rng.uniform(size=m) < 0.6)
+        kkt = lambda v: np.asarray(C._kkt_system(v, active, d, r, opts))  # noqa: E731
+        value, jac = fn(z, active)
+        np.testing.assert_allclose(np.asarray(value), kkt(z), rtol=1e-12, atol=1e-12)
+        h = 1e-6
+        fd = np.stack([(kkt(z + h * e) - kkt(z - h * e)) / (2 * h) for e in np.eye(z.shape[0])], axis=1)
+        np.testing.assert_allclose(np.asarray(jac), fd, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("finger_contact", [False, True])
+def test_free_flight_bound_holds_along_every_step(finger_contact):
+    """The closing's longer steps rest on g_j(q + t dq) >= g_j(q) - t sum_k L_jk |dq_k| for every
+    nonlinear constraint (links, finger pairs) and t in [0, 1]: checked on random poses and
+    steps of up to 0.5 rad or r1 by evaluating the constraints along each step."""
+    d = normalize(gd.Design(base=6.0, rho=1.1, l1=10.0, l2=14.0, l1_right=12.0, l2_right=9.0))
+    r = jnp.asarray(6.0)
+    opts = C.CompleteOptions(finger_contact=finger_contact)
+    lev = np.asarray(C._lever_bounds(d, opts))
+    g = jax.jit(jax.vmap(lambda q: C.constraints(q, d, r, opts)[0]))
+    nonlinear = np.r_[np.ones(4, bool), np.zeros(3, bool), np.ones(4 if finger_contact else 0, bool)]
+    rng = np.random.default_rng(5)
+    ts = np.linspace(0.0, 1.0, 41)
+    worst = np.inf
+    for _ in range(200):
+        q = np.concatenate([rng.uniform(-0.5, 2.5, 4), [rng.uniform(-6, 6), rng.uniform(2, 24)]])
+        dq = rng.uniform(-1, 1, 6) * 0.5 * rng.uniform(0.01, 1.0)
+        path = np.asarray(g(jnp.asarray(q[None] + ts[:, None] * dq[None])))
+        bound = path[0][None] - ts[:, None] * (lev @ np.abs(dq))[None]
+        worst = min(worst, float(np.min((path - bound)[:, nonlinear])))
+    assert worst >= -1e-12
+
+
+@pytest.mark.deep  # compiles the closing loop twice more (free flight on and off)
+def test_free_flight_ends_each_closing_where_the_fixed_step_closing_ends(batch):
+    """Longer steps where no contact is within reach (the default) against the closing that caps
+    every step at max_step: the same end state, in fewer steps. With springs the free path
+    bends, and the long steps follow it less closely: those cases check the end state only."""
+    _, _, design, radius = batch
+    d, r = _flat(design, radius)
+    sprung = d._replace(k_a=np.full_like(r, 0.05), k_b=np.full_like(r, 0.08))
+    for dd, check_steps in ((d, True), (sprung, False)):
+        ends = {}
+        for ff in (False, True):
+            o = C.CompleteOptions(free_flight=ff)
+            ends[ff] = jax.tree_util.tree_map(np.asarray, jax.jit(jax.vmap(lambda d, r: C.closing(d, r, C.default_start(d, r), o)))(dd, r))
+        (q0, l0, k0, s0), (q1, l1, k1, s1) = ends[False], ends[True]
+        np.testing.assert_array_equal(s1, s0)
+        rest = s0 == 0
+        assert rest.sum() >= 12
+        np.testing.assert_allclose(q1[rest], q0[rest], rtol=0, atol=1e-6)
+        if check_steps:
+            assert k1.sum() < 0.9 * k0.sum() and np.all(k1 <= k0)
+
+
 @pytest.mark.slow
 def test_implicit_gradient_of_the_liftoff_grasp(batch):
     """d(theta)/d(rho) of the polished grasp by implicit differentiation vs central differences."""
