@@ -1108,9 +1108,10 @@ def assemble(eq: CompleteEquilibria, present, radius, start, ended) -> CompleteA
 _aot.register_pytrees(Design, Equilibria, CompleteEquilibria, CompleteAnalysis, ClosingState, SolveState)
 
 #: Lane counts of the task pools (:func:`closings`, :func:`solves`), and steps per burst between two refills
-#: (a lane whose task ends mid-burst idles to its end: 8 steps waste less than 32 and cost few more refills).
+#: (a lane whose task ends mid-burst idles to its end, a refill costs a host round trip: on the full
+#: study grid the closings took 7.5-7.7 s in bursts of 16, 7.9-8.0 s in 8 and 8.3-9.1 s in 32).
 POOL_LANES = (512, 64, 8)
-BURST = 8
+BURST = 16
 SOLVE_BURST = 8
 
 

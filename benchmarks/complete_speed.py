@@ -1,0 +1,124 @@
+"""The complete model's speed on the full study grid, stage by stage (issue #15).
+
+    python benchmarks/complete_speed.py [--stops] [--reps 3] [--baseline DIR] [--json]
+
+Runs ``gd.analyze_complete`` on the study grid (8528 points; ``--stops``: with stops 0.40/0.35
+as well) ``--reps`` times in this process and reports the first call (compile included) and the
+steady calls, split into the closing pool, the solve pool and the rest, with the closing steps
+(mean, median, max) and the outcomes' agreement with ``docs/figures/complete_vs_study_full.csv``
+(the reference of 2026-12-13; no stops only). ``--baseline DIR`` runs the same measurement on
+the gripdesign package in DIR (e.g. a ``git worktree`` of an older commit) in a subprocess with
+its own compile cache, alternating with this tree's runs, and compares the outcomes point by point.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REF = os.path.join(HERE, "..", "docs", "figures", "complete_vs_study_full.csv")
+
+
+def measure(stops, reps):
+    import jax
+    import pandas as pd
+
+    import gripdesign as gd
+    from gripdesign import _complete as C
+    from gripdesign.codes import COMPLETE_OUTCOMES
+
+    ref = pd.read_csv(REF)
+    R, B, P = ref.radius.values, ref.base.values, ref.rho.values
+    stage = {}
+    pool = C.run_pool
+
+    def timed_pool(step, init, *args, **kw):
+        t = time.perf_counter()
+        out = pool(step, init, *args, **kw)
+        stage[type(init).__name__] = stage.get(type(init).__name__, 0.0) + time.perf_counter() - t
+        return out
+
+    C.run_pool = timed_pool
+    design = gd.Design(base=B, rho=P) if stops is None else gd.Design(base=B, rho=P, stop_left=stops[0], stop_right=stops[1])
+    runs = []
+    for _ in range(reps):
+        stage.clear()
+        t = time.perf_counter()
+        a = gd.analyze_complete(design, R)
+        jax.block_until_ready(a.outcome)
+        wall = time.perf_counter() - t
+        runs.append(dict(wall_s=wall, closings_s=stage.get("ClosingState", 0.0), solves_s=stage.get("SolveState", 0.0)))
+    out = [COMPLETE_OUTCOMES[i] for i in np.asarray(a.outcome)]
+    steps = np.asarray(a.closing_steps)
+    row = dict(points=len(R), stops=stops, runs=runs, steps_mean=float(steps.mean()), steps_median=float(np.median(steps)), steps_max=int(steps.max()), outcomes=out)
+    if stops is None:
+        row["differs_from_reference"] = int(np.sum(np.asarray(out) != ref.outcome_complete.values))
+    return row
+
+
+def child(args):
+    stops = None if args.child_stops == "none" else tuple(float(x) for x in args.child_stops.split(","))
+    print(json.dumps(measure(stops, args.reps)))
+
+
+def run_in(pkg_dir, stops, reps, cache):
+    env = dict(os.environ, GRIPDESIGN_CACHE_DIR=cache, PYTHONPATH=pkg_dir + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    spec = "none" if stops is None else ",".join(str(s) for s in stops)
+    cmd = [sys.executable, os.path.abspath(__file__), "--child-stops", spec, "--reps", str(reps)]
+    res = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True, cwd=tempfile.gettempdir())
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def summary(name, row):
+    steady = row["runs"][1:] or row["runs"]
+    best = min(steady, key=lambda r: r["wall_s"])
+    first = row["runs"][0]["wall_s"]
+    return (f"{name:10s} stops={str(row['stops']):12s} first {first:6.2f} s | steady {best['wall_s']:6.2f} s "
+            f"({row['points'] / best['wall_s']:5.0f}/s; closings {best['closings_s']:.2f}, solves {best['solves_s']:.2f}, "
+            f"rest {best['wall_s'] - best['closings_s'] - best['solves_s']:.2f}) | steps mean {row['steps_mean']:.1f} "
+            f"median {row['steps_median']:.0f} max {row['steps_max']}"
+            + (f" | differs from reference: {row['differs_from_reference']}" if "differs_from_reference" in row else ""))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--stops", action="store_true", help="also the grid with stops 0.40/0.35")
+    ap.add_argument("--reps", type=int, default=3, help="calls per grid (the first compiles)")
+    ap.add_argument("--baseline", help="a directory holding another gripdesign package (a git worktree)")
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--child-stops", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.reps < 1:
+        ap.error("--reps: must be an integer >= 1")
+    if args.child_stops:
+        return child(args)
+    here_pkg = os.path.abspath(os.path.join(HERE, ".."))
+    trees = [("this tree", here_pkg)] + ([("baseline", os.path.abspath(args.baseline))] if args.baseline else [])
+    grids = [None] + ([(0.40, 0.35)] if args.stops else [])
+    caches = {name: tempfile.mkdtemp(prefix="gd-speed-") for name, _ in trees}
+    results = []
+    for stops in grids:
+        rows = {}
+        for name, pkg in (trees if len(trees) == 1 else trees[::-1] + trees):  # baseline, this tree, baseline, this tree
+            row = run_in(pkg, stops, args.reps, caches[name])
+            rows.setdefault(name, []).append(row)
+            print(summary(name, row), flush=True)
+        if args.baseline:
+            a, b = rows["this tree"][-1]["outcomes"], rows["baseline"][-1]["outcomes"]
+            diff = [i for i, (x, y) in enumerate(zip(a, b)) if x != y]
+            print(f"outcomes differing between the trees (stops={stops}): {len(diff)}", flush=True)
+        results.append(dict(stops=stops, rows={k: [{x: y for x, y in r.items() if x != "outcomes"} for r in v] for k, v in rows.items()}))
+    if args.json:
+        print(json.dumps(results))
+
+
+if __name__ == "__main__":
+    main()
