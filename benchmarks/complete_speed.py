@@ -98,6 +98,8 @@ def main():
     args = ap.parse_args()
     if args.reps < 1:
         ap.error("--reps: must be an integer >= 1")
+    if args.baseline and not os.path.isfile(os.path.join(args.baseline, "gripdesign", "__init__.py")):
+        ap.error(f"--baseline: must be a directory holding a gripdesign package (got {args.baseline!r})")
     if args.child_stops:
         return child(args)
     here_pkg = os.path.abspath(os.path.join(HERE, ".."))
