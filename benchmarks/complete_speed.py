@@ -1,6 +1,6 @@
 """The complete model's speed on the full study grid, stage by stage (issue #15).
 
-    python benchmarks/complete_speed.py [--stops] [--reps 3] [--baseline DIR] [--json]
+    python benchmarks/complete_speed.py [--stops | --stops-only] [--reps 3] [--baseline DIR] [--json]
 
 Runs ``gd.analyze_complete`` on the study grid (8528 points; ``--stops``: with stops 0.40/0.35
 as well) ``--reps`` times in this process and reports the first call (compile included) and the
@@ -58,7 +58,9 @@ def measure(stops, reps):
         runs.append(dict(wall_s=wall, closings_s=stage.get("ClosingState", 0.0), solves_s=stage.get("SolveState", 0.0)))
     out = [COMPLETE_OUTCOMES[i] for i in np.asarray(a.outcome)]
     steps = np.asarray(a.closing_steps)
-    row = dict(points=len(R), stops=stops, runs=runs, steps_mean=float(steps.mean()), steps_median=float(np.median(steps)), steps_max=int(steps.max()), outcomes=out)
+    modes = [C.contact_mode(x, e) if o != "failed" else "" for x, e, o in zip(np.asarray(a.active), np.asarray(a.ends), out)]
+    row = dict(points=len(R), stops=stops, runs=runs, steps_mean=float(steps.mean()), steps_median=float(np.median(steps)), steps_max=int(steps.max()),
+               outcomes=out, modes=modes, closing_status=np.asarray(a.closing_status).tolist(), design=[[float(R[i]), float(B[i]), float(P[i])] for i in range(len(R))])
     if stops is None:
         row["differs_from_reference"] = int(np.sum(np.asarray(out) != ref.outcome_complete.values))
     return row
@@ -91,6 +93,7 @@ def summary(name, row):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--stops", action="store_true", help="also the grid with stops 0.40/0.35")
+    ap.add_argument("--stops-only", action="store_true", help="only the grid with stops 0.40/0.35")
     ap.add_argument("--reps", type=int, default=3, help="calls per grid (the first compiles)")
     ap.add_argument("--baseline", help="a directory holding another gripdesign package (a git worktree)")
     ap.add_argument("--json", action="store_true")
@@ -104,7 +107,7 @@ def main():
         return child(args)
     here_pkg = os.path.abspath(os.path.join(HERE, ".."))
     trees = [("this tree", here_pkg)] + ([("baseline", os.path.abspath(args.baseline))] if args.baseline else [])
-    grids = [None] + ([(0.40, 0.35)] if args.stops else [])
+    grids = ([] if args.stops_only else [None]) + ([(0.40, 0.35)] if args.stops or args.stops_only else [])
     caches = {name: tempfile.mkdtemp(prefix="gd-speed-") for name, _ in trees}
     results = []
     for stops in grids:
@@ -117,7 +120,13 @@ def main():
             a, b = rows["this tree"][-1]["outcomes"], rows["baseline"][-1]["outcomes"]
             diff = [i for i, (x, y) in enumerate(zip(a, b)) if x != y]
             print(f"outcomes differing between the trees (stops={stops}): {len(diff)}", flush=True)
-        results.append(dict(stops=stops, rows={k: [{x: y for x, y in r.items() if x != "outcomes"} for r in v] for k, v in rows.items()}))
+            new, old = rows["this tree"][-1], rows["baseline"][-1]
+            for i in diff[:20]:
+                r, b_r, rho = new["design"][i]
+                print(f"  O_r={r:g} b_r={b_r:g} rho={rho:g}: baseline {old['outcomes'][i]} [{old['modes'][i]}] (closing status {old['closing_status'][i]})"
+                      f" -> {new['outcomes'][i]} [{new['modes'][i]}] (closing status {new['closing_status'][i]})", flush=True)
+        bulky = ("outcomes", "modes", "closing_status", "design")
+        results.append(dict(stops=stops, rows={k: [{x: y for x, y in r.items() if x not in bulky} for r in v] for k, v in rows.items()}))
     if args.json:
         print(json.dumps(results))
 
