@@ -347,16 +347,18 @@ def test_assembled_kkt_jacobian_matches_finite_differences(finger_contact):
     opts = C.CompleteOptions(finger_contact=finger_contact)
     m = 11 if finger_contact else 7
     rng = np.random.default_rng(3)
-    fn = jax.jit(lambda z, a: C._kkt_and_jacobian(z, a, d, r, opts))
-    for _ in range(3):
-        z = jnp.asarray(np.concatenate([[0.7, 1.7, 0.6, 1.9, 0.3, 9.0] + rng.uniform(-0.2, 0.2, 6), rng.uniform(-1, 2, m)]))
-        active = jnp.asarray(rng.uniform(size=m) < 0.6)
-        kkt = lambda v: np.asarray(C._kkt_system(v, active, d, r, opts))  # noqa: E731
-        value, jac = fn(z, active)
-        np.testing.assert_allclose(np.asarray(value), kkt(z), rtol=1e-12, atol=1e-12)
-        h = 1e-6
-        fd = np.stack([(kkt(z + h * e) - kkt(z - h * e)) / (2 * h) for e in np.eye(z.shape[0])], axis=1)
-        np.testing.assert_allclose(np.asarray(jac), fd, rtol=1e-5, atol=1e-6)
+    assembled = jax.jit(jax.vmap(lambda z, a: C._kkt_and_jacobian(z, a, d, r, opts)))
+    kkt = jax.jit(jax.vmap(lambda z, a: C._kkt_system(z, a, d, r, opts)))
+    k, n, h = 3, 6 + m, 1e-6
+    z = np.concatenate([np.array([0.7, 1.7, 0.6, 1.9, 0.3, 9.0]) + rng.uniform(-0.2, 0.2, (k, 6)), rng.uniform(-1, 2, (k, m))], axis=1)
+    active = rng.uniform(size=(k, m)) < 0.6
+    value, jac = (np.asarray(x) for x in assembled(jnp.asarray(z), jnp.asarray(active)))
+    # every point and every +-h e_i in one batched call: (k, 1 + 2n) evaluations
+    pts = np.concatenate([z[:, None], z[:, None] + h * np.eye(n)[None], z[:, None] - h * np.eye(n)[None]], axis=1)
+    vals = np.asarray(kkt(jnp.asarray(pts.reshape(-1, n)), jnp.asarray(np.repeat(active, 1 + 2 * n, axis=0)))).reshape(k, 1 + 2 * n, n)
+    np.testing.assert_allclose(value, vals[:, 0], rtol=1e-12, atol=1e-12)
+    fd = np.swapaxes((vals[:, 1 : 1 + n] - vals[:, 1 + n :]) / (2 * h), 1, 2)
+    np.testing.assert_allclose(jac, fd, rtol=1e-5, atol=1e-6)
 
 
 @pytest.mark.parametrize("finger_contact", [False, True])
