@@ -56,9 +56,9 @@ dual (an LCP in $\lambda$, projected Gauss-Seidel), $[H_L]_+$ the positive part 
 Lagrangian's Hessian (so that the steps turn into Newton steps near rest), the step capped at
 ``max_step`` (rad or r1) and $h$ adapted to it. Where no contact is within reach the cap is
 lifted (``free_flight``): the links' lever arms bound how fast each constraint can fall, so a
-longer step provably crosses none, and in free flight (no springs) it follows the same line. ``closing="conform"`` (default, as in
-``gripdesign validate``) first holds the disc while the fingers close onto it, then lets it go;
-``"free"`` lets it go from the start. At rest the disc is displaced by ``nudge`` in $+x$ and the
+longer step provably crosses none, and in free flight (no springs) it follows the same line.
+``closing="conform"`` (default, as in ``gripdesign validate``) first holds the disc while the
+fingers close onto it, then lets it go; ``"free"`` lets it go from the start. At rest the disc is displaced by ``nudge`` in $+x$ and the
 descent resumed (leaving a symmetric unstable rest state, as the validation's nudge does). The
 rest state is polished by the active-set Newton method above; a joint beyond $2\pi$ means a
 finger slid off the disc and wrapped around: failed.
