@@ -58,8 +58,9 @@ Lagrangian's Hessian (so that the steps turn into Newton steps near rest), the s
 lifted (``free_flight``): the links' lever arms bound how fast each constraint can fall, so a
 longer step provably crosses none, and in free flight (no springs) it follows the same line.
 ``closing="conform"`` (default, as in ``gripdesign validate``) first holds the disc while the
-fingers close onto it, then lets it go; ``"free"`` lets it go from the start. At rest the disc is displaced by ``nudge`` in $+x$ and the
-descent resumed (leaving a symmetric unstable rest state, as the validation's nudge does). The
+fingers close onto it, then lets it go; ``"free"`` lets it go from the start. At rest the disc
+is displaced by ``nudge`` in $+x$ and the descent resumed (leaving a symmetric unstable rest
+state, as the validation's nudge does). The
 rest state is polished by the active-set Newton method above; a joint beyond $2\pi$ means a
 finger slid off the disc and wrapped around: failed.
 """
@@ -379,11 +380,9 @@ def _step_scale(dq, g, present, design: Design, options: CompleteOptions):
     base = jnp.minimum(1.0, options.max_step / jnp.maximum(size, 1e-300))
     if not options.free_flight:
         return base
-    reach = _lever_bounds(design, options) @ jnp.abs(dq)
-    lin = jnp.arange(g.shape[0])
-    nonlinear = present & ((lin < 4) | (lin >= 7))
+    reach = _lever_bounds(design, options) @ jnp.abs(dq)  # 0 on the linear constraints' zero rows
     slack = jnp.maximum(g, 0.0) + 0.1 * options.max_step
-    a_j = jnp.where(nonlinear & (reach > 0), slack / jnp.where(reach > 0, reach, 1.0), jnp.inf)
+    a_j = jnp.where(present & (reach > 0), slack / jnp.where(reach > 0, reach, 1.0), jnp.inf)
     free = jnp.minimum(jnp.min(a_j), FREE_FLIGHT_STEP / jnp.maximum(size, 1e-300))
     return jnp.minimum(1.0, jnp.maximum(base, free))
 
@@ -487,12 +486,18 @@ def closing(design: Design, radius, start, options: CompleteOptions = CompleteOp
 # ----------------------------------------------------------------------------- active-set Newton
 
 
-def _kkt_system(z, active, design, radius, options):
+def _kkt_value(z, active, g, jac, design):
+    """The KKT system's value from the constraints g and their Jacobian at q = z[:6]: the
+    stationarity rows, then g on the active constraints and lambda on the inactive ones."""
     q, lam = z[:6], z[6:]
-    gfun = lambda w: constraints(w, design, radius, options)[0]  # noqa: E731
-    g, jac = value_and_jacfwd(gfun, q)
     stat = jax.grad(potential_q)(q, design) - jac.T @ jnp.where(active, lam, 0.0)
     return jnp.concatenate([stat, jnp.where(active, g, lam)])
+
+
+def _kkt_system(z, active, design, radius, options):
+    gfun = lambda w: constraints(w, design, radius, options)[0]  # noqa: E731
+    g, jac = value_and_jacfwd(gfun, z[:6])
+    return _kkt_value(z, active, g, jac, design)
 
 
 def _kkt_and_jacobian(z, active, design, radius, options):
@@ -506,7 +511,7 @@ def _kkt_and_jacobian(z, active, design, radius, options):
     q, lam = z[:6], z[6:]
     lam_a = jnp.where(active, lam, 0.0)
     g, _, jac, h_g = _closing_derivatives(q, lam_a, design, radius, options, mask_present=False)
-    value = jnp.concatenate([jax.grad(potential_q)(q, design) - jac.T @ lam_a, jnp.where(active, g, lam)])
+    value = _kkt_value(z, active, g, jac, design)
     top = jnp.concatenate([jax.hessian(potential_q)(q, design) - h_g, -jac.T * active[None, :]], axis=1)
     bottom = jnp.concatenate([jac * active[:, None], jnp.diag(jnp.where(active, 0.0, 1.0).astype(z.dtype))], axis=1)
     return value, jnp.concatenate([top, bottom])
