@@ -1,6 +1,6 @@
 """The complete model's speed on the full study grid, stage by stage (issue #15).
 
-    python benchmarks/complete_speed.py [--stops | --stops-only] [--reps 3] [--baseline DIR] [--json]
+    python benchmarks/complete_speed.py [--stops | --stops-only] [--reps 3] [--baseline DIR] [--processes N] [--json]
 
 Runs ``gd.analyze_complete`` on the study grid (8528 points; ``--stops``: with stops 0.40/0.35
 as well) ``--reps`` times in this process and reports the first call (compile included) and the
@@ -9,6 +9,8 @@ steady calls, split into the closing pool, the solve pool and the rest, with the
 (the reference of 2026-12-13; no stops only). ``--baseline DIR`` runs the same measurement on
 the gripdesign package in DIR (e.g. a ``git worktree`` of an older commit) in a subprocess with
 its own compile cache, alternating with this tree's runs, and compares the outcomes point by point.
+``--processes N`` shares this tree's calls by N processes (``analyze_complete(processes=N)``); without
+``--baseline`` it is compared, the same way, with this tree in one process.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 REF = os.path.join(HERE, "..", "docs", "figures", "complete_vs_study_full.csv")
 
 
-def measure(stops, reps):
+def measure(stops, reps, processes=1):
     import jax
     import pandas as pd
 
@@ -52,14 +54,14 @@ def measure(stops, reps):
     for _ in range(reps):
         stage.clear()
         t = time.perf_counter()
-        a = gd.analyze_complete(design, R)
+        a = gd.analyze_complete(design, R, **({} if processes == 1 else {"processes": processes}))
         jax.block_until_ready(a.outcome)
         wall = time.perf_counter() - t
         runs.append(dict(wall_s=wall, closings_s=stage.get("ClosingState", 0.0), solves_s=stage.get("SolveState", 0.0)))
     out = [COMPLETE_OUTCOMES[i] for i in np.asarray(a.outcome)]
     steps = np.asarray(a.closing_steps)
     modes = [C.contact_mode(x, e) if o != "failed" else "" for x, e, o in zip(np.asarray(a.active), np.asarray(a.ends), out)]
-    row = dict(points=len(R), stops=stops, runs=runs, steps_mean=float(steps.mean()), steps_median=float(np.median(steps)), steps_max=int(steps.max()),
+    row = dict(points=len(R), stops=stops, processes=processes, runs=runs, steps_mean=float(steps.mean()), steps_median=float(np.median(steps)), steps_max=int(steps.max()),
                outcomes=out, modes=modes, closing_status=np.asarray(a.closing_status).tolist(), design=[[float(R[i]), float(B[i]), float(P[i])] for i in range(len(R))])
     if stops is None:
         row["differs_from_reference"] = int(np.sum(np.asarray(out) != ref.outcome_complete.values))
@@ -68,13 +70,13 @@ def measure(stops, reps):
 
 def child(args):
     stops = None if args.child_stops == "none" else tuple(float(x) for x in args.child_stops.split(","))
-    print(json.dumps(measure(stops, args.reps)))
+    print(json.dumps(measure(stops, args.reps, args.processes)))
 
 
-def run_in(pkg_dir, stops, reps, cache):
+def run_in(pkg_dir, stops, reps, cache, processes=1):
     env = dict(os.environ, GRIPDESIGN_CACHE_DIR=cache, PYTHONPATH=pkg_dir + os.pathsep + os.environ.get("PYTHONPATH", ""))
     spec = "none" if stops is None else ",".join(str(s) for s in stops)
-    cmd = [sys.executable, os.path.abspath(__file__), "--child-stops", spec, "--reps", str(reps)]
+    cmd = [sys.executable, os.path.abspath(__file__), "--child-stops", spec, "--reps", str(reps), "--processes", str(processes)]
     res = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True, cwd=tempfile.gettempdir())
     return json.loads(res.stdout.strip().splitlines()[-1])
 
@@ -96,34 +98,45 @@ def main():
     ap.add_argument("--stops-only", action="store_true", help="only the grid with stops 0.40/0.35")
     ap.add_argument("--reps", type=int, default=3, help="calls per grid (the first compiles)")
     ap.add_argument("--baseline", help="a directory holding another gripdesign package (a git worktree)")
+    ap.add_argument("--processes", type=int, default=1, help="this tree's calls shared by N processes (analyze_complete(processes=N)); "
+                    "the stage split is then this process's part only")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--child-stops", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.reps < 1:
         ap.error("--reps: must be an integer >= 1")
+    if not 1 <= args.processes <= 64:
+        ap.error(f"--processes: must be an integer in [1, 64] (got {args.processes})")
     if args.baseline and not os.path.isfile(os.path.join(args.baseline, "gripdesign", "__init__.py")):
         ap.error(f"--baseline: must be a directory holding a gripdesign package (got {args.baseline!r})")
     if args.child_stops:
         return child(args)
     here_pkg = os.path.abspath(os.path.join(HERE, ".."))
-    trees = [("this tree", here_pkg)] + ([("baseline", os.path.abspath(args.baseline))] if args.baseline else [])
+    # (name, package, processes, cache): against --baseline (one process), or else, with
+    # --processes N, this tree in one process against the same tree shared by N (one cache)
+    mine = tempfile.mkdtemp(prefix="gd-speed-")
+    trees = [("this tree", here_pkg, args.processes, mine)]
+    if args.baseline:
+        trees.append(("baseline", os.path.abspath(args.baseline), 1, tempfile.mkdtemp(prefix="gd-speed-")))
+    elif args.processes > 1:
+        trees = [(f"{args.processes} procs", here_pkg, args.processes, mine), ("1 process", here_pkg, 1, mine)]
     grids = ([] if args.stops_only else [None]) + ([(0.40, 0.35)] if args.stops or args.stops_only else [])
-    caches = {name: tempfile.mkdtemp(prefix="gd-speed-") for name, _ in trees}
     results = []
     for stops in grids:
         rows = {}
-        for name, pkg in (trees if len(trees) == 1 else trees[::-1] + trees):  # baseline, this tree, baseline, this tree
-            row = run_in(pkg, stops, args.reps, caches[name])
+        for name, pkg, procs, cache in (trees if len(trees) == 1 else trees[::-1] + trees):  # baseline, this tree, baseline, this tree
+            row = run_in(pkg, stops, args.reps, cache, procs)
             rows.setdefault(name, []).append(row)
             print(summary(name, row), flush=True)
-        if args.baseline:
-            a, b = rows["this tree"][-1]["outcomes"], rows["baseline"][-1]["outcomes"]
+        if len(trees) == 2:
+            (name_a, *_), (name_b, *_) = trees
+            a, b = rows[name_a][-1]["outcomes"], rows[name_b][-1]["outcomes"]
             diff = [i for i, (x, y) in enumerate(zip(a, b)) if x != y]
             print(f"outcomes differing between the trees (stops={stops}): {len(diff)}", flush=True)
-            new, old = rows["this tree"][-1], rows["baseline"][-1]
+            new, old = rows[name_a][-1], rows[name_b][-1]
             for i in diff[:20]:
                 r, b_r, rho = new["design"][i]
-                print(f"  O_r={r:g} b_r={b_r:g} rho={rho:g}: baseline {old['outcomes'][i]} [{old['modes'][i]}] (closing status {old['closing_status'][i]})"
+                print(f"  O_r={r:g} b_r={b_r:g} rho={rho:g}: {name_b} {old['outcomes'][i]} [{old['modes'][i]}] (closing status {old['closing_status'][i]})"
                       f" -> {new['outcomes'][i]} [{new['modes'][i]}] (closing status {new['closing_status'][i]})", flush=True)
         bulky = ("outcomes", "modes", "closing_status", "design")
         results.append(dict(stops=stops, rows={k: [{x: y for x, y in r.items() if x not in bulky} for r in v] for k, v in rows.items()}))

@@ -19,6 +19,8 @@ Measures, in one run on this machine:
 * the complete model (MODEL.md section 9) in the same run: both grids (first call, compile, one
   steady call) and random designs with and without stops (10^5; ``--quick``: 10^4), in chunks of
   8192, extrapolated past the time budget; key ``complete``. ``--no-complete`` leaves it out.
+  The same rows with every call shared by 2 processes (``analyze_complete(processes=2)``, this one
+  and a helper; ``--complete-processes N``, 1 to leave them out) follow, key ``complete_shared``.
 
 ``--quick`` (under ~2 minutes): a random 2048-point subset of the grid instead of the whole grid,
 fewer repeats, a 40-point baseline subsample per grid, scaling 10^3 and 10^4 with 2048-point
@@ -227,23 +229,26 @@ def scaling_run(n, chunk_max, budget_s, comp: Compiles, rss: RSS, seed=1, fixed_
 # ----------------------------------------------------------------------------- the complete model
 
 
-def run_complete(R, B, P, stops):
-    a = gd.analyze_complete(gd.Design(base=B, rho=P, stop_left=stops[0], stop_right=stops[1]), R)
+def run_complete(R, B, P, stops, processes=1):
+    a = gd.analyze_complete(gd.Design(base=B, rho=P, stop_left=stops[0], stop_right=stops[1]), R, processes=processes)
     jax.block_until_ready(a.outcome)
     return a
 
 
-def complete_rows(R, B, P, sizes, budget_s, comp: Compiles, log):
+def complete_rows(R, B, P, sizes, budget_s, comp: Compiles, log, processes=1):
     """The complete model (MODEL.md section 9) in the same run: the grids, then random designs.
 
     Grids: first call (compile separately) and one steady call. Random designs: chunks of
     8192 ``analyze_complete`` calls, timed after a warm-up chunk; a size whose run would exceed
     ``budget_s`` is measured on its first chunks and extrapolated linearly (flagged).
+    ``processes`` > 1: every call shared by that many processes (``analyze_complete(processes=)``);
+    the helpers' start falls in the first grid's first call.
     """
-    out = {"grids": {}, "scaling": []}
+    out = {"processes": processes, "grids": {}, "scaling": []}
+    tag = "" if processes == 1 else f" ({processes} processes)"
     for name, stops in GRIDS.items():
         s0, c0 = comp.seconds, comp.count
-        first, best, a = timed(lambda: run_complete(R, B, P, stops), 1)
+        first, best, a = timed(lambda: run_complete(R, B, P, stops, processes), 1)
         counts = np.bincount(np.asarray(a.outcome), minlength=len(gd.COMPLETE_OUTCOMES))
         out["grids"][name] = {
             "n": len(R), "first_call_s": round(first, 3), "compile_s": round(comp.seconds - s0, 3), "compiles": comp.count - c0,
@@ -251,19 +256,19 @@ def complete_rows(R, B, P, sizes, budget_s, comp: Compiles, log):
             "closing_steps_median": float(np.median(np.asarray(a.closing_steps))), "closing_steps_max": int(np.max(np.asarray(a.closing_steps))),
             "outcome_counts": dict(zip(gd.COMPLETE_OUTCOMES, counts.tolist())),
         }
-        log(f"complete {name}: {len(R)} points, first call {first:.2f} s (compile {comp.seconds - s0:.2f} s), steady {best:.3f} s "
+        log(f"complete{tag} {name}: {len(R)} points, first call {first:.2f} s (compile {comp.seconds - s0:.2f} s), steady {best:.3f} s "
             f"({len(R) / best:.0f}/s)")
     chunk = 8192
     for n, stops in [(n, st) for st in (STOPS, (None, None)) for n in sizes]:
         Rn, Bn, Pn = random_designs(n, 1)
         n_chunks = -(-n // chunk)
-        run_complete(Rn[:chunk], Bn[:chunk], Pn[:chunk], stops)  # warm-up: every pool size compiled
+        run_complete(Rn[:chunk], Bn[:chunk], Pn[:chunk], stops, processes)  # warm-up: every pool size compiled
         c1, s1 = comp.count, comp.seconds
         t0 = time.perf_counter()
         done = 0
         for i in range(n_chunks):
             lo, hi = i * chunk, min(n, (i + 1) * chunk)
-            run_complete(Rn[lo:hi], Bn[lo:hi], Pn[lo:hi], stops)
+            run_complete(Rn[lo:hi], Bn[lo:hi], Pn[lo:hi], stops, processes)
             done = hi
             el = time.perf_counter() - t0
             if i + 1 < n_chunks and el / (i + 1) * n_chunks > budget_s and el > 0.5 * budget_s:
@@ -274,7 +279,7 @@ def complete_rows(R, B, P, sizes, budget_s, comp: Compiles, log):
                "analyses_per_s": round(n / seconds, 1), "extrapolated": done < n, "measured_points": done, "measured_s": round(el, 3),
                "recompiles_between_chunks": comp.count - c1, "recompile_s_between_chunks": round(comp.seconds - s1, 3)}
         out["scaling"].append(row)
-        log(f"complete scaling stops {row['stops']:>9s} n={n:>7d}: {seconds:.1f} s{' (extrapolated from ' + str(done) + ' points)' if done < n else ''}, "
+        log(f"complete{tag} scaling stops {row['stops']:>9s} n={n:>7d}: {seconds:.1f} s{' (extrapolated from ' + str(done) + ' points)' if done < n else ''}, "
             f"{n / seconds:.0f}/s, recompiles between chunks {row['recompiles_between_chunks']} ({row['recompile_s_between_chunks']:.2f} s; "
             "the copies of results and the kernels' other batch buckets)")
     return out
@@ -288,7 +293,11 @@ def main(argv=None):
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--quick", action="store_true", help="small version (under ~2 minutes)")
     ap.add_argument("--no-complete", action="store_true", help="leave out the complete model's rows")
+    ap.add_argument("--complete-processes", type=int, default=2, metavar="N",
+                    help="also the complete model's rows with every call shared by N processes (default 2; 1: only the one-process rows)")
     args = ap.parse_args(argv)
+    if not 1 <= args.complete_processes <= 64:
+        ap.error(f"--complete-processes: must be an integer in [1, 64] (got {args.complete_processes})")
     log = (lambda *a: print(*a, file=sys.stderr, flush=True)) if args.json else (lambda *a: print(*a, flush=True))
 
     quick = args.quick
@@ -397,7 +406,11 @@ def main(argv=None):
             f"{row['analyses_per_s']:.0f}/s, chunk {row['chunk']}, compile {row['compile_s']:.1f} s, "
             f"recompiles between chunks {row['recompiles_between_chunks']}, peak RSS {row['peak_rss_mb']:.0f} MB")
 
-    complete = None if args.no_complete else complete_rows(R, B, P, [10**4] if quick else [10**5], budget_s, comp, log)
+    complete = complete_shared = None
+    if not args.no_complete:
+        complete = complete_rows(R, B, P, [10**4] if quick else [10**5], budget_s, comp, log)
+        if args.complete_processes > 1:  # the same rows, each call shared by helper processes, beside the one-process rows
+            complete_shared = complete_rows(R, B, P, [10**4] if quick else [10**5], budget_s, comp, log, processes=args.complete_processes)
 
     n_tot = 2 * n_grid
     gd_s = sum(g["gripdesign_s"] for g in grids.values())
@@ -431,6 +444,7 @@ def main(argv=None):
         "float32": f32,
         "devices": per_device,
         "complete": complete,
+        "complete_shared": complete_shared,
         "process_peak_rss_mb": round(lifetime_peak_mb(), 1),
         "machine": info,
         "total_wall_s": round(time.perf_counter() - t_start, 1),

@@ -84,6 +84,7 @@ from .codes import ACTIVE_CONSTRAINTS, CandidateStatus, ClosingStatus, ContactEn
 from ._geometry import segment_distance
 from ._numerics import det2, implicit_root, safe_norm, solve_dense, value_and_jacfwd
 from ._statics import potential_of_angles
+from ._workers import check_processes, default_processes, run_shared
 
 try:  # per-finger parameters (issue 8) where the design has them
     from ._design import finger as _finger
@@ -267,16 +268,22 @@ def _pgs(a, b, lam0, ok, iters):
     ok = ok & (diag > 1e-13 * (1.0 + jnp.max(diag)))
     inv = jnp.where(ok, 1.0 / jnp.where(ok, diag, 1.0), 0.0)
 
-    idx = jnp.arange(m)
+    # the sweeps work on m scalars and write the row products out: once vmapped, each is a
+    # vector over the lanes, where a vector lam with a select per update, and a dot per row,
+    # cost 2-5x as much (1 ulp apart: the sums' order)
+    rows = [[a[j, k] for k in range(m)] for j in range(m)]
 
     def sweep(_, lam):
+        lam = list(lam)
         for j in range(m):
-            r = b[j] + a[j] @ lam
-            # a select, not lam.at[j].set: the same values, without a scatter per update once vmapped
-            lam = jnp.where(idx == j, jnp.where(ok[j], jnp.maximum(0.0, lam[j] - r * inv[j]), 0.0), lam)
-        return lam
+            r = rows[j][0] * lam[0]
+            for k in range(1, m):
+                r = r + rows[j][k] * lam[k]
+            lam[j] = jnp.where(ok[j], jnp.maximum(0.0, lam[j] - (b[j] + r) * inv[j]), 0.0)
+        return tuple(lam)
 
-    lam = jax.lax.fori_loop(0, iters, sweep, jnp.where(ok, jnp.maximum(lam0, 0.0), 0.0))
+    start = jnp.where(ok, jnp.maximum(lam0, 0.0), 0.0)
+    lam = jnp.stack(jax.lax.fori_loop(0, iters, sweep, tuple(start[j] for j in range(m)), unroll=2))
     # PGS crawls on ill-conditioned contact sets: solve exactly on the support it found, and keep
     # that solution where it is a solution of the LCP
     sup = lam > 0
@@ -1117,6 +1124,10 @@ _aot.register_pytrees(Design, Equilibria, CompleteEquilibria, CompleteAnalysis, 
 #: study grid the closings took 7.5-7.7 s in bursts of 16, 7.9-8.0 s in 8 and 8.3-9.1 s in 32).
 POOL_LANES = (512, 64, 8)
 BURST = 16
+
+#: Fewest points per process for :func:`analyze_complete` to share a batch with helper processes:
+#: a helper's first task loads the kernels (a few seconds), worth it only on a large batch.
+SHARED_MIN_POINTS = 1024
 SOLVE_BURST = 8
 
 
@@ -1239,7 +1250,8 @@ def _check_options(options: CompleteOptions):
         raise ValueError(f"invalid closing: must be 'conform' or 'free' (got {options.closing!r})")
 
 
-def analyze_complete(design: Design, radius, start=None, *, options: CompleteOptions | None = None, dtype=None) -> CompleteAnalysis:
+def analyze_complete(design: Design, radius, start=None, *, options: CompleteOptions | None = None, dtype=None,
+                     processes: int | None = None) -> CompleteAnalysis:
     """Grasp of the complete contact model (MODEL.md section 9): the closing process from ``start``.
 
     ``start`` (..., 2) is the disc's start position (x0, y0) in units of r1; ``None`` takes
@@ -1249,9 +1261,14 @@ def analyze_complete(design: Design, radius, start=None, *, options: CompleteOpt
     open fingers is a ``ValueError``. Takes concrete inputs (it batches on the host); for
     ``jit``/``vmap``/``grad`` use the kernel :func:`analyze_complete_point`, whose gradients come
     from implicit differentiation of the KKT system.
+
+    ``processes``: the processes the batch is shared by, this one included (default
+    ``GRIPDESIGN_PROCESSES``, else 1; :mod:`gripdesign._workers`). A batch of fewer than
+    ``SHARED_MIN_POINTS`` points per process runs here alone. The answers do not depend on it.
     """
     options = CompleteOptions() if options is None else options
     _check_options(options)
+    processes = default_processes() if processes is None else check_processes(processes)
     validate(design, radius)
     if dtype is None and hasattr(radius, "dtype") and jnp.issubdtype(radius.dtype, jnp.floating):
         dtype = radius.dtype
@@ -1269,24 +1286,50 @@ def analyze_complete(design: Design, radius, start=None, *, options: CompleteOpt
     n = int(np.prod(shape))
     flat_d0 = Design(*(np.broadcast_to(np.asarray(f), shape).reshape(n) for f in d))
     flat_r0 = np.broadcast_to(np.asarray(r), shape).reshape(n)
-    flat_s0 = np.broadcast_to(s, shape + (2,)).reshape(n, 2)
+    flat_s0 = np.broadcast_to(s, shape + (2,)).reshape(n, 2).astype(r.dtype)
+    if processes > 1 and n >= SHARED_MIN_POINTS * processes:
+        flat = _analyze_shared(flat_d0, flat_r0, flat_s0, options, processes)
+    else:
+        flat = analyze_host(flat_d0, flat_r0, flat_s0, options)
+    if given:
+        bad = np.flatnonzero(np.asarray(flat.closing_status) == ClosingStatus.INVALID_START)
+        if bad.size:
+            x0, y0 = flat_s0[bad[0]]
+            raise ValueError(
+                f"invalid start: the disc at ({x0:g}, {y0:g}) must clear the palm (y0 >= O_r) and the open fingers (distance >= O_r + t)"
+            )
+    return jax.tree_util.tree_map(lambda a: jnp.asarray(a.reshape(shape + a.shape[1:])), flat)
+
+
+def _analyze_shared(flat_d0, flat_r0, flat_s0, options, processes):
+    """:func:`analyze_host` of n points shared by ``processes`` processes (this one and helpers):
+    process p takes points p, p + processes, ... (neighbours in a grid cost alike)."""
+    parts = [(Design(*(f[p::processes] for f in flat_d0)), flat_r0[p::processes], flat_s0[p::processes], options) for p in range(processes)]
+    results = run_shared(analyze_host, parts)
+
+    def gather(*leaves):
+        out = np.empty((flat_r0.shape[0],) + leaves[0].shape[1:], leaves[0].dtype)
+        for p, leaf in enumerate(leaves):
+            out[p::processes] = leaf
+        return out
+
+    return jax.tree_util.tree_map(gather, *results)
+
+
+def analyze_host(flat_d0, flat_r0, flat_s0, options) -> CompleteAnalysis:
+    """:func:`analyze_complete` of n flat points (numpy design fields (n,), radius (n,), start
+    (n, 2), NaN rows for the default start) as numpy arrays of leading axis n."""
+    n = flat_r0.shape[0]
     # the study's equilibria (its own compiled search, shared with ``analyze``) seed the search
-    study = jax.tree_util.tree_map(np.asarray, analyze(flat_d0, flat_r0, options=options.study, dtype=r.dtype).equilibria)
+    study = jax.tree_util.tree_map(np.asarray, analyze(flat_d0, flat_r0, options=options.study, dtype=flat_r0.dtype).equilibria)
     # ``analyze`` compiles fewer candidate slots for designs without stops: pad to a fixed
     # count (empty slots), so that every kind of design shares one compilation here
     k = study.position.shape[1]
     k_pad = max(k, slot_count(options.study._replace(stop_search=True, asymmetric=False)))
     study = jax.tree_util.tree_map(lambda a: np.concatenate([a, np.zeros((a.shape[0], k_pad - k) + a.shape[2:], a.dtype)], axis=1), study)
     study = study._replace(status=np.where(np.arange(k_pad) < k, study.status, CandidateStatus.EMPTY).astype(study.status.dtype))
-    flat = _analyze_flat(flat_d0, flat_r0, flat_s0.astype(r.dtype), study, options)
-    if given:
-        bad = np.flatnonzero(np.asarray(flat.closing_status)[:n] == ClosingStatus.INVALID_START)
-        if bad.size:
-            x0, y0 = flat_s0[bad[0]]
-            raise ValueError(
-                f"invalid start: the disc at ({x0:g}, {y0:g}) must clear the palm (y0 >= O_r) and the open fingers (distance >= O_r + t)"
-            )
-    return jax.tree_util.tree_map(lambda a: jnp.asarray(a[:n].reshape(shape + a.shape[1:])), flat)
+    flat = _analyze_flat(flat_d0, flat_r0, flat_s0, study, options)
+    return jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], flat)
 
 
 # ----------------------------------------------------------------------------- naming

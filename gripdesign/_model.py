@@ -26,6 +26,8 @@ class GraspModel(Protocol):
                     files; another model's studies are written beside them and compared with them)
     exact_chunks    batches pad to one shape per chunk size (one compilation); False: the model
                     buckets (and pools) its batches itself, and a driver passes them unpadded
+    shares_batches  a large batch is shared by ``GRIPDESIGN_PROCESSES`` processes (:mod:`gripdesign._workers`),
+                    so a driver given ``--processes`` starts the helpers early
     """
 
     name: str
@@ -37,6 +39,7 @@ class GraspModel(Protocol):
     spec_tag: str
     file_tag: str
     exact_chunks: bool
+    shares_batches: bool
 
     def analyze(self, design, radius, *, options=None, dtype=None, start=None):
         """Batched analysis of concrete inputs (design fields and radius broadcast)."""

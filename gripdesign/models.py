@@ -61,6 +61,7 @@ class StudyModel(NamedTuple):
     spec_tag = ""
     file_tag = ""
     exact_chunks = True
+    shares_batches = False
 
     def analyze(self, design, radius, *, options=None, dtype=None, start=None):
         """:func:`gripdesign.analyze` (``options`` defaults to the model's); ``start`` is refused."""
@@ -158,6 +159,7 @@ class CompleteModel(NamedTuple):
     monte_carlo = False
     file_tag = "_complete"
     exact_chunks = False
+    shares_batches = True  # analyze_complete(processes=): a closing is one core's work
 
     @property
     def spec_tag(self) -> str:

@@ -121,6 +121,7 @@ class ToyModel(NamedTuple):
     spec_tag = "-toy"
     file_tag = "_toy"
     exact_chunks = True
+    shares_batches = False
 
     @property
     def solver_options(self):

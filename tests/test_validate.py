@@ -148,7 +148,8 @@ def test_grid_map_of_a_small_grid(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv,name", [([], "--out"), (["--grid-radius", "8:6:1"], "--grid-radius"), (["--grid-rho", "0:1:0.5"], "rho"),
-                                       (["--workers", "0"], "--workers"), (["--grid-tol-position", "-1"], "--grid-tol-position"),
+                                       (["--workers", "0"], "--workers"), (["--processes", "0"], "--processes"), (["--processes", "65"], "--processes"),
+                                       (["--grid-tol-position", "-1"], "--grid-tol-position"),
                                        (["--grid-stops", "2", "0.35"], "--grid-stops"), (["--grid-stops", "0.4", "nan"], "--grid-stops")])
 def test_grid_bad_input(tmp_path, capsys, argv, name):
     # without --out (the first case), or with it and one bad value

@@ -10,6 +10,7 @@ kept for a resume.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 
@@ -64,13 +65,39 @@ def run_command(argv) -> int:
 
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        with _processes(args):
+            return args.func(args)
     except ValueError as exc:
         print(f"gripdesign: error: {exc}", file=sys.stderr)
         return 2
     except StorageError as exc:
         print(f"gripdesign: error: {exc.strerror or exc}", file=sys.stderr)
         return 1
+
+
+@contextlib.contextmanager
+def _processes(args):
+    """``--processes`` as ``GRIPDESIGN_PROCESSES`` for the command's duration (checked before any
+    work; without the flag the variable as it is, else 1), restored afterwards. The complete
+    model's helpers start here, so their JAX import overlaps the command's own start."""
+    from .._model import get_model
+    from .._workers import ENV, check_processes, default_processes, helpers
+
+    if not hasattr(args, "processes"):
+        yield
+        return
+    n = check_processes(args.processes, "--processes") if args.processes is not None else default_processes()
+    before = os.environ.get(ENV)
+    os.environ[ENV] = str(n)
+    try:
+        if get_model(getattr(args, "model", "study")).shares_batches:
+            helpers(n - 1)
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(ENV, None)
+        else:
+            os.environ[ENV] = before
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._args import add_finger_args, check_out, finger_fields, model_choices
+from ._args import add_finger_args, add_processes_arg, check_out, finger_fields, model_choices
 
 
 def register(sub) -> None:
@@ -32,6 +32,7 @@ def register(sub) -> None:
     s.add_argument("--robust", type=int, default=0, metavar="N", help="add Monte-Carlo columns p_success, p_immobilized (+ se_*) from N samples per row")
     s.add_argument("--tol", default="radius=0.1", help="with --robust: standard deviations NAME=STD,... of radius, base, l1, l2, rho, rho_slope, stop (default radius=0.1)")
     s.add_argument("--robust-seed", type=int, default=0, help="with --robust: seed of the samples (default 0)")
+    add_processes_arg(s)
     s.set_defaults(func=run_sweep)
 
     r = sub.add_parser("reproduce", help="run the study's five figures (MODEL.md section 7) and study 6, the stop-pair map")
@@ -40,6 +41,7 @@ def register(sub) -> None:
     r.add_argument("--studies", help="studies to run, e.g. 1-5 or 1,3,6 (default: all six; 6 is the stop-pair map of issue #17; with --model complete: 1-5)")
     r.add_argument("--model", choices=model_choices(), default="study",
                    help="study (default); complete: studies 1-5 in both models, each figure beside the study model's with a difference map")
+    add_processes_arg(r)
     r.set_defaults(func=run_reproduce)
 
 

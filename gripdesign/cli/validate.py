@@ -9,7 +9,7 @@ from dataclasses import replace
 from .._json import dumps
 from .._validate import MAX_CASES, MISSING_MUJOCO, SimSettings, Tolerances, format_report
 from .._model import get_model
-from ._args import model_choices
+from ._args import add_processes_arg, model_choices
 
 
 def check_args(args) -> None:
@@ -150,4 +150,5 @@ def register(subparsers) -> None:
     p.add_argument("--grid-tol-position", type=float, default=0.05, help="--grid: positions within this (r1) agree (default 0.05)")
     p.add_argument("--workers", type=int, default=None, help="--grid: simulation processes (default: the CPUs)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    add_processes_arg(p)
     p.set_defaults(func=run)

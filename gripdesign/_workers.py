@@ -1,0 +1,162 @@
+"""Helper processes that share one batch with this process, so a batch runs on every core.
+
+Why processes: the complete model's closing is a ``while_loop`` of small kernels, which XLA's CPU
+runtime runs on one core (the process uses 1.1-1.25 cores on 2), and two executions at once from
+two threads of one process deadlocked it (JAX 0.10.2, see ``gripdesign._complete.run_pool``).
+Separate processes share nothing but the persistent compilation cache (:mod:`gripdesign._cache`,
+written atomically), so a helper loads the kernels this process compiled.
+
+A helper is ``python -c "from gripdesign._workers import serve; serve()"``: it reads tasks from its stdin and writes results to
+its stdout, each a length-prefixed pickle, so starting one never re-imports the caller's
+``__main__`` (as ``multiprocessing``'s spawn does, which breaks scripts without a main guard). A
+task names a module-level function by module and name. The helpers are started on first use,
+kept for the life of this process (their JAX import and kernel loads are paid once), and stop when
+their stdin closes: at exit, or when one fails.
+
+``GRIPDESIGN_PROCESSES`` (an integer >= 1) sets the default number of processes a batch is shared
+by, this one included; unset, it is 1 (no helpers).
+"""
+
+from __future__ import annotations
+
+import atexit
+import importlib
+import os
+import pickle
+import struct
+import subprocess
+import sys
+import threading
+
+ENV = "GRIPDESIGN_PROCESSES"
+_HEADER = struct.Struct("<Q")
+_helpers: list[subprocess.Popen] = []
+_lock = threading.Lock()
+
+
+class WorkerError(RuntimeError):
+    """A helper process exited or answered garbage (not an exception of the task itself)."""
+
+
+def check_processes(processes, name: str = "processes") -> int:
+    """``processes`` as an int in [1, 64]; ``ValueError`` naming ``name`` otherwise."""
+    if isinstance(processes, bool) or not isinstance(processes, int) or not 1 <= processes <= 64:
+        raise ValueError(f"invalid {name}: must be an integer in [1, 64] (got {processes!r})")
+    return processes
+
+
+def default_processes() -> int:
+    """The processes a batch is shared by when the caller gives none: ``GRIPDESIGN_PROCESSES`` or 1."""
+    raw = os.environ.get(ENV, "").strip()
+    if not raw:
+        return 1
+    try:
+        return check_processes(int(raw), ENV)
+    except ValueError:
+        raise ValueError(f"invalid {ENV}: must be an integer in [1, 64] (got {raw!r})") from None
+
+
+def _send(stream, obj) -> None:
+    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    stream.write(_HEADER.pack(len(data)))
+    stream.write(data)
+    stream.flush()
+
+
+def _receive(stream):
+    head = stream.read(_HEADER.size)
+    if len(head) < _HEADER.size:
+        raise EOFError
+    (size,) = _HEADER.unpack(head)
+    data = stream.read(size)
+    if len(data) < size:
+        raise EOFError
+    return pickle.loads(data)
+
+
+def _start() -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-c", "from gripdesign._workers import serve; serve()"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=dict(os.environ))
+
+
+def _stop_all() -> None:
+    for p in _helpers:
+        try:
+            p.stdin.close()
+            p.wait(timeout=10)
+        except Exception:  # noqa: BLE001 -- best effort at exit
+            p.kill()
+    _helpers.clear()
+
+
+atexit.register(_stop_all)
+
+
+def helpers(count: int) -> list[subprocess.Popen]:
+    """``count`` running helper processes (started as needed, dead ones replaced)."""
+    with _lock:
+        _helpers[:] = [p for p in _helpers if p.poll() is None]
+        while len(_helpers) < count:
+            _helpers.append(_start())
+        return _helpers[:count]
+
+
+def run_shared(func, parts: list, local: int = 0):
+    """``[func(*args) for args in parts]``: part ``local`` here, the others in helper processes at once.
+
+    ``func`` must be a module-level function (it is found by module and name in the helper). An
+    exception raised by ``func`` in a helper is raised here again; a helper that dies raises
+    :class:`WorkerError` and is dropped (the next call starts a new one).
+    """
+    remote = [i for i in range(len(parts)) if i != local]
+    procs = helpers(len(remote))
+    task = (func.__module__, func.__qualname__)
+    for p, i in zip(procs, remote):
+        try:
+            _send(p.stdin, task + (parts[i],))
+        except (BrokenPipeError, OSError) as exc:
+            p.kill()
+            raise WorkerError(f"a helper process could not take its task ({exc})") from None
+    results = [None] * len(parts)
+    results[local] = func(*parts[local])
+    failure = None
+    for p, i in zip(procs, remote):
+        try:
+            ok, value = _receive(p.stdout)
+        except (EOFError, pickle.UnpicklingError, OSError):
+            p.kill()
+            failure = failure or WorkerError(f"a helper process exited (code {p.wait()}) before answering")
+            continue
+        if ok:
+            results[i] = value
+        else:
+            failure = failure or value
+    if failure is not None:
+        raise failure
+    return results
+
+
+def serve() -> None:
+    """The helper's loop: task in, ``(True, result)`` or ``(False, exception)`` out, until EOF."""
+    out = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)  # a print in a task goes to stderr, never into the answer stream
+    src = sys.stdin.buffer
+    importlib.import_module("gripdesign")  # JAX and the package load while the caller prepares the task
+
+    while True:
+        try:
+            module, name, args = _receive(src)
+        except EOFError:
+            return
+        try:
+            func = importlib.import_module(module)
+            for part in name.split("."):
+                func = getattr(func, part)
+            answer = (True, func(*args))
+        except Exception as exc:  # noqa: BLE001 -- every task error goes back to the caller
+            try:
+                pickle.dumps(exc)
+            except Exception:  # noqa: BLE001
+                exc = RuntimeError(f"{type(exc).__name__}: {exc}")
+            answer = (False, exc)
+        _send(out, answer)
+

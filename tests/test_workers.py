@@ -1,0 +1,84 @@
+"""Helper processes (gripdesign._workers): a batch shared with them gives this process's answers."""
+
+import math
+import operator
+import os
+
+import numpy as np
+import pytest
+
+from gripdesign import _workers as W
+from gripdesign.cli import main
+
+
+def test_run_shared_answers_raises_and_survives_a_dead_helper():
+    # parts 1 and 2 run in two helper processes, part 0 here: the answers come back in order
+    assert W.run_shared(math.hypot, [(3.0, 4.0), (5.0, 12.0), (8.0, 15.0)]) == [5.0, 13.0, 17.0]
+    pids = [p.pid for p in W.helpers(2)]
+    # a task's own exception is raised here again, with its type; the helpers stay up
+    with pytest.raises(ValueError, match="math domain error"):
+        W.run_shared(math.sqrt, [(4.0,), (-1.0,)])
+    assert [p.pid for p in W.helpers(2)] == pids
+    # a helper that dies mid-task is a WorkerError, and the next call starts a new one
+    with pytest.raises(W.WorkerError, match="exited"):
+        W.run_shared(operator.call, [(abs, -1), (os._exit, 3)])
+    assert W.run_shared(math.hypot, [(6.0, 8.0), (9.0, 40.0)]) == [10.0, 41.0]
+    assert W.helpers(1)[0].pid != pids[0]
+
+
+@pytest.mark.parametrize("raw,ok", [("", 1), ("3", 3), ("0", None), ("65", None), ("two", None), ("1.5", None)])
+def test_default_processes_reads_the_variable(monkeypatch, raw, ok):
+    monkeypatch.setenv(W.ENV, raw)
+    if ok is None:
+        with pytest.raises(ValueError, match=f"invalid {W.ENV}: must be an integer in \\[1, 64\\]"):
+            W.default_processes()
+    else:
+        assert W.default_processes() == ok
+
+
+@pytest.mark.parametrize("value", [0, 65, True, 2.0, "2"])
+def test_bad_processes_are_named(value):
+    import gripdesign as gd
+
+    with pytest.raises(ValueError, match="invalid processes: must be an integer in"):
+        gd.analyze_complete(gd.Design(), 5.0, processes=value)
+
+
+@pytest.mark.parametrize("command", [["reproduce", "--model", "complete"], ["sweep", "--radius", "5", "--base", "6", "--rho", "1", "--model", "complete"]])
+def test_cli_refuses_bad_processes_before_any_work(tmp_path, capsys, command):
+    out = tmp_path / ("o.parquet" if command[0] == "sweep" else "o")
+    assert main([*command, "--out", str(out), "--processes", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "invalid --processes: must be an integer in [1, 64]" in err[0]
+    assert not out.exists()
+    assert W.ENV not in os.environ or os.environ[W.ENV] != "0"  # the variable is restored
+
+
+@pytest.mark.deep
+def test_shared_batch_equals_one_process(monkeypatch):
+    """The same points alone and shared by 2 processes: equal outcomes, statuses and active sets,
+    values equal to round-off. A part has its own batch layout, where XLA's vector code rounds a
+    few points differently (seen: 1e-13 in positions, and a closing one step longer or shorter)."""
+    import gripdesign as gd
+    from gripdesign import _complete as C
+
+    rng = np.random.default_rng(3)
+    n = 96
+    design = gd.Design(base=rng.uniform(3, 13, n), rho=rng.uniform(0.6, 1.9, n), stop_left=np.where(np.arange(n) % 2, 0.4, 0.3), stop_right=0.35)
+    radius = rng.uniform(4.5, 11, n)
+    one = C.analyze_complete(design, radius, processes=1)
+    monkeypatch.setattr(C, "SHARED_MIN_POINTS", 16)
+    two = C.analyze_complete(design, radius, processes=2)
+    for name in ("outcome", "status", "closing_status", "active", "ends", "any_stable", "immobilized"):
+        np.testing.assert_array_equal(np.asarray(getattr(two, name)), np.asarray(getattr(one, name)), err_msg=name)
+    assert np.max(np.abs(np.asarray(two.closing_steps) - np.asarray(one.closing_steps))) <= 1
+    for name in ("position", "theta", "link_forces", "stiffness", "holding_force", "potential"):
+        np.testing.assert_allclose(np.asarray(getattr(two, name)), np.asarray(getattr(one, name)), rtol=1e-9, atol=1e-9, err_msg=name)
+    # ``best`` indexes the lowest-V stable slot; where two slots hold the same equilibrium, round-off
+    # picks between them, so compare what it points at
+    rows = np.arange(n)
+    for a in (one, two):
+        assert np.all((np.asarray(a.best) >= 0) == np.asarray(a.any_stable))
+    pick = lambda a, leaf: np.asarray(leaf)[rows, np.maximum(np.asarray(a.best), 0)]  # noqa: E731
+    for name in ("potential", "position"):
+        np.testing.assert_allclose(pick(two, getattr(two.equilibria, name)), pick(one, getattr(one.equilibria, name)), rtol=1e-9, atol=1e-9, err_msg=name)
