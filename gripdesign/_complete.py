@@ -323,6 +323,69 @@ def closing_init(q0, options: CompleteOptions, first_phase) -> ClosingState:
     )
 
 
+def _link_rates(q, design: Design):
+    r"""Per link (left proximal, left distal, right proximal, right distal): the derivatives in q
+    (2, 6) of its start a and axis e = b - a, and what their second derivatives need.
+
+    A link's axis is $e = l\,u(\phi)$, $\phi$ a sum of joint angles, and $u'' = -u$: so
+    $\partial^2 e$ is $-e$ on the block of $\phi$'s angles, and $\partial^2 a = -l_1 u_1$ on
+    $\theta_1$ (or $\theta_3$) for a distal link. Returns (da, de, a_block, e_block, a_curv) per link:
+    the blocks are (6,) 0/1 indicators of those angles, a_curv (2,) = $l_1 u_1$ (0 for a proximal link).
+    """
+    l1l, l2l, l1r, l2r = _finger_lengths(design)
+    zero, one = jnp.zeros_like(l1l), jnp.ones_like(l1l)
+
+    def unit(phi, sign):  # u(phi) and u'(phi); the left finger is mirrored in x
+        c, s_ = jnp.cos(phi), jnp.sin(phi)
+        return jnp.stack([sign * c, s_]), jnp.stack([-sign * s_, c])
+
+    def block(*ks):
+        return jnp.stack([one if k in ks else zero for k in range(6)])
+
+    (u1, du1), (u2, du2) = unit(q[0], -1.0), unit(q[0] + q[1], -1.0)
+    (u3, du3), (u4, du4) = unit(q[2], 1.0), unit(q[2] + q[3], 1.0)
+    links = ((zero, u1, du1, block(), l1l, du1, block(0)), (l1l, u1, du1, block(0), l2l, du2, block(0, 1)),
+             (zero, u3, du3, block(), l1r, du3, block(2)), (l1r, u3, du3, block(2), l2r, du4, block(2, 3)))
+    return [((l_a * du_a)[:, None] * a_blk[None, :], (l * du)[:, None] * e_blk[None, :], a_blk, e_blk, l_a * u_a)
+            for l_a, u_a, du_a, a_blk, l, du, e_blk in links]
+
+
+def _link_distance_derivatives(q, design: Design, radius):
+    r"""(g (4,), Jacobian (4, 6), Hessians (4, 6, 6)) of the disc-link constraints, in closed form.
+
+    $g = |r| - (O_r + t)$ with $r = p - a - s e$, $s = \mathrm{clip}((p - a) \cdot e / e \cdot e, 0, 1)$
+    (:func:`constraints`' values, the same operations), $n = r / |r|$. Let $G = \partial r / \partial q$
+    at fixed s, $\nabla s = (G^T e + \partial e^T r) / e \cdot e$ where s is not clipped (|e| is
+    constant) and 0 where it is, $J = G - e \nabla s^T$ and $v = \partial e^T n$. Then
+    $\nabla g = J^T n$ and
+    $\nabla^2 g = J^T (I - n n^T) J / |r| - n \cdot \partial^2 a - s\, n \cdot \partial^2 e - \nabla s\, v^T - v \nabla s^T$
+    (the term $(n \cdot e) \nabla^2 s$ drops: n is normal to e where s is free). Equal to forward mode
+    over :func:`constraints` to 1e-13 (tests), at a third of its cost in the closing's step.
+    """
+    starts, ends = link_segments(q, design)
+    p = q[4:]
+    dp = jnp.zeros((2, 6), q.dtype).at[0, 4].set(1.0).at[1, 5].set(1.0)
+    out = []
+    for j, (da, de, a_blk, e_blk, a_curv) in enumerate(_link_rates(q, design)):
+        a, e = starts[j], ends[j] - starts[j]
+        ee = e @ e
+        ok = ee > 0
+        s_raw = jnp.where(ok, (p - a) @ e / jnp.where(ok, ee, 1.0), 0.0)
+        s = jnp.clip(s_raw, 0.0, 1.0)
+        r = p - (a + s * e)
+        dist = safe_norm(r)
+        inv_d = jnp.where(dist > 0, 1.0 / jnp.where(dist > 0, dist, 1.0), 0.0)
+        n = r * inv_d
+        G = dp - da - s * de
+        ds = jnp.where((s_raw > 0) & (s_raw < 1), (G.T @ e + de.T @ r) / jnp.where(ok, ee, 1.0), 0.0)
+        jac = G - e[:, None] * ds[None, :]
+        jn, v = jac.T @ n, de.T @ n
+        curv = (n @ a_curv) * jnp.outer(a_blk, a_blk) + s * (n @ e) * jnp.outer(e_blk, e_blk)  # -n.d2a - s n.d2e
+        out.append((dist, jn, (jac.T @ jac - jnp.outer(jn, jn)) * inv_d + curv - (jnp.outer(ds, v) + jnp.outer(v, ds))))
+    g, jac, hess = (jnp.stack(x) for x in zip(*out))
+    return g - (radius + design.thickness), jac, hess
+
+
 def _closing_derivatives(q, lam, design: Design, radius, options: CompleteOptions, mask_present: bool = True):
     r"""(g, present) of :func:`constraints`, the Jacobian of g (m, 6) and $\nabla^2 (\lambda \cdot g)$ (6, 6)
     over the present constraints (over all, ``mask_present`` False), from one trace of the constraints.
@@ -333,6 +396,14 @@ def _closing_derivatives(q, lam, design: Design, radius, options: CompleteOption
     :func:`constraint_derivatives`: the step needs one multiplier vector's Hessian, and this hot
     loop would pay for all m constraint Hessians (36 tangent pairs) there.
     """
+
+    if not options.finger_contact:  # the links' closed forms (:func:`_link_distance_derivatives`)
+        g4, jac4, hess4 = _link_distance_derivatives(q, design, radius)
+        g = jnp.concatenate([g4, jnp.stack([q[5] - radius, q[0] - safe_stop(design.stop_left), q[2] - safe_stop(design.stop_right)])])
+        present = jnp.concatenate([jnp.ones(5, bool), jnp.stack([has_stop(design.stop_left), has_stop(design.stop_right)])])
+        linear = jnp.zeros((3, 6), q.dtype).at[0, 5].set(1.0).at[1, 0].set(1.0).at[2, 2].set(1.0)
+        lam4 = (jnp.where(present, lam, 0.0) if mask_present else lam)[:4]
+        return g, present, jnp.concatenate([jac4, linear]), jnp.einsum("j,jkl->kl", lam4, hess4)
 
     def g_and_grad(z):
         g, pullback, present = jax.vjp(lambda w: constraints(w, design, radius, options), z, has_aux=True)

@@ -361,6 +361,31 @@ def test_assembled_kkt_jacobian_matches_finite_differences(finger_contact):
     np.testing.assert_allclose(jac, fd, rtol=1e-5, atol=1e-6)
 
 
+def test_closed_form_link_derivatives_equal_forward_mode():
+    """The closing's closed-form g, Jacobian and Hessians of the disc-link constraints against
+    nested forward mode over :func:`constraints`, on random poses and asymmetric fingers that put
+    the disc's closest point inside each link and clipped at both of its ends."""
+    rng = np.random.default_rng(11)
+    k = 400
+    d = normalize(gd.Design(base=rng.uniform(2, 14, k), rho=1.2, l1=rng.uniform(8, 14, k), l2=rng.uniform(6, 14, k),
+                            l1_right=rng.uniform(8, 14, k), l2_right=rng.uniform(6, 14, k), thickness=0.5))
+    d = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(jnp.asarray(a), (k,)), d)
+    r = jnp.asarray(rng.uniform(4, 12, k))
+    q = jnp.asarray(np.column_stack([rng.uniform(-0.5, 2.5, (k, 4)), rng.uniform(-15, 15, k), rng.uniform(-5, 30, k)]))
+    opts = C.CompleteOptions()
+    ref = jax.jit(jax.vmap(lambda q, d, r: C.constraint_derivatives(q, d, r, opts)))(q, d, r)
+    g, jac, hess = jax.jit(jax.vmap(C._link_distance_derivatives))(q, d, r)
+    np.testing.assert_array_equal(np.asarray(g), np.asarray(ref.g[:, :4]))  # the same operations
+    np.testing.assert_allclose(np.asarray(jac), np.asarray(ref.jac[:, :4]), rtol=0, atol=1e-12)
+    scale = 1 + np.max(np.abs(np.asarray(ref.hess[:, :4])), axis=(2, 3), keepdims=True)
+    assert np.max(np.abs(np.asarray(hess) - np.asarray(ref.hess[:, :4])) / scale) < 1e-12
+    # the sample covers the three branches of the closest point
+    starts, ends = jax.vmap(C.link_segments)(q, d)
+    e = np.asarray(ends - starts)
+    s = np.einsum("nji,nji->nj", np.asarray(q[:, None, 4:] - starts), e) / np.einsum("nji,nji->nj", e, e)
+    assert np.sum(s < 0) > 50 and np.sum((s > 0) & (s < 1)) > 50 and np.sum(s > 1) > 50
+
+
 @pytest.mark.parametrize("finger_contact", [False, True])
 def test_free_flight_bound_holds_along_every_step(finger_contact):
     """The closing's longer steps rest on g_j(q + t dq) >= g_j(q) - t sum_k L_jk |dq_k| for every
