@@ -168,6 +168,15 @@ def _point_segment(p, a, b):
     return safe_norm(p - (a + s * e)), s
 
 
+def _linear_constraints(q, design: Design, radius):
+    """(g (3,), present (3,), Jacobian (3, 6)) of the palm (y - O_r) and the two stops (th1 - stop,
+    th3 - stop; present only where set)."""
+    g = jnp.stack([q[5] - radius, q[0] - safe_stop(design.stop_left), q[2] - safe_stop(design.stop_right)])
+    present = jnp.stack([jnp.asarray(True), has_stop(design.stop_left), has_stop(design.stop_right)])
+    jac = jnp.zeros((3, 6), q.dtype).at[0, 5].set(1.0).at[1, 0].set(1.0).at[2, 2].set(1.0)
+    return g, present, jac
+
+
 def constraints(q, design: Design, radius, options: CompleteOptions = CompleteOptions()):
     """(g (m,), present (m,)): the constraint values of the table above (m = 7, or 11 with finger contact).
 
@@ -177,8 +186,9 @@ def constraints(q, design: Design, radius, options: CompleteOptions = CompleteOp
     p = q[4:]
     reach = radius + design.thickness
     dist, _ = jax.vmap(_point_segment, in_axes=(None, 0, 0))(p, starts, ends)
-    g = [dist - reach, jnp.stack([p[1] - radius, q[0] - safe_stop(design.stop_left), q[2] - safe_stop(design.stop_right)])]
-    present = [jnp.ones(5, bool), jnp.stack([has_stop(design.stop_left), has_stop(design.stop_right)])]
+    g_lin, present_lin, _ = _linear_constraints(q, design, radius)
+    g = [dist - reach, g_lin]
+    present = [jnp.ones(4, bool), present_lin]
     if options.finger_contact:
         pairs = [(0, 2), (0, 3), (1, 2), (1, 3)]
         g.append(jnp.stack([segment_distance(starts[a], ends[a], starts[b], ends[b]) for a, b in pairs]) - 2 * design.thickness)
@@ -360,7 +370,7 @@ def _link_distance_derivatives(q, design: Design, radius):
     $\nabla g = J^T n$ and
     $\nabla^2 g = J^T (I - n n^T) J / |r| - n \cdot \partial^2 a - s\, n \cdot \partial^2 e - \nabla s\, v^T - v \nabla s^T$
     (the term $(n \cdot e) \nabla^2 s$ drops: n is normal to e where s is free). Equal to forward mode
-    over :func:`constraints` to 1e-13 (tests), at a third of its cost in the closing's step.
+    over :func:`constraints` to 1e-13 (tests), at a third to a half of its cost on 512 lanes.
     """
     starts, ends = link_segments(q, design)
     p = q[4:]
@@ -395,15 +405,18 @@ def _closing_derivatives(q, lam, design: Design, radius, options: CompleteOption
     constraints three times, and the closing step is the complete model's largest program. Not
     :func:`constraint_derivatives`: the step needs one multiplier vector's Hessian, and this hot
     loop would pay for all m constraint Hessians (36 tangent pairs) there.
+
+    Without finger contact the links' derivatives come in closed form
+    (:func:`_link_distance_derivatives`, equal to this forward pass to 1e-14, at a third to a half
+    of its cost) and the other constraints are linear: that is the default model's route.
     """
 
     if not options.finger_contact:  # the links' closed forms (:func:`_link_distance_derivatives`)
         g4, jac4, hess4 = _link_distance_derivatives(q, design, radius)
-        g = jnp.concatenate([g4, jnp.stack([q[5] - radius, q[0] - safe_stop(design.stop_left), q[2] - safe_stop(design.stop_right)])])
-        present = jnp.concatenate([jnp.ones(5, bool), jnp.stack([has_stop(design.stop_left), has_stop(design.stop_right)])])
-        linear = jnp.zeros((3, 6), q.dtype).at[0, 5].set(1.0).at[1, 0].set(1.0).at[2, 2].set(1.0)
-        lam4 = (jnp.where(present, lam, 0.0) if mask_present else lam)[:4]
-        return g, present, jnp.concatenate([jac4, linear]), jnp.einsum("j,jkl->kl", lam4, hess4)
+        g_lin, present_lin, jac_lin = _linear_constraints(q, design, radius)
+        present = jnp.concatenate([jnp.ones(4, bool), present_lin])
+        lam4 = lam[:4]  # the links are always present: mask_present changes nothing here
+        return jnp.concatenate([g4, g_lin]), present, jnp.concatenate([jac4, jac_lin]), jnp.einsum("j,jkl->kl", lam4, hess4)
 
     def g_and_grad(z):
         g, pullback, present = jax.vjp(lambda w: constraints(w, design, radius, options), z, has_aux=True)
@@ -1195,11 +1208,11 @@ _aot.register_pytrees(Design, Equilibria, CompleteEquilibria, CompleteAnalysis, 
 #: study grid the closings took 7.5-7.7 s in bursts of 16, 7.9-8.0 s in 8 and 8.3-9.1 s in 32).
 POOL_LANES = (512, 64, 8)
 BURST = 16
+SOLVE_BURST = 8
 
 #: Fewest points per process for :func:`analyze_complete` to share a batch with helper processes:
 #: a helper's first task loads the kernels (a few seconds), worth it only on a large batch.
 SHARED_MIN_POINTS = 1024
-SOLVE_BURST = 8
 
 
 @_aot.kernel_factory
