@@ -117,8 +117,11 @@ def run_shared(func, parts: list, local: int = 0):
             p.kill()
             raise WorkerError(f"a helper process could not take its task ({exc})") from None
     results = [None] * len(parts)
-    results[local] = func(*parts[local])
     failure = None
+    try:
+        results[local] = func(*parts[local])
+    except Exception as exc:  # noqa: BLE001 -- raised below, once every helper's answer is read
+        failure = exc  # (an unread answer would be taken for the next call's)
     for p, i in zip(procs, remote):
         try:
             ok, value = _receive(p.stdout)

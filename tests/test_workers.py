@@ -19,6 +19,10 @@ def test_run_shared_answers_raises_and_survives_a_dead_helper():
     with pytest.raises(ValueError, match="math domain error"):
         W.run_shared(math.sqrt, [(4.0,), (-1.0,)])
     assert [p.pid for p in W.helpers(2)] == pids
+    # an exception here, in this process's part, still reads the helpers' answers first
+    with pytest.raises(ValueError, match="math domain error"):
+        W.run_shared(math.sqrt, [(-1.0,), (4.0,), (9.0,)])
+    assert W.run_shared(math.hypot, [(3.0, 4.0), (6.0, 8.0), (5.0, 12.0)]) == [5.0, 10.0, 13.0]
     # a helper that dies mid-task is a WorkerError, and the next call starts a new one
     with pytest.raises(W.WorkerError, match="exited"):
         W.run_shared(operator.call, [(abs, -1), (os._exit, 3)])
