@@ -29,7 +29,7 @@ import jax
 
 from . import _cache
 
-_MEMO: dict = {}
+_MEMO: dict = {}  # key -> the jitted call of its export (False: its export failed)
 _COMPILED: dict = {}  # (key, compile options) -> the executable compiled with them
 _FALLBACKS: dict = {}  # kernel name -> why its export failed (it runs jitted: traced in every process)
 _SOURCE_HASH = None
@@ -121,22 +121,26 @@ def call(name: str, fn, static, *args, compile_options: dict | None = None):
     if not _usable(args):
         return fn(*args)
     key = _key(name, static, args)
-    exp = _MEMO.get(key)
-    if exp is None:
+    run = _MEMO.get(key)
+    if run is None:
         try:
             exp = _load_or_export(Path(_cache.cache_dir) / "export" / f"{name}-{key}.jaxexport", fn, args)
+            # jitted: an eager ``exp.call`` dispatched its primitive anew on every call, 1-4 ms a
+            # call against 0.2-0.3 ms (benchmarks/README.md "Kernel calls"), and a closing pool
+            # makes hundreds of calls
+            run = jax.jit(exp.call)
         except Exception as e:  # export unsupported here: the jitted path (same values, traced anew in every process)
             _FALLBACKS[name] = f"{type(e).__name__}: {e}"
-            exp = False
-        _MEMO[key] = exp
-    if exp is False:
+            run = False
+        _MEMO[key] = run
+    if run is False:
         return fn(*args)
     if not compile_options:
-        return exp.call(*args)
+        return run(*args)
     ckey = (key, tuple(sorted(compile_options.items())))
     compiled = _COMPILED.get(ckey)
     if compiled is None:
-        compiled = _COMPILED[ckey] = jax.jit(exp.call).lower(*args).compile(compiler_options=dict(compile_options))
+        compiled = _COMPILED[ckey] = run.lower(*args).compile(compiler_options=dict(compile_options))
     return compiled(*args)
 
 

@@ -60,7 +60,8 @@ longer step provably crosses none, and in free flight (no springs) it follows th
 ``closing="conform"`` (default, as in ``gripdesign validate``) first holds the disc while the
 fingers close onto it, then lets it go; ``"free"`` lets it go from the start. At rest the disc
 is displaced by ``nudge`` in $+x$ and the descent resumed (leaving a symmetric unstable rest
-state, as the validation's nudge does). The
+state, as the validation's nudge does), unless that rest state is a strict local minimum
+(:func:`rest_is_strict_minimum`), from which the nudged descent only comes back. The
 rest state is polished by the active-set Newton method above; a joint beyond $2\pi$ means a
 finger slid off the disc and wrapped around: failed.
 """
@@ -108,7 +109,8 @@ class CompleteOptions(NamedTuple):
     object_damping     d of the closing metric D = diag(1, 1, 1, 1, d, d)
     max_step           largest step of the closing in any coordinate (rad, r1)
     max_steps          step limit of each closing phase
-    nudge              +x displacement of the disc at rest before the last phase (r1)
+    nudge              +x displacement of the disc at rest before the last phase (r1); a rest state
+                       that is a strict local minimum (:func:`rest_is_strict_minimum`) ends the closing unnudged
     pgs_iters          projected Gauss-Seidel sweeps of each step's LCP
     newton_iters       Newton iterations per active-set round
     active_set_rounds  rounds of (Newton, drop a negative multiplier or add a violated constraint)
@@ -313,7 +315,9 @@ class ClosingState(NamedTuple):
     phase    0 disc held (conform closing), 1 disc free, 2 after the nudge
     q (6,), lam (m,)  configuration and contact multipliers
     h        the proximal step's time step
-    status   -1 while running, else a :class:`ClosingStatus` code
+    status   RUNNING (-1) while running, AT_NUDGE (-2) at rest after phase 1 (phase 2 and k_phase
+             0: the nudge comes with the next step, unless :func:`after_rest_check` ends the
+             closing there), else a :class:`ClosingStatus` code
     """
 
     k: jnp.ndarray
@@ -325,11 +329,16 @@ class ClosingState(NamedTuple):
     status: jnp.ndarray
 
 
+#: ClosingState.status of a closing still descending, and of one at rest after phase 1 whose
+#: nudge waits on :func:`after_rest_check` (both internal: every closing ends in a ClosingStatus).
+RUNNING, AT_NUDGE = -1, -2
+
+
 def closing_init(q0, options: CompleteOptions, first_phase) -> ClosingState:
     dtype = q0.dtype
     m = _n_constraints(options)
     return ClosingState(
-        jnp.asarray(0), jnp.asarray(0), jnp.asarray(first_phase), q0, jnp.zeros(m, dtype), jnp.asarray(options.max_step, dtype), jnp.asarray(-1, jnp.int32)
+        jnp.asarray(0), jnp.asarray(0), jnp.asarray(first_phase), q0, jnp.zeros(m, dtype), jnp.asarray(options.max_step, dtype), jnp.asarray(RUNNING, jnp.int32)
     )
 
 
@@ -487,6 +496,7 @@ def _closing_step(state: ClosingState, design: Design, radius, options: Complete
     d_hold = jnp.asarray([1.0, 1.0, 1.0, 1.0, 1e12, 1e12], dtype)
     k, k_phase, phase, q, lam, h, status = state
     hold = phase == 0
+    q = q.at[4].add(jnp.where((phase == 2) & (k_phase == 0), options.nudge, 0.0))  # phase 2 starts nudged
     g, present, jac, h_g = _closing_derivatives(q, lam, design, radius, options)
     lam = jnp.where(present, lam, 0.0)
     jac = jac * present[:, None]
@@ -510,10 +520,14 @@ def _closing_step(state: ClosingState, design: Design, radius, options: Complete
     wrapped = jnp.any(jnp.abs(q_new[:4]) > 2 * math.pi)
     at_rest = size < rest_tol
     timeout = k_phase + 1 >= options.max_steps
-    # next phase at rest; the last phase (2) ends there; a timeout ends the closing
+    # next phase at rest; the last phase (2) ends there; a timeout ends the closing; the rest
+    # state of phase 1 waits for its check (after_rest_check), the nudge for phase 2's first step
     next_phase = phase + (at_rest & ~wrapped & finite)
-    status = jnp.select([wrapped, ~finite | (timeout & ~at_rest), at_rest & (phase == 2)], [ClosingStatus.WRAPPED, ClosingStatus.NOT_AT_REST, ClosingStatus.REST], -1)
-    q_new = q_new.at[4].add(jnp.where(next_phase == 2, options.nudge, 0.0) * (phase == 1))
+    status = jnp.select(
+        [wrapped, ~finite | (timeout & ~at_rest), at_rest & (phase == 2), at_rest & (phase == 1)],
+        [ClosingStatus.WRAPPED, ClosingStatus.NOT_AT_REST, ClosingStatus.REST, AT_NUDGE],
+        RUNNING,
+    )
     h_new = jnp.where(next_phase != phase, options.max_step, h_new)
     k_phase = jnp.where(next_phase != phase, 0, k_phase + 1)
     return ClosingState(k + 1, k_phase, next_phase, q_new, lam_new, h_new, status.astype(jnp.int32))
@@ -523,9 +537,15 @@ def _closing_loop(q0, design: Design, radius, options: CompleteOptions, first_ph
     """The closing's descent (q, lam, steps, status): phase 0 holds the disc (conform closing),
     phase 1 lets it go, phase 2 starts after the nudge; a phase ends at rest or after max_steps.
 
-    One ``while_loop`` for all phases (one compiled body): :func:`_closing_step` until a status is set.
+    One compiled step body for all phases (:func:`_closing_step`), in two ``while_loop``s: to the
+    end or the rest state of phase 1, then, unless :func:`after_rest_check` ends it there, phase 2.
     """
-    state = jax.lax.while_loop(lambda st: st.status < 0, lambda st: _closing_step(st, design, radius, options), closing_init(q0, options, first_phase))
+
+    def run(state):
+        return jax.lax.while_loop(lambda st: st.status == RUNNING, lambda st: _closing_step(st, design, radius, options), state)
+
+    state = run(closing_init(q0, options, first_phase))
+    state = run(state._replace(status=after_rest_check(state, design, radius, options)))
     return state.q, state.lam, state.k, state.status
 
 
@@ -537,10 +557,44 @@ def _burst(step, finished, state, burst: int):
 def closing_advance(state: ClosingState, design: Design, radius, options: CompleteOptions, burst: int) -> ClosingState:
     """At most ``burst`` more steps of a running closing (a finished one is returned unchanged).
 
-    Steps are :func:`_closing_step`, so a closing advanced in bursts ends exactly where
-    :func:`_closing_loop` ends.
+    Steps are :func:`_closing_step`, so a closing advanced in bursts (with :func:`after_rest_check`
+    applied where it stops AT_NUDGE) ends exactly where :func:`_closing_loop` ends.
     """
-    return _burst(lambda st: _closing_step(st, design, radius, options), lambda st: st.status >= 0, state, burst)
+    return _burst(lambda st: _closing_step(st, design, radius, options), lambda st: st.status != RUNNING, state, burst)
+
+
+#: The smallest margin (:func:`reduced_hessian_margin`) and contact force (T) of a rest state that
+#: ends the closing without the nudge. On 1024 grid points the rest states of phase 1 have margins
+#: down to 0.002 (each came back from the nudge, to 1.3e-7) and the saddles up to -0.004 (each
+#: left it): the threshold sits in that gap.
+STRICT_MARGIN, STRICT_FORCE = 1e-3, 1e-6
+
+
+def rest_is_strict_minimum(q, lam, design: Design, radius, options: CompleteOptions = CompleteOptions()):
+    r"""Whether the rest state (q, lam) is a strict local minimum of V on g >= 0, with margin.
+
+    Strict complementarity (every constraint within 1e-4 (1 + O_r) of contact pushes with at least
+    STRICT_FORCE) and a reduced Hessian $Z^T H_L Z$ on the active constraints' null space with
+    smallest eigenvalue above STRICT_MARGIN (:func:`reduced_hessian_margin`). The second-order
+    sufficient conditions then hold, so the descent from a nearby state (the nudge, 1e-3) returns to
+    it: the nudge is there to leave saddles, the symmetric rest states that are unstable in x."""
+    active = _active_of(q, lam, design, radius, options)
+    lam = jnp.where(active, lam, 0.0)
+    # the closing step's derivatives (closed form without finger contact), not the evaluation's
+    # every-constraint Hessians: the same margin at a fraction of the cost
+    g, present, jac, h_g = _closing_derivatives(q, lam, design, radius, options)
+    near = present & (g < 1e-4 * (1.0 + radius))
+    strict = jnp.all(jnp.where(near, lam > STRICT_FORCE, True))
+    margin = _margin_of(jax.hessian(potential_q)(q, design) - h_g, jac, lam, active)
+    return strict & (margin > STRICT_MARGIN)
+
+
+def after_rest_check(state: ClosingState, design: Design, radius, options: CompleteOptions = CompleteOptions()):
+    """The status after a closing stops: AT_NUDGE becomes REST at a strict local minimum
+    (:func:`rest_is_strict_minimum`), else RUNNING (phase 2, nudged); any other status is kept."""
+    sg = jax.lax.stop_gradient
+    strict = rest_is_strict_minimum(sg(state.q), sg(state.lam), jax.tree_util.tree_map(sg, design), sg(radius), options)
+    return jnp.where(state.status == AT_NUDGE, jnp.where(strict, ClosingStatus.REST, RUNNING), state.status).astype(jnp.int32)
 
 
 def start_is_feasible(design: Design, radius, start, options: CompleteOptions = CompleteOptions()):
@@ -867,7 +921,13 @@ def reduced_hessian_margin(q, multipliers, active, design, radius, options: Comp
     derivs = constraint_derivatives(q, design, radius, options) if derivs is None else derivs
     lam = jnp.where(active, multipliers, 0.0)
     h_l = jax.hessian(potential_q)(q, design) - weighted_hessian(lam, derivs)
-    jac = jax.lax.stop_gradient(derivs.jac * active[:, None])
+    return _margin_of(h_l, derivs.jac, lam, active)
+
+
+def _margin_of(h_l, jac, lam, active):
+    """:func:`reduced_hessian_margin` from the Lagrangian's Hessian h_l (6, 6), the constraints'
+    Jacobian (m, 6) and the active multipliers lam (zero off the active set)."""
+    jac = jax.lax.stop_gradient(jac * active[:, None])
     _, s, vt = jnp.linalg.svd(jac, full_matrices=True)
     s = jnp.concatenate([s, jnp.zeros(6 - s.shape[0], s.dtype)]) if s.shape[0] < 6 else s[:6]
     null = s <= 1e-8 * jnp.maximum(jnp.max(s), 1.0)
@@ -1233,6 +1293,16 @@ def _closing_burst_kernel(options: CompleteOptions, burst: int):
     return jax.jit(jax.vmap(lambda st, d, r: closing_advance(st, d, r, options, burst)))
 
 
+#: Lanes of the compiled :func:`after_rest_check` (one shape; a check costs a few of a closing's ~80 steps).
+CHECK_LANES = 64
+
+
+@_aot.kernel_factory
+def _rest_check_kernel(options: CompleteOptions):
+    """jit: :func:`after_rest_check` of CHECK_LANES closings."""
+    return jax.jit(jax.vmap(lambda st, d, r: after_rest_check(st, d, r, options)))
+
+
 @_aot.kernel_factory
 def _seed_kernel(options: CompleteOptions):
     """jit: :func:`slot_seeds` of a batch."""
@@ -1266,7 +1336,7 @@ def _put(tree, rows, values):
         a[rows] = v
 
 
-def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES):
+def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES, settle=None):
     """Run every task of a batch (numpy states ``init``, leading axis n) to its end in a pool of lanes.
 
     ``step(states, design, radius)`` advances a pool of lanes by a burst of steps and leaves a
@@ -1276,7 +1346,8 @@ def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES):
     whose task has ended takes the next waiting one: the cost follows the total number of
     steps, not n times the largest. ``lanes`` are the pool sizes, largest first (one compiled
     program each): the tail, when few tasks are left, runs in the smallest that holds them.
-    Each task takes the same steps as it would alone.
+    Each task takes the same steps as it would alone. ``settle(states, rows)``, if given, may
+    update the rows just advanced (numpy, in place) before the next burst.
 
     One pool at a time: two bursts executed at once from two Python threads deadlocked XLA's
     CPU runtime (every thread idle; JAX 0.10.2, 2 cores), as LAPACK in a large batch once did
@@ -1292,12 +1363,25 @@ def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES):
         fill = np.concatenate([rows, np.full(size - rows.size, rows[0])])  # a padded lane repeats a task, unused
         out = jax.device_get(step(_take(cur, fill), _take(design, fill), radius[fill]))
         _put(cur, rows, _take(out, np.arange(rows.size)))
+        if settle is not None:
+            settle(cur, rows)
 
 
 def closings(design: Design, radius, init: ClosingState, options: CompleteOptions, lanes=POOL_LANES, burst: int = BURST) -> ClosingState:
     """Every closing of a batch (numpy, leading axis n) run to its end by :func:`run_pool`: the
-    same end states as :func:`closing`, at the cost of the total number of steps."""
-    return run_pool(_closing_burst_kernel(options, int(burst)), init, design, radius, lambda st: st.status >= 0, lanes)
+    same end states as :func:`closing`, at the cost of the total number of steps.
+
+    As in :func:`_closing_loop`, a burst stops a closing at the rest state of phase 1; between
+    bursts :func:`after_rest_check` (in chunks of CHECK_LANES) ends it there at a strict minimum,
+    or sends it on to phase 2 in the same pool (on 1024 grid points, 11 of 606 rest states)."""
+    check = _rest_check_kernel(options)
+
+    def settle(cur, rows):
+        wait = rows[cur.status[rows] == AT_NUDGE]
+        if wait.size:
+            cur.status[wait] = chunked_map(check, wait.size, CHECK_LANES, _take(cur, wait), _take(design, wait), radius[wait])
+
+    return run_pool(_closing_burst_kernel(options, int(burst)), init, design, radius, lambda st: st.status != RUNNING, lanes, settle)
 
 
 def solves(design: Design, radius, init: SolveState, options: CompleteOptions, lanes=POOL_LANES, burst: int = SOLVE_BURST) -> SolveState:

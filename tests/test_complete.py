@@ -200,6 +200,39 @@ def test_pools_take_each_closing_and_solve_through_its_own_steps(batch):
     np.testing.assert_allclose(st.z, np.asarray(z_ref), rtol=0, atol=1e-12)
 
 
+def test_rest_check_ends_a_closing_only_where_the_nudge_comes_back(batch):
+    """A closing at rest after phase 1 skips the nudge only at a strict local minimum
+    (``rest_is_strict_minimum``). Independent check: phase 2 run anyway, from every such rest state.
+    Where the check holds, the nudged descent comes back to the same state (1e-6) and contacts;
+    a symmetric saddle of the grid (O_r = 5.4, b_r = 14, rho = 1.2, margin -0.01) fails it, and the
+    nudge takes it away."""
+    cases = CASES[:15] + [(5.4, 14.0, 1.2, None, None)]
+    d, r = _flat(*_design(cases))
+    o = C.CompleteOptions()
+    q0, ok = jax.vmap(lambda d, r: C.closing_start(d, r, C.default_start(d, r), o))(d, r)
+    init = jax.tree_util.tree_map(np.asarray, jax.vmap(lambda q: C.closing_init(q, o, 0))(q0))
+    step = C._closing_burst_kernel(o, C.BURST)
+    until_stop = lambda st: st.status != C.RUNNING  # noqa: E731
+    rest = C.run_pool(step, init, d, r, until_stop, lanes=(8,))
+    wait = np.flatnonzero(rest.status == C.AT_NUDGE)
+    assert np.all(np.asarray(ok)) and wait.size >= 10
+    strict = np.asarray(jax.jit(jax.vmap(lambda st, d, r: C.rest_is_strict_minimum(st.q, st.lam, d, r, o)))(rest, d, r))
+    forced = jax.tree_util.tree_map(np.copy, rest)
+    forced.status[wait] = C.RUNNING
+    forced = C.run_pool(step, forced, d, r, until_stop, lanes=(8,))
+    moved = np.max(np.abs(forced.q - rest.q), axis=1)
+    same = np.all((forced.lam > 0) == (rest.lam > 0), axis=1)
+    yes, no = wait[strict[wait]], wait[~strict[wait]]
+    assert yes.size >= 9 and 15 in no
+    assert np.all(forced.status[yes] == gd.ClosingStatus.REST) and np.all(moved[yes] < 1e-6) and np.all(same[yes])
+    assert moved[15] > 1e-2 and not same[15]
+    # the batched closings and the point kernel apply the same check: each rest state ends there
+    ended = C.closings(d, r, init, o, lanes=(8,))
+    np.testing.assert_array_equal(ended.k[yes], rest.k[yes])
+    np.testing.assert_array_equal(ended.q[yes], rest.q[yes])
+    assert ended.k[15] > rest.k[15]
+
+
 def test_batch_equals_point_kernel(batch):
     """analyze_complete (pools, seeded slots only) against the per-point kernel under jit."""
     a, _, design, radius = batch
@@ -577,8 +610,8 @@ def _lp_holding(grads, dv, d):
 
 
 def test_holding_forces_of_liftoff_grasps_against_a_linear_program():
-    """H(d) of the complete model against its definition solved as an LP (finite-difference gradients,
-    scipy's HiGHS): immobilized exactly where every direction holds a load, H for +x, -x, +y, and
+    """H(d) of the complete model against its definition solved as an LP (the constraints' gradients
+    by forward mode, scipy's HiGHS): immobilized exactly where every direction holds a load, H for +x, -x, +y, and
     H_min against the minimum over 180 directions."""
     design = gd.Design(base=np.array([c[1] for c in HOLD_CASES]), rho=np.array([c[2] for c in HOLD_CASES]), stop_left=S[0], stop_right=S[1])
     radius = np.array([c[0] for c in HOLD_CASES])
@@ -591,8 +624,12 @@ def test_holding_forces_of_liftoff_grasps_against_a_linear_program():
     for i, (r, b, rho) in enumerate(HOLD_CASES):
         d = normalize(gd.Design(base=b, rho=rho, stop_left=S[0], stop_right=S[1]))
         q = np.concatenate([a.theta[i], a.position[i]])
-        grads = _fd_jacobian(lambda w: C.constraints(jnp.asarray(w), d, jnp.asarray(r))[0], q)[a.active[i]].T
-        dv = _fd_jacobian(lambda w: C.potential_q(jnp.asarray(w), d)[None], q)[0]
+        # the gradients of the constraints and V by forward mode: central differences (error ~4e-10)
+        # made the LP infeasible where no load is held in a direction (s = 0 on the boundary): on
+        # O_r = 11.87, b_r = 2.49, rho = 1.47 the balance's 6 x 6 system (condition 6e4) then asks
+        # for s = -1.5e-7, and whether it did turned on the last digit of q
+        grads = np.asarray(jax.jacfwd(lambda w: C.constraints(w, d, jnp.asarray(r))[0])(jnp.asarray(q)))[a.active[i]].T
+        dv = np.asarray(jax.grad(C.potential_q)(jnp.asarray(q), d))
         h_min = min(_lp_holding(grads, dv, np.array([math.cos(p), math.sin(p)])) for p in phis)
         if not a.immobilized[i]:
             assert h_min < 1e-6 and np.all(a.holding_force[i] == 0)
