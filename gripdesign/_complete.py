@@ -537,15 +537,17 @@ def _closing_loop(q0, design: Design, radius, options: CompleteOptions, first_ph
     """The closing's descent (q, lam, steps, status): phase 0 holds the disc (conform closing),
     phase 1 lets it go, phase 2 starts after the nudge; a phase ends at rest or after max_steps.
 
-    One compiled step body for all phases (:func:`_closing_step`), in two ``while_loop``s: to the
-    end or the rest state of phase 1, then, unless :func:`after_rest_check` ends it there, phase 2.
+    One compiled step body for all phases (:func:`_closing_step`): a ``while_loop`` to the end or
+    the rest state of phase 1, then :func:`after_rest_check`, twice (phase 2 after a failed
+    check). A ``fori_loop`` of those two stages, not two ``while_loop``s in a row, which compiled
+    the step twice: 6.7 s against 2.5 s for this kernel of 4 lanes.
     """
 
-    def run(state):
-        return jax.lax.while_loop(lambda st: st.status == RUNNING, lambda st: _closing_step(st, design, radius, options), state)
+    def stage(_, state):
+        state = jax.lax.while_loop(lambda st: st.status == RUNNING, lambda st: _closing_step(st, design, radius, options), state)
+        return state._replace(status=after_rest_check(state, design, radius, options))
 
-    state = run(closing_init(q0, options, first_phase))
-    state = run(state._replace(status=after_rest_check(state, design, radius, options)))
+    state = jax.lax.fori_loop(0, 2, stage, closing_init(q0, options, first_phase))
     return state.q, state.lam, state.k, state.status
 
 
