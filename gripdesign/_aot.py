@@ -125,9 +125,9 @@ def call(name: str, fn, static, *args, compile_options: dict | None = None):
     if run is None:
         try:
             exp = _load_or_export(Path(_cache.cache_dir) / "export" / f"{name}-{key}.jaxexport", fn, args)
-            # jitted: an eager ``exp.call`` dispatched its primitive anew on every call, 1-4 ms a
-            # call against 0.2-0.3 ms (benchmarks/README.md "Kernel calls"), and a closing pool
-            # makes hundreds of calls
+            # jitted: an eager ``exp.call`` dispatched its primitive anew on every call, 1.5-2.9 ms
+            # a call more than the jitted function against at most 0.33 ms (benchmarks/README.md
+            # "Kernel calls"), and a closing pool makes hundreds of calls
             run = jax.jit(exp.call)
         except Exception as e:  # export unsupported here: the jitted path (same values, traced anew in every process)
             _FALLBACKS[name] = f"{type(e).__name__}: {e}"

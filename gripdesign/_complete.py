@@ -580,13 +580,14 @@ def rest_is_strict_minimum(q, lam, design: Design, radius, options: CompleteOpti
     smallest eigenvalue above STRICT_MARGIN (:func:`reduced_hessian_margin`). The second-order
     sufficient conditions then hold, so the descent from a nearby state (the nudge, 1e-3) returns to
     it: the nudge is there to leave saddles, the symmetric rest states that are unstable in x."""
-    active = _active_of(q, lam, design, radius, options)
+    g, present = constraints(q, design, radius, options)
+    near = _in_contact(g, present, radius)
+    active = near & (lam > 0)  # :func:`_active_of`, from these g
+    strict = jnp.all(jnp.where(near, lam > STRICT_FORCE, True))
     lam = jnp.where(active, lam, 0.0)
     # the closing step's derivatives (closed form without finger contact), not the evaluation's
     # every-constraint Hessians: the same margin at a fraction of the cost
-    g, present, jac, h_g = _closing_derivatives(q, lam, design, radius, options)
-    near = present & (g < 1e-4 * (1.0 + radius))
-    strict = jnp.all(jnp.where(near, lam > STRICT_FORCE, True))
+    _, _, jac, h_g = _closing_derivatives(q, lam, design, radius, options)
     margin = _margin_of(jax.hessian(potential_q)(q, design) - h_g, jac, lam, active)
     return strict & (margin > STRICT_MARGIN)
 
@@ -1069,9 +1070,14 @@ def solve_from(q, lam, active, design: Design, radius, options: CompleteOptions 
     return _evaluate(z, act, jnp.asarray(present), design, radius, options)
 
 
+def _in_contact(g, present, radius):
+    """The constraints within 1e-4 (1 + O_r) of contact: a rest state's candidates for its active set."""
+    return present & (g < 1e-4 * (1.0 + radius))
+
+
 def _active_of(q, lam, design, radius, options):
     g, present = constraints(q, design, radius, options)
-    return present & (lam > 0) & (g < 1e-4 * (1.0 + radius))
+    return _in_contact(g, present, radius) & (lam > 0)
 
 
 def grasp_from_start(design: Design, radius, start, options: CompleteOptions = CompleteOptions()):
