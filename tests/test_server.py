@@ -80,6 +80,12 @@ def test_second_call_is_answered_by_the_server_exactly_as_by_itself(tmp_path):
         served = _cli(args, env, tmp_path)
         assert _control("stats", env)["served"] == 1
         assert (served.returncode, served.stdout, served.stderr) == (first.returncode, first.stdout, first.stderr)
+        # the served call's own process never imports JAX (gripdesign/__init__.py defers it to the
+        # command's own run): Python's import log of the client names no jax module
+        traced = subprocess.run([sys.executable, "-X", "importtime", "-m", "gripdesign", *args], env=env, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+        imported = [ln.rsplit("|", 1)[-1].strip() for ln in traced.stderr.splitlines() if ln.startswith("import time:")]
+        assert traced.stdout == first.stdout and "gripdesign.cli._server" in imported
+        assert not [m for m in imported if m == "jax" or m.startswith(("jax.", "gripdesign._api"))]
         local = _cli(args, _env(tmp_path, on=False), tmp_path)
         assert json.loads(served.stdout) == json.loads(local.stdout)
         # bad input: exit 2, one line naming the parameter, through the server too
@@ -91,7 +97,7 @@ def test_second_call_is_answered_by_the_server_exactly_as_by_itself(tmp_path):
         (tmp_path / "here").mkdir()
         drawn = _cli(["draw", "--radius", "8", "--base", "6", "--rho", "1", "--out", "g.png"], env, tmp_path / "here")
         assert drawn.returncode == 0 and (tmp_path / "here" / "g.png").stat().st_size > 1000
-        assert _control("stats", env)["served"] == 4
+        assert _control("stats", env)["served"] == 5
     finally:
         _control("stop", env)
 

@@ -14,7 +14,6 @@ import contextlib
 import os
 import sys
 
-from . import analyze, explore, optimize, sweep, validate
 from ._args import check_out, design_from_args, finger_fields
 
 __all__ = ["build_parser", "main", "run_command", "check_out", "design_from_args", "finger_fields"]
@@ -27,6 +26,8 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``gripdesign`` parser with every command's subparser."""
+    from . import analyze, explore, optimize, sweep, validate  # here: a served call (main) never imports them
+
     parser = _Parser(prog="gripdesign", description="Grasp analysis and design of underactuated two-fingered hands.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for command in (analyze, sweep, optimize, validate, explore):
@@ -49,6 +50,8 @@ def main(argv=None) -> int:
     try:
         rc = _server.try_serve(argv)
         if rc is None:
+            from .. import _api  # noqa: F401  (JAX and the package's setup, deferred by a command-line process: gripdesign/__init__.py)
+
             rc = run_command(argv)
             _server.start_in_background(argv)
     except BrokenPipeError:

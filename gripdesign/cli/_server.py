@@ -21,6 +21,10 @@ answers in milliseconds. So the command line keeps one such process:
   holds an ``flock`` on ``<socket>.lock`` for its lifetime.
 
 In-process calls (``main(argv)`` with an argument list, as the tests do) never use a server.
+
+This module imports only the standard library: the command line's own process imports it before
+JAX and the package's API (``gripdesign/__init__.py`` defers both in that process), so a served
+call costs the Python start and the request, not ``import jax`` (1.2-2.5 s on 2 cores).
 """
 
 from __future__ import annotations
