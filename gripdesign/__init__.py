@@ -1,7 +1,9 @@
 """gripdesign: exact, batched, differentiable grasp analysis of underactuated two-fingered hands.
 
 float64 is the default: importing the package turns on ``jax_enable_x64``
-(pass ``dtype=jnp.float32`` to :func:`analyze` for single precision).
+(pass ``dtype=jnp.float32`` to :func:`analyze` for single precision). The public API and that
+setup live in :mod:`gripdesign._api`, imported here at once, except in the command line's own
+process (:func:`_cli_client`), which first asks a warm server and loads them only if none answers.
 """
 
 import os as _os
