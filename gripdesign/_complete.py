@@ -63,7 +63,8 @@ is displaced by ``nudge`` in $+x$ and the descent resumed (leaving a symmetric u
 state, as the validation's nudge does), unless that rest state is a strict local minimum
 (:func:`rest_is_strict_minimum`), from which the nudged descent only comes back. The
 rest state is polished by the active-set Newton method above; a joint beyond $2\pi$ means a
-finger slid off the disc and wrapped around: failed.
+finger slid off the disc and wrapped around: failed. A closing whose phase runs out of steps
+(``max_steps``) without coming to rest starts over once with half the step cap (REFINE_LEVELS).
 """
 
 from __future__ import annotations
@@ -108,7 +109,8 @@ class CompleteOptions(NamedTuple):
     closing            "conform" (disc held while the fingers close onto it, then let go) or "free"
     object_damping     d of the closing metric D = diag(1, 1, 1, 1, d, d)
     max_step           largest step of the closing in any coordinate (rad, r1)
-    max_steps          step limit of each closing phase
+    max_steps          step limit of each closing phase; a closing whose phase reaches it (not at rest)
+                       is rerun once from its start with half the max_step (:data:`REFINE_LEVELS`)
     nudge              +x displacement of the disc at rest before the last phase (r1); a rest state
                        that is a strict local minimum (:func:`rest_is_strict_minimum`) ends the closing unnudged
     pgs_iters          projected Gauss-Seidel sweeps of each step's LCP
@@ -315,6 +317,8 @@ class ClosingState(NamedTuple):
     phase    0 disc held (conform closing), 1 disc free, 2 after the nudge
     q (6,), lam (m,)  configuration and contact multipliers
     h        the proximal step's time step
+    q0 (6,)  the start, where a closing that timed out starts again with half the step
+    level    how often the step was halved (0, or 1 after a timeout: REFINE_LEVELS)
     status   RUNNING (-1) while running, AT_NUDGE (-2) at rest after phase 1 (phase 2 and k_phase
              0: the nudge comes with the next step, unless :func:`after_rest_check` ends the
              closing there), else a :class:`ClosingStatus` code
@@ -326,8 +330,16 @@ class ClosingState(NamedTuple):
     q: jnp.ndarray
     lam: jnp.ndarray
     h: jnp.ndarray
+    q0: jnp.ndarray
+    level: jnp.ndarray
     status: jnp.ndarray
 
+
+#: How often a closing that reaches ``max_steps`` in a phase without coming to rest is rerun from
+#: its start with the step cap halved. On the study grid at max_step 0.05, 6 closings without stops
+#: and 20 with stops 0.40/0.35 timed out (slow crawls of a finger along the disc); at 0.025, 5 and 10
+#: of them come to rest, each at MuJoCo's grasp (the ``validate --grid`` maps) to 1e-3.
+REFINE_LEVELS = 1
 
 #: ClosingState.status of a closing still descending, and of one at rest after phase 1 whose
 #: nudge waits on :func:`after_rest_check` (both internal: every closing ends in a ClosingStatus).
@@ -338,8 +350,15 @@ def closing_init(q0, options: CompleteOptions, first_phase) -> ClosingState:
     dtype = q0.dtype
     m = _n_constraints(options)
     return ClosingState(
-        jnp.asarray(0), jnp.asarray(0), jnp.asarray(first_phase), q0, jnp.zeros(m, dtype), jnp.asarray(options.max_step, dtype), jnp.asarray(RUNNING, jnp.int32)
+        jnp.asarray(0), jnp.asarray(0), jnp.asarray(first_phase), q0, jnp.zeros(m, dtype), jnp.asarray(options.max_step, dtype), q0, jnp.asarray(0),
+        jnp.asarray(RUNNING, jnp.int32),
     )
+
+
+def _step_cap(level, options: CompleteOptions):
+    """The step cap of refinement ``level``: max_step / 2^level (exact; max_step itself at level 0)."""
+    caps = [options.max_step / 2**i for i in range(REFINE_LEVELS + 1)]
+    return jnp.select([level == i for i in range(1, REFINE_LEVELS + 1)], caps[1:], caps[0])
 
 
 def _link_rates(q, design: Design):
@@ -466,7 +485,7 @@ def _lever_bounds(design: Design, options: CompleteOptions):
     return jnp.stack([jnp.stack(r) for r in rows])
 
 
-def _step_scale(dq, g, present, design: Design, options: CompleteOptions):
+def _step_scale(dq, g, present, design: Design, options: CompleteOptions, cap=None):
     r"""The fraction $a \le 1$ of the proximal step dq to take.
 
     At least the ``max_step`` cap ($a |dq|_\infty \le$ ``max_step``). With ``free_flight`` also
@@ -476,12 +495,13 @@ def _step_scale(dq, g, present, design: Design, options: CompleteOptions):
     active one whose coordinates move, keeps the cap; a finger in free space, or one whose
     contacts do not move, takes the whole step.
     """
+    cap = options.max_step if cap is None else cap
     size = jnp.max(jnp.abs(dq))
-    base = jnp.minimum(1.0, options.max_step / jnp.maximum(size, 1e-300))
+    base = jnp.minimum(1.0, cap / jnp.maximum(size, 1e-300))
     if not options.free_flight:
         return base
     reach = _lever_bounds(design, options) @ jnp.abs(dq)  # 0 on the linear constraints' zero rows
-    slack = jnp.maximum(g, 0.0) + 0.1 * options.max_step
+    slack = jnp.maximum(g, 0.0) + 0.1 * cap
     a_j = jnp.where(present & (reach > 0), slack / jnp.where(reach > 0, reach, 1.0), jnp.inf)
     free = jnp.minimum(jnp.min(a_j), FREE_FLIGHT_STEP / jnp.maximum(size, 1e-300))
     return jnp.minimum(1.0, jnp.maximum(base, free))
@@ -494,7 +514,8 @@ def _closing_step(state: ClosingState, design: Design, radius, options: Complete
     h_max = 1e4
     d_free = jnp.asarray([1.0, 1.0, 1.0, 1.0, options.object_damping, options.object_damping], dtype)
     d_hold = jnp.asarray([1.0, 1.0, 1.0, 1.0, 1e12, 1e12], dtype)
-    k, k_phase, phase, q, lam, h, status = state
+    k, k_phase, phase, q, lam, h, q0, level, status = state
+    cap = _step_cap(level, options)
     hold = phase == 0
     q = q.at[4].add(jnp.where((phase == 2) & (k_phase == 0), options.nudge, 0.0))  # phase 2 starts nudged
     g, present, jac, h_g = _closing_derivatives(q, lam, design, radius, options)
@@ -511,7 +532,7 @@ def _closing_step(state: ClosingState, design: Design, radius, options: Complete
     dq = -m_g + m_j @ lam_new
     dq = jnp.where(hold, dq.at[4:].set(0.0), dq)
     size = jnp.max(jnp.abs(dq))
-    scale = _step_scale(dq, g, present, design, options)
+    scale = _step_scale(dq, g, present, design, options, cap)
     q_new = q + scale * dq
     finite = jnp.all(jnp.isfinite(q_new)) & jnp.all(jnp.isfinite(lam_new))
     q_new = jnp.where(finite, q_new, q)
@@ -528,9 +549,18 @@ def _closing_step(state: ClosingState, design: Design, radius, options: Complete
         [ClosingStatus.WRAPPED, ClosingStatus.NOT_AT_REST, ClosingStatus.REST, AT_NUDGE],
         RUNNING,
     )
-    h_new = jnp.where(next_phase != phase, options.max_step, h_new)
+    h_new = jnp.where(next_phase != phase, cap, h_new)
     k_phase = jnp.where(next_phase != phase, 0, k_phase + 1)
-    return ClosingState(k + 1, k_phase, next_phase, q_new, lam_new, h_new, status.astype(jnp.int32))
+    new = ClosingState(k + 1, k_phase, next_phase, q_new, lam_new, h_new, q0, level, status.astype(jnp.int32))
+    return _refine_after_timeout(new, finite & timeout & ~at_rest & ~wrapped & (level < REFINE_LEVELS), options)
+
+
+def _refine_after_timeout(state: ClosingState, again, options: CompleteOptions) -> ClosingState:
+    """Where ``again``: the closing starts over from its start q0 with the step cap halved (its
+    steps go on counting); a slow crawl that ran out of steps at the coarser cap comes to rest."""
+    level = state.level + 1
+    restart = closing_init(state.q0, options, _first_phase(options))._replace(k=state.k, h=_step_cap(level, options).astype(state.h.dtype), level=level)
+    return jax.tree_util.tree_map(lambda a, b: jnp.where(again, a, b), restart, state)
 
 
 def _closing_loop(q0, design: Design, radius, options: CompleteOptions, first_phase):
@@ -547,7 +577,9 @@ def _closing_loop(q0, design: Design, radius, options: CompleteOptions, first_ph
         state = jax.lax.while_loop(lambda st: st.status == RUNNING, lambda st: _closing_step(st, design, radius, options), state)
         return state._replace(status=after_rest_check(state, design, radius, options))
 
-    state = jax.lax.fori_loop(0, 2, stage, closing_init(q0, options, first_phase))
+    # two stages per refinement level: a closing rerun after a timeout (REFINE_LEVELS) may meet a
+    # saddle again; a stage after the end is a no-op (its while_loop does not start)
+    state = jax.lax.fori_loop(0, 2 * (REFINE_LEVELS + 1), stage, closing_init(q0, options, first_phase))
     return state.q, state.lam, state.k, state.status
 
 
