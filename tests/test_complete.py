@@ -237,14 +237,14 @@ def test_a_closing_that_times_out_is_rerun_from_its_start_with_half_the_step():
     """A closing that reaches max_steps in a phase without coming to rest starts over with the step cap
     halved (REFINE_LEVELS). Two grid designs whose closing crawls for 1500 steps at max_step 0.05
     (O_r = 5.6, b_r = 14, rho = 1.2 and O_r = 5.2, b_r = 10, rho = 1.9, no stops) come to rest at
-    0.025. Independent truth: the damped MuJoCo simulation of the ``validate --grid`` map
-    (docs/figures/grid_disagreements.csv), which holds both discs there, to its 0.05 tolerance. And
+    0.025. Independent truth: the damped MuJoCo simulation of the ``validate --grid`` map of
+    2026-12-17 (docs/figures/grid_disagreements.csv, copied here: a redrawn map lists only the
+    disagreements), which holds both discs there in ``link2 + link3 + link4 + palm``, to its 0.05
+    tolerance. And
     the rerun is a closing at half the step from the start: the same end state, bit for bit, as a
     closing started at level 1, after the steps of the first run."""
-    import pandas as pd
-    from pathlib import Path
-
     cases = [(5.6, 14.0, 1.2, None, None), (5.2, 10.0, 1.9, None, None)]
+    simulated = [(1.245841392089728, 5.5998166721725635), (0.5509197500511368, 5.1997626436884765)]  # MuJoCo's rest (x, y)
     d, r = _flat(*_design(cases))
     o = C.CompleteOptions()
     q0, ok = jax.vmap(lambda d, r: C.closing_start(d, r, C.default_start(d, r), o))(d, r)
@@ -252,10 +252,8 @@ def test_a_closing_that_times_out_is_rerun_from_its_start_with_half_the_step():
     ended = C.closings(d, r, init, o, lanes=(8,))
     assert np.all(np.asarray(ok)) and np.all(ended.status == gd.ClosingStatus.REST)
     assert np.all(ended.level == 1) and np.all(ended.k > o.max_steps)
-    sim = pd.read_csv(Path(__file__).resolve().parents[1] / "docs" / "figures" / "grid_disagreements.csv")
-    for i, (radius, base, rho, _, _) in enumerate(cases):
-        row = sim[np.isclose(sim.radius, radius) & np.isclose(sim.base, base) & np.isclose(sim.rho, rho)].iloc[0]
-        assert row.simulated != "failed" and np.hypot(ended.q[i, 4] - row.sim_x, ended.q[i, 5] - row.sim_y) < 0.05
+    for i, (x, y) in enumerate(simulated):
+        assert np.hypot(ended.q[i, 4] - x, ended.q[i, 5] - y) < 0.05
     half = jax.tree_util.tree_map(np.copy, init)
     half.level[:], half.h[:] = 1, o.max_step / 2
     rerun = C.closings(d, r, half, o, lanes=(8,))
