@@ -485,17 +485,17 @@ def _lever_bounds(design: Design, options: CompleteOptions):
     return jnp.stack([jnp.stack(r) for r in rows])
 
 
-def _step_scale(dq, g, present, design: Design, options: CompleteOptions, cap=None):
-    r"""The fraction $a \le 1$ of the proximal step dq to take.
+def _step_scale(dq, g, present, design: Design, options: CompleteOptions, cap):
+    r"""The fraction $a \le 1$ of the proximal step dq to take, under the step ``cap`` (``max_step``,
+    halved after a timeout: :func:`_step_cap`).
 
-    At least the ``max_step`` cap ($a |dq|_\infty \le$ ``max_step``). With ``free_flight`` also
-    any $a$ for which no nonlinear constraint can lose more than its slack plus ``max_step``/10
-    along the step, $a \sum_k L_{jk} |dq_k| \le \max(g_j, 0) + $ ``max_step``/10
+    At least the cap ($a |dq|_\infty \le$ ``cap``). With ``free_flight`` also
+    any $a$ for which no nonlinear constraint can lose more than its slack plus ``cap``/10
+    along the step, $a \sum_k L_{jk} |dq_k| \le \max(g_j, 0) + $ ``cap``/10
     (:func:`_lever_bounds`), up to a step of FREE_FLIGHT_STEP. A contact within reach, or an
     active one whose coordinates move, keeps the cap; a finger in free space, or one whose
     contacts do not move, takes the whole step.
     """
-    cap = options.max_step if cap is None else cap
     size = jnp.max(jnp.abs(dq))
     base = jnp.minimum(1.0, cap / jnp.maximum(size, 1e-300))
     if not options.free_flight:
