@@ -37,22 +37,25 @@ def _cli_client() -> bool:
 
 if _cli_client():
 
+    def _load_api() -> None:
+        """Import :mod:`gripdesign._api` (which also sets its submodules, codes, models, ..., here)
+        and put its public names in this namespace."""
+        import importlib
+
+        api = importlib.import_module("gripdesign._api")
+        globals().update({n: getattr(api, n) for n in api.__all__})
+
     def __getattr__(name):
         if name.startswith("_"):  # a submodule being imported (``from gripdesign import _x``): not ours to load
             raise AttributeError(f"module 'gripdesign' has no attribute {name!r}")
-        import importlib
-
-        _api = importlib.import_module("gripdesign._api")  # also sets its submodules (codes, models, ...) here
-        globals().update({n: getattr(_api, n) for n in _api.__all__})
+        _load_api()
         if name not in globals():
             raise AttributeError(f"module 'gripdesign' has no attribute {name!r}")
         return globals()[name]
 
     def __dir__():
-        import importlib
-
-        _api = importlib.import_module("gripdesign._api")
-        return sorted(set(globals()) | set(_api.__all__))
+        _load_api()
+        return sorted(globals())
 
 else:
     from ._api import *  # noqa: E402,F401,F403  (every public name: gripdesign/_api.py)
