@@ -10,6 +10,12 @@ shapes and dtypes of its inputs, the JAX version, the platform and a hash of gri
 source files (any edit of the package invalidates every entry). A warm call deserializes it
 (milliseconds), and its compilation is found in the XLA cache.
 
+A first call compiles. :func:`prepare` starts that early, in a background thread, for a kernel whose
+input shapes are known before its inputs are (issue #15: the complete model compiles eleven
+programs one after another, while its study search and its closing pool each keep about one of
+two cores busy); :func:`call` then takes the compiled program, waits for it, or compiles it
+itself if the thread has not started on it.
+
 Entries are written to a temporary file and published with ``os.replace`` (atomic), so
 processes that share the folder (pytest-xdist workers, parallel CLI calls) never read a partial
 one; an unreadable entry is re-exported. Anything unusual -- traced inputs (inside ``jit`` or
@@ -19,10 +25,13 @@ one; an unreadable entry is re-exported. Anything unusual -- traced inputs (insi
 
 from __future__ import annotations
 
+import atexit
 import functools
 import hashlib
 import os
+import queue
 import tempfile
+import threading
 from pathlib import Path
 
 import jax
@@ -32,6 +41,10 @@ from . import _cache
 _MEMO: dict = {}  # key -> the jitted call of its export (False: its export failed)
 _COMPILED: dict = {}  # (key, compile options) -> the executable compiled with them
 _FALLBACKS: dict = {}  # kernel name -> why its export failed (it runs jitted: traced in every process)
+_READY: dict = {}  # key -> the executable :func:`prepare` compiled for it
+_PENDING: dict = {}  # key -> its _Job, queued for or running in the background thread
+_PREPARED: dict = {}  # key -> [kernel name, called since]: every key prepare queued
+_lock = threading.Lock()  # guards the hand-over of a key between _PENDING and _MEMO
 _SOURCE_HASH = None
 _registered_types: set = set()
 
@@ -110,6 +123,24 @@ def _write_atomic(path: Path, data: bytes) -> None:
         pass  # a read-only cache: this process just keeps its export in memory
 
 
+def _entry(name: str, key: str) -> Path:
+    return Path(_cache.cache_dir) / "export" / f"{name}-{key}.jaxexport"
+
+
+def _jitted_export(name: str, key: str, fn, args):
+    """The jitted call of ``fn``'s export for inputs like ``args`` (loaded or made now); ``False``
+    where it cannot be exported (:func:`fallbacks`)."""
+    try:
+        exp = _load_or_export(_entry(name, key), fn, args)
+        # jitted: an eager ``exp.call`` dispatched its primitive anew on every call, 1.5-2.9 ms
+        # a call more than the jitted function against at most 0.33 ms (benchmarks/README.md
+        # "Kernel calls"), and a closing pool makes hundreds of calls
+        return jax.jit(exp.call)
+    except Exception as e:  # export unsupported here: the jitted path (same values, traced anew in every process)
+        _FALLBACKS[name] = f"{type(e).__name__}: {e}"
+        return False
+
+
 def call(name: str, fn, static, *args, compile_options: dict | None = None):
     """``fn(*args)`` through a cached ``jax.export`` of ``fn`` (a jitted function of array pytrees).
 
@@ -121,27 +152,156 @@ def call(name: str, fn, static, *args, compile_options: dict | None = None):
     if not _usable(args):
         return fn(*args)
     key = _key(name, static, args)
+    if key in _PREPARED:
+        _PREPARED[key][1] = True
     run = _MEMO.get(key)
     if run is None:
-        try:
-            exp = _load_or_export(Path(_cache.cache_dir) / "export" / f"{name}-{key}.jaxexport", fn, args)
-            # jitted: an eager ``exp.call`` dispatched its primitive anew on every call, 1.5-2.9 ms
-            # a call more than the jitted function against at most 0.33 ms (benchmarks/README.md
-            # "Kernel calls"), and a closing pool makes hundreds of calls
-            run = jax.jit(exp.call)
-        except Exception as e:  # export unsupported here: the jitted path (same values, traced anew in every process)
-            _FALLBACKS[name] = f"{type(e).__name__}: {e}"
-            run = False
-        _MEMO[key] = run
+        run = _claim(key)
+    if run is None:
+        run = _MEMO[key] = _jitted_export(name, key, fn, args)
     if run is False:
         return fn(*args)
     if not compile_options:
+        ready = _READY.get(key)
+        if ready is not None:
+            try:
+                return ready(*args)
+            except TypeError:  # inputs not exactly of the prepared types (checked before it runs)
+                _READY.pop(key, None)
         return run(*args)
     ckey = (key, tuple(sorted(compile_options.items())))
     compiled = _COMPILED.get(ckey)
     if compiled is None:
         compiled = _COMPILED[ckey] = run.lower(*args).compile(compiler_options=dict(compile_options))
     return compiled(*args)
+
+
+# ----------------------------------------------------------------------------- background compiles
+
+_OFF = {"0", "off", "false", "no"}
+
+
+def background_compiles() -> bool:
+    """Whether :func:`prepare` compiles ahead (``GRIPDESIGN_BACKGROUND_COMPILE=0`` switches it off)."""
+    return os.environ.get("GRIPDESIGN_BACKGROUND_COMPILE", "1").strip().lower() not in _OFF
+
+
+def preparing() -> bool:
+    """Whether :func:`prepare` would queue work here (on, a cache, one device), checked before the
+    caller builds the input shapes."""
+    return background_compiles() and _cache.cache_dir is not None and jax.device_count() == 1
+
+
+class _Job:
+    """One kernel for the background thread: its export and compilation for ``structs``."""
+
+    def __init__(self, name, key, fn, structs):
+        self.name, self.key, self.fn, self.structs = name, key, fn, structs
+        self.started = False
+        self.done = threading.Event()
+
+
+_jobs: queue.Queue = queue.Queue()
+_thread: list = []  # the background thread, once started
+_stopping = threading.Event()
+
+
+def _struct(x):
+    return jax.ShapeDtypeStruct(x.shape, x.dtype)
+
+
+def prepare(kernel: "Kernel", *args) -> bool:
+    """Start exporting and compiling ``kernel`` for inputs shaped like ``args`` (arrays or
+    ``jax.ShapeDtypeStruct`` pytrees) in a background thread; returns whether a job was queued.
+
+    Jobs run one at a time, in the order asked, so ask in the order they will be needed. A later
+    :func:`call` of the same kernel and shapes takes the compiled program, waits for a job that has
+    started, or takes over one that has not. The thread traces and exports (Python, holding the
+    GIL) and compiles (XLA releases the GIL), beside the caller's work. The program and its values
+    are those of the ordinary path, which ``GRIPDESIGN_BACKGROUND_COMPILE=0`` keeps. A job that is
+    never called wastes a compile (:func:`prepared`), and the process waits at exit for the one
+    running then.
+    """
+    if not background_compiles() or not _usable(args):
+        return False
+    key = _key(kernel.name, kernel.static, args)
+    with _lock:
+        if key in _MEMO or key in _PENDING or _stopping.is_set():
+            return False
+        job = _PENDING[key] = _Job(kernel.name, key, kernel.fn, jax.tree_util.tree_map(_struct, args))
+        _PREPARED[key] = [kernel.name, False]
+        if not _thread:
+            _thread.append(threading.Thread(target=_work, name="gripdesign-compile", daemon=True))
+            _thread[0].start()
+            atexit.register(_stop)
+    _jobs.put(job)
+    return True
+
+
+def _claim(key):
+    """The jitted export of ``key`` once a background job has made it (waiting for a running one);
+    ``None`` where there was no job, or one not yet started (withdrawn: the caller does it)."""
+    with _lock:
+        job = _PENDING.get(key)
+        if job is None:
+            return _MEMO.get(key)
+        if not job.started:
+            del _PENDING[key]
+            return None
+    job.done.wait()
+    return _MEMO.get(key)
+
+
+def _work():
+    while True:
+        job = _jobs.get()
+        if job is None:
+            return
+        with _lock:
+            mine = _PENDING.get(job.key) is job  # else withdrawn by a caller, who does it
+            if mine and _stopping.is_set():  # the process is exiting
+                del _PENDING[job.key]
+            job.started = mine and not _stopping.is_set()
+        if not job.started:
+            job.done.set()
+            continue
+        run = None
+        try:
+            run = _jitted_export(job.name, job.key, job.fn, job.structs)
+            if run is not False:
+                _READY[job.key] = run.lower(*job.structs).compile()
+        except Exception:  # the caller compiles it, and meets the error itself if it is real
+            pass
+        with _lock:
+            if run is not None:
+                _MEMO.setdefault(job.key, run)
+            _PENDING.pop(job.key, None)
+        job.done.set()
+
+
+def prepared() -> dict:
+    """{key: (kernel name, whether it has been called)} of every kernel :func:`prepare` queued in this
+    process (an uncalled one was a wasted compile); :func:`wait_prepared` first for a settled view."""
+    return {k: tuple(v) for k, v in _PREPARED.items()}
+
+
+def wait_prepared() -> None:
+    """Wait until every queued background job has ended."""
+    while True:
+        with _lock:
+            jobs = list(_PENDING.values())
+        if not jobs:
+            return
+        for job in jobs:
+            job.done.wait()
+
+
+def _stop():
+    """At exit: drop the queued jobs and wait for a running one (XLA must not be torn down under it)."""
+    _stopping.set()
+    _jobs.put(None)
+    if _thread:
+        _thread[0].join(timeout=300)
 
 
 def fallbacks() -> dict:

@@ -1524,10 +1524,76 @@ def _analyze_shared(flat_d0, flat_r0, flat_s0, options, processes):
     return jax.tree_util.tree_map(gather, *results)
 
 
+def _pool_sizes(n: int, lanes=POOL_LANES) -> tuple:
+    """The lane counts :func:`run_pool` starts n tasks in, then ends them in (its first and smallest)."""
+    first = next((k for k in reversed(lanes) if k >= n), lanes[0])
+    return tuple(dict.fromkeys((first, lanes[-1])))
+
+
+@functools.lru_cache(maxsize=None)
+def _closing_state_shape(options: CompleteOptions, dtype) -> ClosingState:
+    """The shapes of a ClosingState of one lane, from closing_init alone (tracing the init kernel
+    for them would cost 0.2-0.5 s)."""
+    return jax.eval_shape(jax.vmap(lambda q0: closing_init(q0, options, _first_phase(options))), jax.ShapeDtypeStruct((1, 6), dtype))
+
+
+def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> None:
+    """Ask :func:`gripdesign._aot.prepare` to compile, in the background, the kernels that
+    :func:`analyze_host` of these n flat points will call, in the order it calls them: they compile
+    while this thread runs the study's search (its own compile, cold) and the closing pool.
+
+    Only shapes sure to come: the closing init, the rest check, every closing pool size at or
+    below the first, the solve pool's first and smallest sizes (the seeded slots outnumber the
+    points), and the evaluation where n fills its largest chunk (else :func:`analyze_host` asks
+    for it once the study's candidates fix its chunk: :func:`_evaluation_chunk`). The seeds and
+    the assembly take the study's shapes, and compile when called.
+    """
+    if not _aot.preparing():
+        return
+    n = int(radius.shape[0])
+    chunk = np.zeros(bucket_size(n, cap=MAX_BATCH), int)
+    batch = _take(design, chunk), radius[chunk], start[chunk]
+    _aot.prepare(_closing_init_kernel(options), *batch)
+    state = _closing_state_shape(options, np.dtype(radius.dtype))
+
+    def lanes(k, *trees):
+        return jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct((k,) + a.shape[1:], a.dtype), trees)
+
+    burst = _closing_burst_kernel(options, BURST)
+    sizes = [k for k in POOL_LANES if k <= _pool_sizes(n)[0]]
+    for kernel, k in [(burst, sizes[0]), (_rest_check_kernel(options), CHECK_LANES)] + [(burst, k) for k in sizes[1:]]:
+        _aot.prepare(kernel, *lanes(k, state, batch[0], batch[1]))
+    m = _n_constraints(options)
+    for k in _pool_sizes(n):
+        seeds = solve_init(np.zeros((k, 6), radius.dtype), np.zeros((k, m), radius.dtype), np.zeros((k, m), bool))
+        _aot.prepare(_solve_burst_kernel(options, SOLVE_BURST), seeds, *lanes(k, batch[0], batch[1]))
+    if n >= MAX_BATCH:
+        prepare_evaluation(design, radius, MAX_BATCH, options)
+
+
+def prepare_evaluation(design: Design, radius, chunk: int, options: CompleteOptions) -> None:
+    """:func:`gripdesign._aot.prepare` the evaluation of solved slots in chunks of ``chunk``."""
+    m = _n_constraints(options)
+    rows = np.zeros(chunk, int)
+    _aot.prepare(_evaluate_kernel(options), np.zeros((chunk, 6 + m), radius.dtype), np.zeros((chunk, m), bool), _take(design, rows), radius[rows])
+
+
+def _evaluation_chunk(n: int, study) -> int | None:
+    """The chunk :func:`_analyze_flat` evaluates the seeded slots of n points in, where the
+    study's candidates already decide it: the seeded slots are the study's solved candidates
+    (``study_seeds``) plus the closings that come to rest (0 to n)."""
+    ok = np.isin(study.status, (CandidateStatus.OK, CandidateStatus.INFEASIBLE))
+    ok &= np.all(np.isfinite(study.theta), axis=-1) & np.all(np.isfinite(study.position), axis=-1)
+    lo, hi = int(ok.sum()), int(ok.sum()) + n
+    chunk = bucket_size(max(lo, 1), cap=MAX_BATCH)
+    return chunk if chunk == bucket_size(hi, cap=MAX_BATCH) else None
+
+
 def analyze_host(flat_d0, flat_r0, flat_s0, options) -> CompleteAnalysis:
     """:func:`analyze_complete` of n flat points (numpy design fields (n,), radius (n,), start
     (n, 2), NaN rows for the default start) as numpy arrays of leading axis n."""
     n = flat_r0.shape[0]
+    prepare_kernels(flat_d0, flat_r0, flat_s0, options)
     # the study's equilibria (its own compiled search, shared with ``analyze``) seed the search
     study = jax.tree_util.tree_map(np.asarray, analyze(flat_d0, flat_r0, options=options.study, dtype=flat_r0.dtype).equilibria)
     # ``analyze`` compiles fewer candidate slots for designs without stops: pad to a fixed
@@ -1536,6 +1602,9 @@ def analyze_host(flat_d0, flat_r0, flat_s0, options) -> CompleteAnalysis:
     k_pad = max(k, slot_count(options.study._replace(stop_search=True, asymmetric=False)))
     study = jax.tree_util.tree_map(lambda a: np.concatenate([a, np.zeros((a.shape[0], k_pad - k) + a.shape[2:], a.dtype)], axis=1), study)
     study = study._replace(status=np.where(np.arange(k_pad) < k, study.status, CandidateStatus.EMPTY).astype(study.status.dtype))
+    chunk = _evaluation_chunk(n, study)
+    if chunk is not None and n < MAX_BATCH and _aot.preparing():  # (a full chunk was asked for already)
+        prepare_evaluation(flat_d0, flat_r0, chunk, options)
     flat = _analyze_flat(flat_d0, flat_r0, flat_s0, study, options)
     return jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], flat)
 

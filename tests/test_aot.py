@@ -108,3 +108,84 @@ def test_the_smallest_bucket_compiles_with_its_options(monkeypatch):
     assert any(k[1] == options for k in _aot._COMPILED)
     monkeypatch.setenv("GRIPDESIGN_XLA_TUNING", "0")  # XLA's defaults, as for the compiler flag
     assert small_batch_options() is None
+
+
+@pytest.fixture
+def background(cache, monkeypatch):
+    for name in ("_READY", "_PENDING", "_PREPARED"):
+        monkeypatch.setattr(_aot, name, {})
+    monkeypatch.delenv("GRIPDESIGN_BACKGROUND_COMPILE", raising=False)
+    yield
+    _aot.wait_prepared()
+
+
+class _Counted:
+    def __init__(self, fn):
+        self.fn, self.calls = fn, 0
+
+    def __call__(self, *args):
+        self.calls += 1
+        return self.fn(*args)
+
+
+def _structs(tree):
+    return jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype), tree)
+
+
+def test_a_prepared_kernel_compiles_in_the_background_and_the_call_runs_it(cache, background, monkeypatch):
+    """prepare exports and compiles from shapes alone; the call then runs that executable, exports
+    nothing more, and gives the jitted function's values."""
+    d, r = _args(16)
+    kernel = _aot.Kernel("test.kernel", "bg", FN)
+    assert _aot.prepare(kernel, *_structs((d, r)))
+    assert not _aot.prepare(kernel, d, r)  # the same key is queued once
+    _aot.wait_prepared()
+    (key,) = _aot._READY
+    assert len(list((cache / "export").glob("test.kernel-*.jaxexport"))) == 1
+    ready = _aot._READY[key] = _Counted(_aot._READY[key])
+    monkeypatch.setattr(_aot, "_load_or_export", lambda *a: pytest.fail("exported again"))
+    got = kernel(d, r)
+    assert ready.calls == 1
+    jax.tree_util.tree_map(lambda a, b: np.testing.assert_array_equal(np.asarray(a), np.asarray(b)), got, FN(d, r))
+    assert isinstance(got["design"], gd.Design)
+    assert _aot.prepared() == {key: ("test.kernel", True)}
+
+
+def test_a_job_not_yet_started_is_taken_over_by_the_caller(cache, background):
+    """While the thread is busy, a call of a kernel still queued withdraws it and compiles it itself:
+    the thread never starts it, and a queued kernel that is never called is reported as such."""
+    import threading
+    import time
+
+    gate = threading.Event()
+
+    def slow(d, r):
+        gate.wait(60)  # holds the thread while it traces this kernel
+        return _kernel(d, r)
+
+    d, r = _args()
+    first, second = _aot.Kernel("test.slow", "s", jax.jit(slow)), _aot.Kernel("test.kernel", "t", FN)
+    assert _aot.prepare(first, d, r) and _aot.prepare(second, d, r)
+    k1, k2 = (_aot._key(k.name, k.static, (d, r)) for k in (first, second))
+    deadline = time.monotonic() + 30
+    while not _aot._PENDING[k1].started:
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    try:
+        got = second(d, r)
+    finally:
+        gate.set()
+    np.testing.assert_array_equal(np.asarray(got["reach"]), np.asarray(FN(d, r)["reach"]))
+    _aot.wait_prepared()
+    assert k1 in _aot._READY and k2 not in _aot._READY
+    assert _aot.prepared() == {k1: ("test.slow", False), k2: ("test.kernel", True)}
+
+
+def test_background_compiles_can_be_switched_off(cache, background, monkeypatch):
+    d, r = _args()
+    monkeypatch.setenv("GRIPDESIGN_BACKGROUND_COMPILE", "0")
+    assert not _aot.prepare(_aot.Kernel("test.kernel", "off", FN), d, r)
+    monkeypatch.setenv("GRIPDESIGN_BACKGROUND_COMPILE", "1")
+    monkeypatch.setattr(_cache, "cache_dir", None)  # no export cache: nothing to prepare
+    assert not _aot.prepare(_aot.Kernel("test.kernel", "off", FN), d, r)
+    assert not _aot._PENDING and not _aot._PREPARED

@@ -129,6 +129,30 @@ def test_acquisition_region_consistent_with_single_starts_and_mirror_symmetric()
     np.testing.assert_allclose(reg["y"][ok, 0], reg["y"][ok, 2], atol=1e-7)
 
 
+def test_background_compiles_are_the_kernels_called_and_change_no_value(monkeypatch):
+    """prepare_kernels compiles, in a background thread, kernels of shapes the batch then calls
+    (none wasted on these 12 random points), and the answers equal those of the ordinary path bit
+    for bit: the same programs, compiled elsewhere."""
+    from gripdesign import _aot
+
+    rng = np.random.default_rng(5)
+    design, radius = gd.Design(base=rng.uniform(2, 14, 12), rho=rng.uniform(0.5, 2, 12)), rng.uniform(4, 12, 12)
+    answers = []
+    for on in ("0", "1"):
+        monkeypatch.setenv("GRIPDESIGN_BACKGROUND_COMPILE", on)
+        for name in ("_MEMO", "_READY", "_PENDING", "_PREPARED"):
+            monkeypatch.setattr(_aot, name, {})
+        answers.append(jax.tree_util.tree_map(np.asarray, C.analyze_complete(design, radius)))
+        _aot.wait_prepared()
+        assert bool(_aot._PREPARED) == (on == "1")
+    kernels = sorted(name for name, _ in _aot.prepared().values())
+    # the evaluation's chunk is known once the study's candidates are: 19 solved, so 19 to 31 seeded slots, a chunk of 128
+    assert kernels == sorted(["_complete._closing_init_kernel", "_complete._rest_check_kernel", "_complete._evaluate_kernel"]
+                             + ["_complete._closing_burst_kernel"] * 2 + ["_complete._solve_burst_kernel"] * 2)
+    assert all(called for _, called in _aot.prepared().values())
+    jax.tree_util.tree_map(np.testing.assert_array_equal, answers[1], answers[0])
+
+
 def test_float32_option():
     """float32 on request: the same grasps as float64 (calibration and lift-off cases), positions to 1e-4."""
     design, radius = gd.Design(base=np.array([6.0, 8.0]), rho=np.array([1.0, 1.3])), np.array([10.0, 7.6])
