@@ -1568,10 +1568,10 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
         seeds = solve_init(np.zeros((k, 6), radius.dtype), np.zeros((k, m), radius.dtype), np.zeros((k, m), bool))
         _aot.prepare(_solve_burst_kernel(options, SOLVE_BURST), seeds, *lanes(k, batch[0], batch[1]))
     if n >= MAX_BATCH:
-        prepare_evaluation(design, radius, MAX_BATCH, options)
+        _prepare_evaluation(design, radius, MAX_BATCH, options)
 
 
-def prepare_evaluation(design: Design, radius, chunk: int, options: CompleteOptions) -> None:
+def _prepare_evaluation(design: Design, radius, chunk: int, options: CompleteOptions) -> None:
     """:func:`gripdesign._aot.prepare` the evaluation of solved slots in chunks of ``chunk``."""
     m = _n_constraints(options)
     rows = np.zeros(chunk, int)
@@ -1602,9 +1602,9 @@ def analyze_host(flat_d0, flat_r0, flat_s0, options) -> CompleteAnalysis:
     k_pad = max(k, slot_count(options.study._replace(stop_search=True, asymmetric=False)))
     study = jax.tree_util.tree_map(lambda a: np.concatenate([a, np.zeros((a.shape[0], k_pad - k) + a.shape[2:], a.dtype)], axis=1), study)
     study = study._replace(status=np.where(np.arange(k_pad) < k, study.status, CandidateStatus.EMPTY).astype(study.status.dtype))
-    chunk = _evaluation_chunk(n, study)
-    if chunk is not None and n < MAX_BATCH and _aot.preparing():  # (a full chunk was asked for already)
-        prepare_evaluation(flat_d0, flat_r0, chunk, options)
+    chunk = _evaluation_chunk(n, study) if _aot.preparing() else None
+    if chunk is not None:  # (a chunk prepare_kernels asked for already is not queued twice)
+        _prepare_evaluation(flat_d0, flat_r0, chunk, options)
     flat = _analyze_flat(flat_d0, flat_r0, flat_s0, study, options)
     return jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], flat)
 
