@@ -44,6 +44,7 @@ def main(argv=None):
         ap.error("--lanes must be in 1..4096 and --calls in 1..100000")
 
     import jax
+    import jax.numpy as jnp
     from jax import export
 
     jax.config.update("jax_enable_x64", True)
@@ -60,8 +61,9 @@ def main(argv=None):
     d = gd.Design(*(np.broadcast_to(np.asarray(f, float), (n,)).copy() for f in broadcast_inputs(design, radius)[0]))
     q = np.concatenate([a.theta, a.position], 1)
     lam = np.concatenate([a.link_forces, np.asarray(a.palm_force)[:, None], a.stop_torques], 1)
-    state = C.ClosingState(np.zeros(n, np.int64), np.zeros(n, np.int64), np.full(n, 2, np.int64), q, lam, np.full(n, 0.05), q, np.zeros(n, np.int64), np.full(n, C.AT_NUDGE, np.int32))
     opt = C.CompleteOptions()
+    # each a closing at rest after phase 1, its nudge waiting on the check (built from closing_init, so new fields follow)
+    state = jax.tree_util.tree_map(np.asarray, jax.vmap(lambda q, lam: C.closing_init(q, opt)._replace(phase=jnp.asarray(2), lam=lam, status=jnp.asarray(C.AT_NUDGE, jnp.int32)))(q, lam))
     check = jax.jit(jax.vmap(lambda st, d, r: C.after_rest_check(st, d, r, opt)))
     trivial = jax.jit(lambda st, d, r: jax.tree_util.tree_map(lambda x: x + 1, (st, d, r)))
     rows = []

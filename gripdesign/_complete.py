@@ -346,11 +346,12 @@ REFINE_LEVELS = 1
 RUNNING, AT_NUDGE = -1, -2
 
 
-def closing_init(q0, options: CompleteOptions, first_phase) -> ClosingState:
+def closing_init(q0, options: CompleteOptions) -> ClosingState:
+    """The state of a closing from q0, before its first step, in the options' first phase."""
     dtype = q0.dtype
     m = _n_constraints(options)
     return ClosingState(
-        jnp.asarray(0), jnp.asarray(0), jnp.asarray(first_phase), q0, jnp.zeros(m, dtype), jnp.asarray(options.max_step, dtype), q0, jnp.asarray(0),
+        jnp.asarray(0), jnp.asarray(0), jnp.asarray(_first_phase(options)), q0, jnp.zeros(m, dtype), jnp.asarray(options.max_step, dtype), q0, jnp.asarray(0),
         jnp.asarray(RUNNING, jnp.int32),
     )
 
@@ -559,11 +560,11 @@ def _refine_after_timeout(state: ClosingState, again, options: CompleteOptions) 
     """Where ``again``: the closing starts over from its start q0 with the step cap halved (its
     steps go on counting); a slow crawl that ran out of steps at the coarser cap comes to rest."""
     level = state.level + 1
-    restart = closing_init(state.q0, options, _first_phase(options))._replace(k=state.k, h=_step_cap(level, options).astype(state.h.dtype), level=level)
+    restart = closing_init(state.q0, options)._replace(k=state.k, h=_step_cap(level, options).astype(state.h.dtype), level=level)
     return jax.tree_util.tree_map(lambda a, b: jnp.where(again, a, b), restart, state)
 
 
-def _closing_loop(q0, design: Design, radius, options: CompleteOptions, first_phase):
+def _closing_loop(q0, design: Design, radius, options: CompleteOptions):
     """The closing's descent (q, lam, steps, status): phase 0 holds the disc (conform closing),
     phase 1 lets it go, phase 2 starts after the nudge; a phase ends at rest or after max_steps.
 
@@ -579,7 +580,7 @@ def _closing_loop(q0, design: Design, radius, options: CompleteOptions, first_ph
 
     # two stages per refinement level: a closing rerun after a timeout (REFINE_LEVELS) may meet a
     # saddle again; a stage after the end is a no-op (its while_loop does not start)
-    state = jax.lax.fori_loop(0, 2 * (REFINE_LEVELS + 1), stage, closing_init(q0, options, first_phase))
+    state = jax.lax.fori_loop(0, 2 * (REFINE_LEVELS + 1), stage, closing_init(q0, options))
     return state.q, state.lam, state.k, state.status
 
 
@@ -659,7 +660,7 @@ def closing(design: Design, radius, start, options: CompleteOptions = CompleteOp
     :data:`CLOSING_STATUSES`.
     """
     q0, ok = closing_start(design, radius, start, options)
-    q, lam, steps, status = _closing_loop(q0, design, radius, options, _first_phase(options))
+    q, lam, steps, status = _closing_loop(q0, design, radius, options)
     return q, lam, steps, jnp.where(ok, status, ClosingStatus.INVALID_START).astype(jnp.int32)
 
 
@@ -1322,7 +1323,7 @@ def _closing_init_kernel(options: CompleteOptions):
     def one(d, r, s):
         s = jnp.where(jnp.any(jnp.isnan(s)), default_start(d, r), s)
         q0, ok = closing_start(d, r, s, options)
-        return s, ok, closing_init(q0, options, _first_phase(options))
+        return s, ok, closing_init(q0, options)
 
     return jax.jit(jax.vmap(one))
 
@@ -1534,7 +1535,7 @@ def _pool_sizes(n: int, lanes=POOL_LANES) -> tuple:
 def _closing_state_shape(options: CompleteOptions, dtype) -> ClosingState:
     """The shapes of a ClosingState of one lane, from closing_init alone (tracing the init kernel
     for them would cost 0.2-0.5 s)."""
-    return jax.eval_shape(jax.vmap(lambda q0: closing_init(q0, options, _first_phase(options))), jax.ShapeDtypeStruct((1, 6), dtype))
+    return jax.eval_shape(jax.vmap(lambda q0: closing_init(q0, options)), jax.ShapeDtypeStruct((1, 6), dtype))
 
 
 def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> None:
