@@ -88,10 +88,13 @@ def _key(name, static, args) -> str:
     return h.hexdigest()[:40]
 
 
+def _exporting() -> bool:
+    """Kernels go through their exports here: a cache folder, and one device (else the batch is sharded)."""
+    return _cache.cache_dir is not None and jax.device_count() == 1
+
+
 def _usable(args) -> bool:
-    if _cache.cache_dir is None or jax.device_count() > 1:
-        return False
-    return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(args))
+    return _exporting() and not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(args))
 
 
 def _load_or_export(path: Path, fn, args):
@@ -178,18 +181,15 @@ def call(name: str, fn, static, *args, compile_options: dict | None = None):
 
 # ----------------------------------------------------------------------------- background compiles
 
-_OFF = {"0", "off", "false", "no"}
-
-
 def background_compiles() -> bool:
     """Whether :func:`prepare` compiles ahead (``GRIPDESIGN_BACKGROUND_COMPILE=0`` switches it off)."""
-    return os.environ.get("GRIPDESIGN_BACKGROUND_COMPILE", "1").strip().lower() not in _OFF
+    return not _cache.switched_off("GRIPDESIGN_BACKGROUND_COMPILE")
 
 
 def preparing() -> bool:
     """Whether :func:`prepare` would queue work here (on, a cache, one device), checked before the
     caller builds the input shapes."""
-    return background_compiles() and _cache.cache_dir is not None and jax.device_count() == 1
+    return background_compiles() and _exporting()
 
 
 class _Job:

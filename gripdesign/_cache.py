@@ -68,6 +68,13 @@ import tempfile
 
 _OFF = {"0", "off", "false", "no"}
 
+
+def switched_off(variable: str) -> bool:
+    """Whether the environment switch ``variable`` is set off (``0``, ``off``, ``false`` or ``no``);
+    unset or anything else is on."""
+    return os.environ.get(variable, "").strip().lower() in _OFF
+
+
 #: The cache folder in use (None: gripdesign's cache is off or the user's own JAX cache is used).
 cache_dir: str | None = None
 
@@ -95,7 +102,7 @@ def enable_compilation_cache() -> str | None:
     global cache_dir
     import jax
 
-    if os.environ.get("GRIPDESIGN_CACHE", "").strip().lower() in _OFF:
+    if switched_off("GRIPDESIGN_CACHE"):
         return None
     if cache_dir is not None and jax.config.jax_compilation_cache_dir == cache_dir:
         return cache_dir  # an earlier call

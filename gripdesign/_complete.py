@@ -1197,9 +1197,15 @@ def study_seeds(eq, options: CompleteOptions = CompleteOptions()):
     lam = jnp.concatenate([eq.contact_forces, eq.palm_force[:, None], eq.stop_torques, jnp.zeros((k, m - 7), dtype)], axis=1)
     study_active = jnp.asarray(ACTIVE_CONSTRAINTS)[eq.active_set]  # (k, 3): palm, left stop, right stop
     active = jnp.concatenate([jnp.ones((k, 4), bool), study_active, jnp.zeros((k, m - 7), bool)], axis=1)
-    converged = (eq.status == CandidateStatus.OK) | (eq.status == CandidateStatus.INFEASIBLE)  # a solved study point
-    ok = converged & jnp.all(jnp.isfinite(q), axis=1)
+    ok = solved_candidates(eq)
     return jnp.where(ok[:, None], q, 0.0), jnp.where(jnp.isfinite(lam), lam, 0.0), active, ok
+
+
+def solved_candidates(eq):
+    """Which of the study's candidates ``eq`` (leading axes ..., k) :func:`study_seeds` seeds from: the
+    solved ones (``OK`` or ``INFEASIBLE``) with a finite configuration. Numpy or JAX arrays alike."""
+    solved = (eq.status == CandidateStatus.OK) | (eq.status == CandidateStatus.INFEASIBLE)
+    return solved & jnp.all(jnp.isfinite(eq.theta), axis=-1) & jnp.all(jnp.isfinite(eq.position), axis=-1)
 
 
 def analyze_complete_point(design: Design, radius, start, options: CompleteOptions = CompleteOptions(), study=None) -> CompleteAnalysis:
@@ -1377,6 +1383,12 @@ def _put(tree, rows, values):
         a[rows] = v
 
 
+def _pool_size(tasks: int, lanes=POOL_LANES) -> int:
+    """The lanes :func:`run_pool` runs ``tasks`` waiting tasks in: the smallest pool that holds them,
+    else the largest."""
+    return next((k for k in reversed(lanes) if k >= tasks), lanes[0])
+
+
 def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES, settle=None):
     """Run every task of a batch (numpy states ``init``, leading axis n) to its end in a pool of lanes.
 
@@ -1399,7 +1411,7 @@ def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES, set
         todo = np.flatnonzero(~finished(cur))
         if todo.size == 0:
             return cur
-        size = next((k for k in reversed(lanes) if k >= todo.size), lanes[0])
+        size = _pool_size(todo.size, lanes)
         rows = todo[:size]
         fill = np.concatenate([rows, np.full(size - rows.size, rows[0])])  # a padded lane repeats a task, unused
         out = jax.device_get(step(_take(cur, fill), _take(design, fill), radius[fill]))
@@ -1525,12 +1537,6 @@ def _analyze_shared(flat_d0, flat_r0, flat_s0, options, processes):
     return jax.tree_util.tree_map(gather, *results)
 
 
-def _pool_sizes(n: int, lanes=POOL_LANES) -> tuple:
-    """The lane counts :func:`run_pool` starts n tasks in, then ends them in (its first and smallest)."""
-    first = next((k for k in reversed(lanes) if k >= n), lanes[0])
-    return tuple(dict.fromkeys((first, lanes[-1])))
-
-
 @functools.lru_cache(maxsize=None)
 def _closing_state_shape(options: CompleteOptions, dtype) -> ClosingState:
     """The shapes of a ClosingState of one lane, from closing_init alone (tracing the init kernel
@@ -1560,12 +1566,12 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     def lanes(k, *trees):
         return jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct((k,) + a.shape[1:], a.dtype), trees)
 
-    burst = _closing_burst_kernel(options, BURST)
-    sizes = [k for k in POOL_LANES if k <= _pool_sizes(n)[0]]
+    burst, first = _closing_burst_kernel(options, BURST), _pool_size(n)
+    sizes = [k for k in POOL_LANES if k <= first]
     for kernel, k in [(burst, sizes[0]), (_rest_check_kernel(options), CHECK_LANES)] + [(burst, k) for k in sizes[1:]]:
         _aot.prepare(kernel, *lanes(k, state, batch[0], batch[1]))
     m = _n_constraints(options)
-    for k in _pool_sizes(n):
+    for k in dict.fromkeys((first, POOL_LANES[-1])):  # the solve pool's first and smallest
         seeds = solve_init(np.zeros((k, 6), radius.dtype), np.zeros((k, m), radius.dtype), np.zeros((k, m), bool))
         _aot.prepare(_solve_burst_kernel(options, SOLVE_BURST), seeds, *lanes(k, batch[0], batch[1]))
     if n >= MAX_BATCH:
@@ -1583,9 +1589,8 @@ def _evaluation_chunk(n: int, study) -> int | None:
     """The chunk :func:`_analyze_flat` evaluates the seeded slots of n points in, where the
     study's candidates already decide it: the seeded slots are the study's solved candidates
     (``study_seeds``) plus the closings that come to rest (0 to n)."""
-    ok = np.isin(study.status, (CandidateStatus.OK, CandidateStatus.INFEASIBLE))
-    ok &= np.all(np.isfinite(study.theta), axis=-1) & np.all(np.isfinite(study.position), axis=-1)
-    lo, hi = int(ok.sum()), int(ok.sum()) + n
+    lo = int(np.sum(solved_candidates(study)))
+    hi = lo + n
     chunk = bucket_size(max(lo, 1), cap=MAX_BATCH)
     return chunk if chunk == bucket_size(hi, cap=MAX_BATCH) else None
 
