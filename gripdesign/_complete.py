@@ -338,8 +338,18 @@ class ClosingState(NamedTuple):
 #: How often a closing that reaches ``max_steps`` in a phase without coming to rest is rerun from
 #: its start with the step cap halved. On the study grid at max_step 0.05, 6 closings without stops
 #: and 20 with stops 0.40/0.35 timed out (slow crawls of a finger along the disc); at 0.025, 5 and 10
-#: of them come to rest, each at MuJoCo's grasp (the ``validate --grid`` maps) to 1e-3.
+#: of them came to rest, each at MuJoCo's grasp (the ``validate --grid`` maps) to 1e-3; the others
+#: cycled at large time steps, which the rerun now caps (REFINED_H_MAX): all 26 come to rest.
 REFINE_LEVELS = 1
+
+#: The longest time step h of the closing's proximal steps (H_MAX), and of a closing rerun after a
+#: timeout (REFINED_H_MAX). At large h a step is nearly a Newton step of the convexified Lagrangian,
+#: and near some contact switches it cycles: O_r = 9.4, b_r = 8 with stops 0.40/0.35 (a fingertip
+#: grasp) repeats four states with h between 860 and 1840, at either step cap, and times out; so
+#: did O_r = 5.8, b_r = 8, rho = 1.8. Rerun with h <= 100 (10 to 1000 alike), each of the 11
+#: timeouts of the study grid (1 without stops, 10 with 0.40/0.35) comes to rest at MuJoCo's grasp.
+#: Only a rerun uses it: a closing that ends within max_steps keeps its path.
+H_MAX, REFINED_H_MAX = 1e4, 100.0
 
 #: ClosingState.status of a closing still descending, and of one at rest after phase 1 whose
 #: nudge waits on :func:`after_rest_check` (both internal: every closing ends in a ClosingStatus).
@@ -512,11 +522,11 @@ def _closing_step(state: ClosingState, design: Design, radius, options: Complete
     """One proximal step of the closing (module docstring); a phase ends at rest or after max_steps."""
     dtype = state.q.dtype
     rest_tol = 0.7 * jnp.finfo(dtype).eps ** 0.5  # 1e-8 in float64, 2.4e-4 in float32: then Newton polishes
-    h_max = 1e4
     d_free = jnp.asarray([1.0, 1.0, 1.0, 1.0, options.object_damping, options.object_damping], dtype)
     d_hold = jnp.asarray([1.0, 1.0, 1.0, 1.0, 1e12, 1e12], dtype)
     k, k_phase, phase, q, lam, h, q0, level, status = state
     cap = _step_cap(level, options)
+    h_max = jnp.where(level > 0, REFINED_H_MAX, H_MAX)
     hold = phase == 0
     q = q.at[4].add(jnp.where((phase == 2) & (k_phase == 0), options.nudge, 0.0))  # phase 2 starts nudged
     g, present, jac, h_g = _closing_derivatives(q, lam, design, radius, options)
