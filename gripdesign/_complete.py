@@ -567,8 +567,9 @@ def _closing_step(state: ClosingState, design: Design, radius, options: Complete
 
 
 def _refine_after_timeout(state: ClosingState, again, options: CompleteOptions) -> ClosingState:
-    """Where ``again``: the closing starts over from its start q0 with the step cap halved (its
-    steps go on counting); a slow crawl that ran out of steps at the coarser cap comes to rest."""
+    """Where ``again``: the closing starts over from its start q0 with the step cap halved and its
+    time step capped at REFINED_H_MAX (its steps go on counting); a slow crawl that ran out of steps
+    at the coarser cap, or a cycle of large-h steps, comes to rest."""
     level = state.level + 1
     restart = closing_init(state.q0, options)._replace(k=state.k, h=_step_cap(level, options).astype(state.h.dtype), level=level)
     return jax.tree_util.tree_map(lambda a, b: jnp.where(again, a, b), restart, state)

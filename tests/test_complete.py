@@ -259,16 +259,20 @@ def test_rest_check_ends_a_closing_only_where_the_nudge_comes_back(batch):
 
 def test_a_closing_that_times_out_is_rerun_from_its_start_with_half_the_step():
     """A closing that reaches max_steps in a phase without coming to rest starts over with the step cap
-    halved (REFINE_LEVELS). Two grid designs whose closing crawls for 1500 steps at max_step 0.05
-    (O_r = 5.6, b_r = 14, rho = 1.2 and O_r = 5.2, b_r = 10, rho = 1.9, no stops) come to rest at
-    0.025. Independent truth: the damped MuJoCo simulation of the ``validate --grid`` map of
-    2026-12-17 (docs/figures/grid_disagreements.csv, copied here: a redrawn map lists only the
-    disagreements), which holds both discs there in ``link2 + link3 + link4 + palm``, to its 0.05
-    tolerance. And
-    the rerun is a closing at half the step from the start: the same end state, bit for bit, as a
-    closing started at level 1, after the steps of the first run."""
-    cases = [(5.6, 14.0, 1.2, None, None), (5.2, 10.0, 1.9, None, None)]
-    simulated = [(1.245841392089728, 5.5998166721725635), (0.5509197500511368, 5.1997626436884765)]  # MuJoCo's rest (x, y)
+    halved (REFINE_LEVELS) and its time step capped at REFINED_H_MAX. Two grid designs whose closing
+    crawls for 1500 steps at max_step 0.05 (O_r = 5.6, b_r = 14, rho = 1.2 and O_r = 5.2, b_r = 10,
+    rho = 1.9, no stops) come to rest at 0.025. Two whose large-h steps cycle through four states
+    (O_r = 5.8, b_r = 8, rho = 1.8, no stops; O_r = 9.4, b_r = 8, rho = 1.5, stops 0.40/0.35, a
+    fingertip grasp) timed out at either cap until the rerun capped h too. Independent truth: the damped MuJoCo
+    simulation of the ``validate --grid`` maps of 2026-12-17 (docs/figures/grid_disagreements.csv
+    and grid_stops_disagreements.csv, copied here: a redrawn map lists only the disagreements), which
+    holds the first two discs in ``link2 + link3 + link4 + palm``, the third in ``link2 + link4 +
+    palm`` and the fourth in ``link2 + link4(tip) + palm + stop_left + stop_right``, to its 0.05
+    tolerance. And the rerun is a closing at half the step from the start: the same end state, bit
+    for bit, as a closing started at level 1, after the steps of the first run."""
+    cases = [(5.6, 14.0, 1.2, None, None), (5.2, 10.0, 1.9, None, None), (5.8, 8.0, 1.8, None, None), (9.4, 8.0, 1.5, (0.40, 0.35), None)]
+    simulated = [(1.245841392089728, 5.5998166721725635), (0.5509197500511368, 5.1997626436884765),
+                 (0.000182296235683196, 5.799765676086874), (-0.7822877421365755, 9.399920716683763)]  # MuJoCo's rest (x, y)
     d, r = _flat(*_design(cases))
     o = C.CompleteOptions()
     q0, ok = jax.vmap(lambda d, r: C.closing_start(d, r, C.default_start(d, r), o))(d, r)
