@@ -345,9 +345,10 @@ REFINE_LEVELS = 1
 #: The longest time step h of the closing's proximal steps (H_MAX), and of a closing rerun after a
 #: timeout (REFINED_H_MAX). At large h a step is nearly a Newton step of the convexified Lagrangian,
 #: and near some contact switches it cycles: O_r = 9.4, b_r = 8 with stops 0.40/0.35 (a fingertip
-#: grasp) repeats four states with h between 860 and 1840, at either step cap, and times out; so
-#: did O_r = 5.8, b_r = 8, rho = 1.8. Rerun with h <= 100 (10 to 1000 alike), each of the 11
-#: timeouts of the study grid (1 without stops, 10 with 0.40/0.35) comes to rest at MuJoCo's grasp.
+#: grasp) repeats four states, h 860-1840 at max_step 0.05 and 640-1430 at half of it, and times
+#: out; so did O_r = 5.8, b_r = 8, rho = 1.8. Rerun with h <= 100 (caps of 10 and 100 alike on six
+#: of them), each of the 11 timeouts of the study grid (1 without stops, 10 with 0.40/0.35) comes to
+#: rest at MuJoCo's grasp.
 #: Only a rerun uses it: a closing that ends within max_steps keeps its path.
 H_MAX, REFINED_H_MAX = 1e4, 100.0
 
