@@ -249,6 +249,7 @@ def test_cli_sweep_robust_columns(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.deep  # the notebook end to end, in a kernel process of its own (its programs come from this file's tests)
 def test_notebook_executes():
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")

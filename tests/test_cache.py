@@ -35,6 +35,7 @@ def _entries(cache_dir):
 
 
 @pytest.mark.slow
+@pytest.mark.deep  # three CLI processes on a cache folder of their own: every compile is theirs
 def test_two_cold_processes_share_one_cache_then_a_warm_run_agrees(tmp_path):
     cache = tmp_path / "cache"
     cache.mkdir()
@@ -50,6 +51,7 @@ def test_two_cold_processes_share_one_cache_then_a_warm_run_agrees(tmp_path):
     assert sorted(_entries(cache)) == sorted(files)  # the warm run compiled nothing new
 
 
+@pytest.mark.deep  # a CLI process with the cache off: every compile is its own
 def test_cache_off_leaves_the_folder_empty(tmp_path):
     result = _finish(_start(tmp_path, GRIPDESIGN_CACHE="0"))
     assert result["outcome"] == "four_point"

@@ -48,6 +48,7 @@ def client():
 
 
 @pytest.mark.slow
+@pytest.mark.deep  # a Dask cluster of two worker processes
 def test_two_workers_equal_in_process_and_survive_a_killed_worker(tmp_path, ref, client):
     # 1. row for row, every column exactly equal
     out = tmp_path / "d.parquet"

@@ -217,6 +217,7 @@ def test_lowest_potential_selected_and_listed():
         assert is_feasible_local_min(gd.Design(base=9.0, rho=1.0, **S1), 8.0, np.asarray(eq.position[i]), h=0.02, n=21)[0]
 
 
+@pytest.mark.deep  # the reject_collisions search: a program no core test needs
 def test_collision_flag_and_option():
     # a narrow palm and a small object: the fingertips cross over the object
     d = gd.Design(base=2.0, rho=0.5)

@@ -120,6 +120,7 @@ def server(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.deep  # the explorer's server, Voila and a browser, processes of their own
 def test_explorer_in_a_browser(server, tmp_path):
     chrome, driver_path = _browser()
     from selenium import webdriver

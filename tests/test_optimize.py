@@ -210,6 +210,7 @@ def test_cli_json():
     assert rc == 0 and "value" in out and "rho" in out
 
 
+@pytest.mark.deep  # the notebook end to end, in a kernel process of its own (its programs come from this file's tests)
 def test_notebook_executes():
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")

@@ -65,6 +65,7 @@ def test_sweep_command(tmp_path, capsys):
         assert name in capsys.readouterr().err
 
 
+@pytest.mark.deep  # the explorer notebook end to end, in a kernel process of its own
 def test_explore_notebook_runs():
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")

@@ -86,6 +86,7 @@ def test_csv_written(tmp_path, table):
     assert len(csv) == N and list(csv["outcome"]) == list(table["outcome"].astype(str))
 
 
+@pytest.mark.deep  # a process of its own with four host devices: its sharded programs are its own
 def test_four_host_devices_equal_one(table, tmp_path):
     script = textwrap.dedent(
         f"""
