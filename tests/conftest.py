@@ -79,13 +79,13 @@ def pytest_configure(config):
 # --- two tiers (issue #19: the README command in six minutes, every check still run by CI) ---------
 # A test marked ``deep`` is a reference check that compiles a program no other test needs (the
 # asymmetric solver's jacfwd, its float32 stop search, the complete model's objective programs, the
-# reject_collisions search) or reruns a whole search for its finite differences, or an end-to-end
-# run in processes of its own (the three notebooks' kernels, the CLI processes on a cache folder of
-# their own, the explorer in a browser, two cold first calls and their server, four host devices,
-# a Dask cluster). Skipping one
-# removes its cost: no core test takes its compiles over. The README
-# command runs the core tier and reports each deep test as skipped; .ci/run runs the deep tier
-# right after it, on the same warm cache, so CI makes every check. ``--tier all`` runs both.
+# reject_collisions search, check_grads of the closed-form kernels) or reruns a whole search for its
+# finite differences, or an end-to-end run in processes of its own (the three notebooks' kernels,
+# the CLI processes on a cache folder of their own, the explorer in a browser, two first calls at
+# once and their server, four host devices, a Dask cluster). Skipping one removes its cost: no core
+# test takes its compiles over. The README command runs the core tier and reports each deep test as
+# skipped; .ci/run runs the deep tier right after it, on the same warm cache, so CI makes every
+# check. ``--tier all`` runs both.
 TIERS = ("core", "deep", "all")
 DEEP_SKIP = "deep tier: python -m pytest --tier deep (.ci/run runs it after the README command)"
 

@@ -79,6 +79,7 @@ def test_stiffness_symmetric_and_matches_finite_differences(design):
         np.testing.assert_allclose(k, fd, rtol=1e-5, atol=1e-7)
 
 
+@pytest.mark.deep  # check_grads' first- and second-order jvp/vjp programs, needed by no core test (the core tier checks -grad V and K_g against finite differences)
 def test_check_grads_closed_form_kernels():
     # the kernels jitted: one program per derivative, shared by both points (op by op, check_grads'
     # first- and second-order jvp/vjp evaluations cost 19-23 s of CPU, jitted ~16 s)

@@ -110,7 +110,7 @@ def test_switched_off_no_server_is_started(tmp_path):
     assert not list(tmp_path.glob("gripdesign-*/server-*.sock"))
 
 
-@pytest.mark.deep  # two cold CLI processes and their server (test_second_call... checks the server in the core tier)
+@pytest.mark.deep  # two first calls at once and the server they start, processes of their own (the core tier keeps the second-call test)
 def test_two_first_calls_at_once_start_one_server_and_agree(tmp_path):
     env = _env(tmp_path)
     args = [sys.executable, "-m", "gripdesign", "analyze", "--radius", "7.5", "--base", "5", "--rho", "1.2", "--json"]
