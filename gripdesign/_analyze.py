@@ -14,7 +14,7 @@ from ._batching import MAX_BATCH, MIN_BUCKET, bucket_size, chunked_map, shard_ba
 from ._design import Design, is_symmetric, normalize, validate
 from ._geometry import link_lengths
 from ._equilibrium import Equilibria, SolverOptions, seeds, equilibria, evaluate, mark_unique, needs_polish, polish
-from ._xla import small_batch_options
+from ._xla import short_run_options, small_batch_options
 from .codes import CandidateStatus, OUTCOME_OF_SET, Outcome, Status
 
 
@@ -244,17 +244,34 @@ def _flat_kernel(options: SolverOptions, compact: bool):
     return jax.jit(functools.partial(_analyze_flat, options=options, compact=compact))
 
 
-def analyze_flat(design: Design, radius, options: SolverOptions, compact: bool):
+#: The largest batch whose search ``short_runs`` compiles at -O0. At 1024 lanes (2 cores) -O0 cuts the
+#: compile from 11.3 to 4.1 s of CPU (stops 0.40/0.35: 15.1 to 6.0 s) for 20 ms (86 ms) more per
+#: call; at 4096 lanes a call would cost 0.15 s (0.41 s) more, which a large sweep pays per chunk
+#: while the compile is paid once per cache.
+SHORT_RUN_POINTS = 1024
+
+
+def search_compile_options(n: int, short_runs: bool) -> dict | None:
+    """XLA options of the exported search of a batch of n (bucketed) points: -O0 for the smallest
+    bucket (:func:`gripdesign._xla.small_batch_options`) and, with ``short_runs``, up to
+    SHORT_RUN_POINTS (:func:`gripdesign._xla.short_run_options`); else XLA's defaults (None)."""
+    if n <= MIN_BUCKET:
+        return small_batch_options()
+    return short_run_options() if short_runs and n <= SHORT_RUN_POINTS else None
+
+
+def analyze_flat(design: Design, radius, options: SolverOptions, compact: bool, short_runs: bool = False):
     """:func:`analyze_point` over a flat batch (fields of shape (n,)); the one entry of ``analyze`` and ``sweep``.
 
     Concrete inputs on one device go through an exported kernel (:func:`gripdesign._aot.call`:
     a warm process skips tracing; a batch of at most ``MIN_BUCKET`` points compiles with
-    :func:`gripdesign._xla.small_batch_options`); traced inputs or several devices use the jitted function directly.
+    :func:`gripdesign._xla.small_batch_options`, and with ``short_runs`` one of at most
+    SHORT_RUN_POINTS with :func:`gripdesign._xla.short_run_options`); traced inputs or several
+    devices use the jitted function directly.
     """
     if compact and jax.device_count() == 1:
-        small = np.shape(radius)[0] <= MIN_BUCKET
         return _aot.call("analyze_flat", _flat_kernel(options, True), (options, True), design, radius,
-                         compile_options=small_batch_options() if small else None)
+                         compile_options=search_compile_options(np.shape(radius)[0], short_runs))
     return _analyze_flat(*shard_batch(design, radius), options, compact)
 
 
@@ -301,6 +318,18 @@ def analyze(design: Design, radius, *, options: SolverOptions | None = None, dty
     A design whose right-finger fields differ from the left (or are traced) is solved with
     ``SolverOptions(asymmetric=True)`` (off-axis free equilibria) automatically.
     """
+    return _analyze_any(design, radius, options, dtype, short_runs=False)
+
+
+def analyze_for_seeds(design: Design, radius, *, options: SolverOptions | None = None, dtype=None) -> Analysis:
+    """:func:`analyze` of concrete inputs whose kernels, in batches of up to SHORT_RUN_POINTS,
+    compile for short runs (:func:`gripdesign._xla.short_run_options`: LLVM at -O0 outside the
+    test suite): the complete model's study search, which runs once per batch and whose compile
+    was the largest part of that model's first call. The same equilibria up to rounding."""
+    return _analyze_any(design, radius, options, dtype, short_runs=True)
+
+
+def _analyze_any(design: Design, radius, options: SolverOptions | None, dtype, short_runs: bool) -> Analysis:
     options = SolverOptions() if options is None else options
     validate(design, radius)
     if not options.asymmetric and not is_symmetric(design):
@@ -309,7 +338,7 @@ def analyze(design: Design, radius, *, options: SolverOptions | None = None, dty
     if dtype is None and hasattr(radius, "dtype") and jnp.issubdtype(radius.dtype, jnp.floating):
         dtype = radius.dtype
     if is_concrete(design, radius):
-        return _analyze_concrete(design, radius, options, dtype)
+        return _analyze_concrete(design, radius, options, dtype, short_runs)
     d, r, shape = broadcast_inputs(design, radius, dtype)
     options = specialize(options, d.stop_left, d.stop_right)
     n = int(np.prod(shape))
@@ -317,7 +346,7 @@ def analyze(design: Design, radius, *, options: SolverOptions | None = None, dty
     return jax.tree_util.tree_map(lambda a: a.reshape(shape + a.shape[1:]), flat)
 
 
-def _analyze_concrete(design: Design, radius, options: SolverOptions, dtype) -> Analysis:
+def _analyze_concrete(design: Design, radius, options: SolverOptions, dtype, short_runs: bool = False) -> Analysis:
     """:func:`analyze` of concrete inputs: padded, bucketed batches through :func:`analyze_flat`.
 
     Batches beyond MAX_BATCH run in chunks of MAX_BATCH (bounded memory, one compilation, at most
@@ -332,5 +361,5 @@ def _analyze_concrete(design: Design, radius, options: SolverOptions, dtype) -> 
     n = int(np.prod(shape))
     flat_d = Design(*(np.broadcast_to(f, shape).reshape(n) if n else np.ones(1, f.dtype) for f in d))
     flat_r = np.broadcast_to(r, shape).reshape(n) if n else np.ones(1, r.dtype)  # an empty batch: one dummy row, cut below
-    flat = chunked_map(lambda d_, r_: analyze_flat(d_, r_, options, True), n, bucket_size(n, cap=MAX_BATCH), flat_d, flat_r)
+    flat = chunked_map(lambda d_, r_: analyze_flat(d_, r_, options, True, short_runs), n, bucket_size(n, cap=MAX_BATCH), flat_d, flat_r)
     return jax.tree_util.tree_map(lambda a: jnp.asarray(a[:n].reshape(shape + a.shape[1:])), flat)

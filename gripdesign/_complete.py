@@ -78,7 +78,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _aot
-from ._analyze import analyze, broadcast_inputs
+from ._analyze import analyze_for_seeds, broadcast_inputs
 from ._batching import MAX_BATCH, bucket_size, chunked_map, shard_batch
 from ._design import Design, has_stop, normalize, safe_stop, validate
 from ._equilibrium import Equilibria, SolverOptions, tolerances, equilibria, slot_count
@@ -889,24 +889,30 @@ class CompleteEquilibria(NamedTuple):
 
 
 def _gauss_solve(m, b):
-    """m x = b by Gaussian elimination with partial pivoting, written out (m small, static size).
+    """m x = b by Gaussian elimination with partial pivoting (m small, static size).
 
     Used instead of ``jnp.linalg.solve`` inside the complete model's batched evaluation: with
     LAPACK's LU there, batches of 256 points and more hung XLA's CPU runtime (every thread
     idle, the result never ready; JAX 0.10.2, 2 cores). A singular m gives non-finite values.
+    Column j is eliminated in step j of a ``fori_loop``, and row j substituted back in step
+    n - 1 - j: the same operations as written out for each j, bit for bit, in a program a
+    fraction of the size (13 x 13, 4096 lanes: compiled in 0.37 s against 1.6-1.8 s, run alike).
     """
     n = m.shape[0]
-    a = jnp.concatenate([m, b.reshape(n, -1)], axis=1)
     rows = jnp.arange(n)
-    for j in range(n):
+
+    def eliminate(j, a):
         piv = jnp.argmax(jnp.where(rows >= j, jnp.abs(a[:, j]), -1.0))
-        swap = rows.at[j].set(piv).at[piv].set(j)
-        a = a[swap]
-        a = a - jnp.where(rows[:, None] > j, a[:, j : j + 1] / a[j, j], 0.0) * a[j][None, :]
-    x = jnp.zeros_like(a[:, n:])
-    for j in reversed(range(n)):
-        x = x.at[j].set((a[j, n:] - a[j, :n] @ x) / a[j, j])
-    return x.reshape(b.shape)
+        a = a[rows.at[j].set(piv).at[piv].set(j)]
+        return a - jnp.where(rows[:, None] > j, a[:, j][:, None] / a[j, j], 0.0) * a[j][None, :]
+
+    a = jax.lax.fori_loop(0, n, eliminate, jnp.concatenate([m, b.reshape(n, -1)], axis=1))
+
+    def substitute(i, x):
+        j = n - 1 - i
+        return x.at[j].set((a[j, n:] - a[j, :n] @ x) / a[j, j])
+
+    return jax.lax.fori_loop(0, n, substitute, jnp.zeros_like(a[:, n:])).reshape(b.shape)
 
 
 def grasp_stiffness(q, multipliers, active, design: Design, radius, options: CompleteOptions = CompleteOptions(), derivs=None):
@@ -1449,10 +1455,20 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
     return run_pool(_closing_burst_kernel(options, int(burst)), init, design, radius, lambda st: st.status != RUNNING, lanes, settle)
 
 
-def solves(design: Design, radius, init: SolveState, options: CompleteOptions, lanes=POOL_LANES, burst: int = SOLVE_BURST) -> SolveState:
+def solves(design: Design, radius, init: SolveState, options: CompleteOptions, lanes=None, burst: int = SOLVE_BURST) -> SolveState:
     """Every active-set Newton solve of a batch of slots run to its end by :func:`run_pool`: the same
-    end points as :func:`active_set_solve`, at the cost of the Newton steps each one takes."""
+    end points as :func:`active_set_solve`, at the cost of the Newton steps each one takes.
+
+    ``lanes`` default to one pool size, the one that holds the slots (:func:`solve_lanes`)."""
+    lanes = solve_lanes(int(radius.shape[0])) if lanes is None else lanes
     return run_pool(_solve_burst_kernel(options, int(burst)), init, design, radius, lambda st: st.done, lanes)
+
+
+def solve_lanes(slots: int) -> tuple[int, ...]:
+    """The solve pool's one size for ``slots`` slots (:func:`_pool_size`). Solves end within a few
+    bursts of each other, so a tail pool has little to do: on the full study grid, 49 bursts of 512
+    lanes and one of 8 with 1 to 8 slots left, whose program cost 3.2 s of export and compile."""
+    return (_pool_size(slots),)
 
 
 def _analyze_flat(design: Design, radius, start, study, options: CompleteOptions) -> CompleteAnalysis:
@@ -1562,8 +1578,9 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     while this thread runs the study's search (its own compile, cold) and the closing pool.
 
     Only shapes sure to come: the closing init, the rest check, every closing pool size at or
-    below the first, the solve pool's first and smallest sizes (the seeded slots outnumber the
-    points), and the evaluation where n fills its largest chunk (else :func:`analyze_host` asks
+    below the first, the solve pool's size for 2n slots (:func:`solve_lanes`; the seeded slots
+    outnumber the points, 2.2 to 1 on the study grid), and the evaluation where n
+    fills its largest chunk (else :func:`analyze_host` asks
     for it once the study's candidates fix its chunk: :func:`_evaluation_chunk`). The seeds and
     the assembly take the study's shapes, and compile when called.
     """
@@ -1583,9 +1600,9 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     for kernel, k in [(burst, sizes[0]), (_rest_check_kernel(options), CHECK_LANES)] + [(burst, k) for k in sizes[1:]]:
         _aot.prepare(kernel, *lanes(k, state, batch[0], batch[1]))
     m = _n_constraints(options)
-    for k in dict.fromkeys((first, POOL_LANES[-1])):  # the solve pool's first and smallest
-        seeds = solve_init(np.zeros((k, 6), radius.dtype), np.zeros((k, m), radius.dtype), np.zeros((k, m), bool))
-        _aot.prepare(_solve_burst_kernel(options, SOLVE_BURST), seeds, *lanes(k, batch[0], batch[1]))
+    k = solve_lanes(2 * n)[0]  # the seeded slots (study candidates, closings at rest): 2.2 per point on the study grid
+    seeds = solve_init(np.zeros((k, 6), radius.dtype), np.zeros((k, m), radius.dtype), np.zeros((k, m), bool))
+    _aot.prepare(_solve_burst_kernel(options, SOLVE_BURST), seeds, *lanes(k, batch[0], batch[1]))
     if n >= MAX_BATCH:
         _prepare_evaluation(design, radius, MAX_BATCH, options)
 
@@ -1612,8 +1629,9 @@ def analyze_host(flat_d0, flat_r0, flat_s0, options) -> CompleteAnalysis:
     (n, 2), NaN rows for the default start) as numpy arrays of leading axis n."""
     n = flat_r0.shape[0]
     prepare_kernels(flat_d0, flat_r0, flat_s0, options)
-    # the study's equilibria (its own compiled search, shared with ``analyze``) seed the search
-    study = jax.tree_util.tree_map(np.asarray, analyze(flat_d0, flat_r0, options=options.study, dtype=flat_r0.dtype).equilibria)
+    # the study's equilibria seed the search; up to 1024 points its search compiles at -O0
+    # (``analyze_for_seeds``): a third of the CPU time, for a run of a few tens of milliseconds
+    study = jax.tree_util.tree_map(np.asarray, analyze_for_seeds(flat_d0, flat_r0, options=options.study, dtype=flat_r0.dtype).equilibria)
     # ``analyze`` compiles fewer candidate slots for designs without stops: pad to a fixed
     # count (empty slots), so that every kind of design shares one compilation here
     k = study.position.shape[1]

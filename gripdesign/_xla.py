@@ -38,6 +38,8 @@ are part of the cache key too). ``benchmarks/latency.py --quick``, 2 cores, 2026
 -> with it, one run after the other: cold ``analyze`` 13.7 -> 8.1 s, with stops 13.6 -> 10.5 s,
 ``draw`` 13.9 -> 11.4 s; warm and served calls unchanged. The kernel's run time (a few
 milliseconds) is not what a user waits for. ``GRIPDESIGN_XLA_TUNING=0`` turns this off as well.
+The complete model's study search does the same in batches of up to 1024 points
+(:func:`short_run_options`).
 """
 
 from __future__ import annotations
@@ -78,6 +80,20 @@ def small_batch_options() -> dict | None:
     if _tuning_off():
         return None
     return dict(SMALL_BATCH_OPTIONS)
+
+
+def short_run_options() -> dict | None:
+    """:func:`small_batch_options` for a kernel of a larger batch whose runs are short beside its
+    compile: the complete model's study search in batches of up to 1024 points (issue #15,
+    ``gripdesign._analyze.SHORT_RUN_POINTS``, which has the figures).
+
+    ``None`` also where ``XLA_FLAGS`` sets the backend's level already: every kernel compiles at
+    that level then (the test suite, ``tests/conftest.py``), and an explicit option would only give
+    the same program a second cache entry.
+    """
+    if "xla_backend_optimization_level" in os.environ.get("XLA_FLAGS", ""):
+        return None
+    return small_batch_options()
 
 
 def tune_cpu_compiler() -> bool:

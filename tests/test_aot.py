@@ -5,6 +5,7 @@ every test that calls ``analyze`` with concrete inputs against ``analyze_point``
 (tests/test_kernels.py, tests/test_sweep.py).
 """
 
+import os
 from typing import NamedTuple
 
 import jax
@@ -108,6 +109,33 @@ def test_the_smallest_bucket_compiles_with_its_options(monkeypatch):
     assert any(k[1] == options for k in _aot._COMPILED)
     monkeypatch.setenv("GRIPDESIGN_XLA_TUNING", "0")  # XLA's defaults, as for the compiler flag
     assert small_batch_options() is None
+
+
+def test_the_complete_models_study_search_compiles_for_short_runs_up_to_1024_points(monkeypatch):
+    """analyze_for_seeds (the complete model's study search) asks for -O0 in batches of 17 to 1024
+    points as well, analyze only in the smallest bucket; the suite compiles everything at -O0
+    already (XLA_FLAGS), where the option is left out rather than split the cache."""
+    from gripdesign import _analyze
+    from gripdesign._xla import SMALL_BATCH_OPTIONS, short_run_options
+
+    assert "xla_backend_optimization_level" in os.environ["XLA_FLAGS"] and short_run_options() is None
+    monkeypatch.setenv("XLA_FLAGS", "")  # as outside the suite (XLA itself read its flags at start)
+    o0 = dict(SMALL_BATCH_OPTIONS)
+    for n, short, want in [(1, False, o0), (16, True, o0), (128, False, None), (128, True, o0), (1024, True, o0), (4096, True, None)]:
+        assert _analyze.search_compile_options(n, short) == want, (n, short)
+    seen = []
+    real = _aot.call
+
+    def spy(name, fn, static, *args, compile_options=None):
+        seen.append((name, args[1].shape[0], compile_options))
+        return real(name, fn, static, *args)  # the suite's program for these shapes, compiled once
+
+    monkeypatch.setattr(_aot, "call", spy)
+    rng = np.random.default_rng(3)
+    design, radius = gd.Design(base=rng.uniform(2, 14, 17), rho=rng.uniform(0.5, 2, 17)), rng.uniform(4, 12, 17)
+    seeds, plain = _analyze.analyze_for_seeds(design, radius), gd.analyze(design, radius)
+    assert seen == [("analyze_flat", 128, o0), ("analyze_flat", 128, None)]
+    jax.tree_util.tree_map(np.testing.assert_array_equal, seeds, plain)
 
 
 @pytest.fixture
