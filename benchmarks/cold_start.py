@@ -116,57 +116,41 @@ def main() -> None:
 
 def compare(cases, repeat: int, stops: bool, baseline: str) -> list[dict]:
     """Rows of the baseline checkout and this tree, alternated, cold then warm, background compiles on."""
-    rows = []
-    with tempfile.TemporaryDirectory(prefix="gd-cold-") as scratch:
-        for case in cases:
-            answers = {}
-            for i in range(repeat):
-                for tree in (("baseline", "this") if i % 2 == 0 else ("this", "baseline")):
-                    cache = None
-                    for cold in (True, False):
-                        row, ans, cache = run(case, "1", scratch, cache, stops, baseline if tree == "baseline" else None)
-                        row.update(case=case, tree=tree, stops=stops, cache="cold" if cold else "warm")
-                        rows.append(row)
-                        print(f"{case:10s} {tree:8s} {row['cache']}  first {row['first_s']:6.2f} s  second {row['second_s']:6.2f} s  "
-                              f"cpu {row['cpu_s']:6.1f} s  prepared {row['prepared_called']}/{row['prepared']} called", flush=True)
-                        answers.setdefault(tree, ans)
-            same = all(np.array_equal(answers["baseline"][k], answers["this"][k], equal_nan=True) for k in answers["this"])
-            print(f"{case}: the two trees' grasps are {'identical' if same else 'DIFFERENT'}")
-            rows.append({"case": case, "answers_identical": same})
-    print("\n| case | tree | cache | first call [s] | second call [s] | process CPU [s] | prepared kernels called |")
-    print("|---|---|---|---:|---:|---:|---:|")
-    for r in rows:
-        if "first_s" in r:
-            print(f"| {r['case']}{' (stops)' if r['stops'] else ''} | {r['tree']} | {r['cache']} | {r['first_s']:.2f} | {r['second_s']:.2f} | "
-                  f"{r['cpu_s']:.1f} | {r['prepared_called']}/{r['prepared']} |")
-    return rows
+    return measure(cases, repeat, stops, "tree", [("baseline", "1", baseline), ("this", "1", None)])
 
 
 def modes(cases, repeat: int, stops: bool) -> list[dict]:
     """Rows of this tree with background compiles off and on, alternated, cold then warm."""
+    return measure(cases, repeat, stops, "background compiles", [("off", "0", None), ("on", "1", None)])
+
+
+def measure(cases, repeat: int, stops: bool, column: str, sides) -> list[dict]:
+    """Each case run by both ``sides`` (name, GRIPDESIGN_BACKGROUND_COMPILE, package), in turn (the
+    order flipped every other repeat), each cold then warm; their answers compared leaf by leaf."""
     rows = []
     with tempfile.TemporaryDirectory(prefix="gd-cold-") as scratch:
         for case in cases:
             answers = {}
             for i in range(repeat):
-                for background in (("0", "1") if i % 2 == 0 else ("1", "0")):
+                for name, background, package in (sides if i % 2 == 0 else sides[::-1]):
                     cache = None
                     for cold in (True, False):
-                        row, ans, cache = run(case, background, scratch, cache, stops)
-                        row.update(case=case, background=background == "1", cache="cold" if cold else "warm")
+                        row, ans, cache = run(case, background, scratch, cache, stops, package)
+                        row.update(case=case, side=name, background=background == "1", stops=stops, cache="cold" if cold else "warm")
                         rows.append(row)
-                        print(f"{case:6s} {row['cache']} background={background}  first {row['first_s']:6.2f} s  second {row['second_s']:6.2f} s  "
+                        print(f"{case:10s} {column} {name:8s} {row['cache']}  first {row['first_s']:6.2f} s  second {row['second_s']:6.2f} s  "
                               f"cpu {row['cpu_s']:6.1f} s  prepared {row['prepared_called']}/{row['prepared']} called", flush=True)
-                        answers.setdefault(background, ans)
-            same = all(np.array_equal(answers["0"][k], answers["1"][k], equal_nan=True) for k in answers["0"])
-            print(f"{case}: the two modes' answers are {'identical' if same else 'DIFFERENT'}")
+                        answers.setdefault(name, ans)
+            first, second = (answers[name] for name, _, _ in sides)
+            same = all(np.array_equal(first[k], second[k], equal_nan=True) for k in first)
+            print(f"{case}: the answers of {column} {sides[0][0]} and {sides[1][0]} are {'identical' if same else 'DIFFERENT'}")
             rows.append({"case": case, "answers_identical": same})
-    print("\n| case | cache | background compiles | first call [s] | second call [s] | process CPU [s] | prepared kernels called |")
+    print(f"\n| case | {column} | cache | first call [s] | second call [s] | process CPU [s] | prepared kernels called |")
     print("|---|---|---|---:|---:|---:|---:|")
     for r in rows:
         if "first_s" in r:
-            print(f"| {r['case']} | {r['cache']} | {'on' if r['background'] else 'off'} | {r['first_s']:.2f} | {r['second_s']:.2f} | {r['cpu_s']:.1f} | "
-                  f"{r['prepared_called']}/{r['prepared']} |")
+            print(f"| {r['case']}{' (stops)' if r['stops'] else ''} | {r['side']} | {r['cache']} | {r['first_s']:.2f} | {r['second_s']:.2f} | "
+                  f"{r['cpu_s']:.1f} | {r['prepared_called']}/{r['prepared']} |")
     return rows
 
 
