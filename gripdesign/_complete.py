@@ -1579,10 +1579,10 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
 
     Only shapes sure to come: the closing init, the rest check, every closing pool size at or
     below the first, the solve pool's size for 2n slots (:func:`solve_lanes`; the seeded slots
-    outnumber the points, 2.2 to 1 on the study grid), and the evaluation where n
-    fills its largest chunk (else :func:`analyze_host` asks
-    for it once the study's candidates fix its chunk: :func:`_evaluation_chunk`). The seeds and
-    the assembly take the study's shapes, and compile when called.
+    outnumber the points, 2.2 to 1 on the study grid), and the evaluation where n fills its
+    largest chunk (else :func:`analyze_host` asks for it once the study's candidates fix its
+    chunk: :func:`_evaluation_chunk`). The seeds and the assembly take the study's shapes, and
+    compile when called.
     """
     if not _aot.preparing():
         return

@@ -666,6 +666,22 @@ def _lp_holding(grads, dv, d):
     return res.x[-1]
 
 
+@pytest.mark.parametrize("n, k", [(13, 2), (6, 1)])
+def test_gauss_solve_equals_lapack_and_flags_singular_systems(n, k):
+    """The evaluation's LAPACK-free elimination (a fori_loop) against numpy's LAPACK solve, on 64
+    random systems of the evaluation's sizes (13: 6 + 7 KKT rows, 2 right-hand sides) with rows
+    permuted so that pivoting is needed; a singular system gives non-finite values, not numbers."""
+    rng = np.random.default_rng(n)
+    m = rng.normal(size=(64, n, n)) + 3 * np.eye(n)
+    m = m[:, rng.permutation(n)]  # the large diagonal moved off it: partial pivoting must find it
+    b = rng.normal(size=(64, n, k))
+    got = np.asarray(jax.jit(jax.vmap(C._gauss_solve))(m, b))
+    np.testing.assert_allclose(got, np.linalg.solve(m, b), rtol=1e-10, atol=1e-12)
+    singular = m[0].copy()
+    singular[1] = singular[0]
+    assert not np.all(np.isfinite(np.asarray(C._gauss_solve(jnp.asarray(singular), jnp.asarray(b[0])))))
+
+
 def test_holding_forces_of_liftoff_grasps_against_a_linear_program():
     """H(d) of the complete model against its definition solved as an LP (the constraints' gradients
     by forward mode, scipy's HiGHS): immobilized exactly where every direction holds a load, H for +x, -x, +y, and
