@@ -58,8 +58,10 @@ Lagrangian's Hessian (so that the steps turn into Newton steps near rest), the s
 lifted (``free_flight``): the links' lever arms bound how fast each constraint can fall, so a
 longer step provably crosses none, and in free flight (no springs) it follows the same line.
 ``closing="conform"`` (default, as in ``gripdesign validate``) first holds the disc while the
-fingers close onto it, then lets it go; ``"free"`` lets it go from the start. At rest the disc
-is displaced by ``nudge`` in $+x$ and the descent resumed (leaving a symmetric unstable rest
+fingers close onto it, then lets it go; ``"free"`` lets it go from the start. While the disc is
+held (without finger contact) each finger steps on its own two angles, in the metric
+$I/h + [H_{\theta\theta}]_+$ of their block of the Lagrangian's Hessian (:func:`_hold_direction`).
+At rest the disc is displaced by ``nudge`` in $+x$ and the descent resumed (leaving a symmetric unstable rest
 state, as the validation's nudge does), unless that rest state is a strict local minimum
 (:func:`rest_is_strict_minimum`), from which the nudged descent only comes back. The
 rest state is polished by the active-set Newton method above; a joint beyond $2\pi$ means a
@@ -519,17 +521,14 @@ def _step_scale(dq, g, present, design: Design, options: CompleteOptions, cap):
     return jnp.minimum(1.0, jnp.maximum(base, free))
 
 
-def _closing_step(state: ClosingState, design: Design, radius, options: CompleteOptions) -> ClosingState:
-    """One proximal step of the closing (module docstring); a phase ends at rest or after max_steps."""
-    dtype = state.q.dtype
-    rest_tol = 0.7 * jnp.finfo(dtype).eps ** 0.5  # 1e-8 in float64, 2.4e-4 in float32: then Newton polishes
+def _proximal_direction(q, lam, h, phase, design: Design, radius, options: CompleteOptions):
+    r"""(dq, lam_new, g, present) of the proximal step at q (module docstring): the step before its
+    scale, in the metric $D/h + [H_L]_+$ over all six coordinates, the disc held (phase 0) by
+    $d = 10^{12}$ and dq's (x, y) set to 0."""
+    dtype = q.dtype
     d_free = jnp.asarray([1.0, 1.0, 1.0, 1.0, options.object_damping, options.object_damping], dtype)
     d_hold = jnp.asarray([1.0, 1.0, 1.0, 1.0, 1e12, 1e12], dtype)
-    k, k_phase, phase, q, lam, h, q0, level, status = state
-    cap = _step_cap(level, options)
-    h_max = jnp.where(level > 0, REFINED_H_MAX, H_MAX)
     hold = phase == 0
-    q = q.at[4].add(jnp.where((phase == 2) & (k_phase == 0), options.nudge, 0.0))  # phase 2 starts nudged
     g, present, jac, h_g = _closing_derivatives(q, lam, design, radius, options)
     lam = jnp.where(present, lam, 0.0)
     jac = jac * present[:, None]
@@ -542,14 +541,108 @@ def _closing_step(state: ClosingState, design: Design, radius, options: Complete
     m_g, m_j = sol[:, 0], sol[:, 1:]
     lam_new = _pgs(jac @ m_j, g - jac @ m_g, lam, present, options.pgs_iters)
     dq = -m_g + m_j @ lam_new
-    dq = jnp.where(hold, dq.at[4:].set(0.0), dq)
+    return jnp.where(hold, dq.at[4:].set(0.0), dq), lam_new, g, present
+
+
+def _positive_part_2x2(a, b, c):
+    r"""$[M]_+$ of the symmetric $M = \begin{pmatrix} a & b \\ b & c \end{pmatrix}$ in closed form, as
+    (a, b, c): M where both eigenvalues $\mu_\pm = (a + c)/2 \pm \sqrt{(a - c)^2/4 + b^2}$ are
+    $\ge 0$, 0 where both are $\le 0$, else $\mu_+ (M - \mu_- I)/(\mu_+ - \mu_-)$ (the projector
+    onto the positive eigenvector is $(M - \mu_- I)/(\mu_+ - \mu_-)$)."""
+    mean, rad = 0.5 * (a + c), jnp.sqrt(0.25 * (a - c) ** 2 + b * b)
+    hi, lo = mean + rad, mean - rad
+    mixed = (hi > 0) & (lo < 0)
+    w = jnp.where(mixed, hi / jnp.where(mixed, hi - lo, 1.0), 0.0)
+    psd = lo >= 0
+    return jnp.where(psd, a, w * (a - lo)), jnp.where(psd, b, w * b), jnp.where(psd, c, w * (c - lo))
+
+
+#: Per finger (left, right): its angles' indices in q and its constraints' in g (its two links
+#: and its stop); without finger contact no constraint couples the fingers.
+FINGER_ANGLES, FINGER_CONSTRAINTS = ((0, 1), (2, 3)), ((0, 1, 5), (2, 3, 6))
+
+
+def _finger_hold_step(hess, grad_v, jac, g, present, lam, inv_h, iters):
+    r"""One finger's proximal step on a held disc, before its scale: (dq (2,), lam (3,)).
+
+    $\min_{\delta} \nabla V \cdot \delta + \tfrac12 \delta^T (I/h + [H]_+) \delta$ s.t.
+    $g + J \delta \ge 0$ over the finger's two angles: ``hess`` = (a, b, c) of the Lagrangian's
+    Hessian H in them, ``grad_v`` (2,), J (3, 2) its links' and stop's gradients. The 2 x 2
+    inverse in closed form (its determinant is at least $1/h^2$), the LCP by :func:`_pgs`. Written
+    on scalars, like :func:`_pgs`'s sweeps: once vmapped each is a vector over the lanes (a 2 x 2
+    ``dot`` per lane costs more, and rounds differently with the batch's width)."""
+    pa, pb, pc = _positive_part_2x2(*hess)  # hess = (a, b, c)
+    ma, mc = inv_h + pa, inv_h + pc
+    det = ma * mc - pb * pb
+    ia, ib, ic = mc / det, -pb / det, ma / det
+
+    def times_inv(v0, v1):
+        return ia * v0 + ib * v1, ib * v0 + ic * v1
+
+    m_g = times_inv(grad_v[0], grad_v[1])
+    m_j = [times_inv(jac[j, 0], jac[j, 1]) for j in range(3)]
+    a = jnp.stack([jnp.stack([jac[j, 0] * m_j[k][0] + jac[j, 1] * m_j[k][1] for k in range(3)]) for j in range(3)])
+    b = jnp.stack([g[j] - (jac[j, 0] * m_g[0] + jac[j, 1] * m_g[1]) for j in range(3)])
+    lam = _pgs(a, b, lam, present, iters)
+    dq = [-m_g[i] + m_j[0][i] * lam[0] + m_j[1][i] * lam[1] + m_j[2][i] * lam[2] for i in range(2)]
+    return jnp.stack(dq), lam
+
+
+def _hold_direction(q, lam, h, phase, design: Design, radius, options: CompleteOptions):
+    r"""(dq, lam_new, g, present) of the proximal step of phase 0 (the disc held), without finger
+    contact: the disc's (x, y) are not free, so the step is over the four angles alone, in the
+    metric $I/h + [H_{\theta\theta}]_+$ ($H_{\theta\theta}$ the angles' block of the Lagrangian's
+    Hessian), and the fingers, which only the disc couples, step apart (:func:`_finger_hold_step`).
+
+    The limit $d \to \infty$ of :func:`_proximal_direction` takes the angles' block of $[H_L]_+$
+    instead, which mixes in the curvature of the held coordinates; here each finger is a 2 x 2
+    problem in closed form, a quarter of the six-coordinate step's cost (no ``eigh``, no 6 x 6
+    solve, two LCPs of 3). The palm's multiplier is 0: with the disc held it bears nothing."""
+    del phase
+    g4, jac4, hess4 = _link_distance_derivatives(q, design, radius)
+    g_lin, present_lin, _ = _linear_constraints(q, design, radius)
+    present = jnp.concatenate([jnp.ones(4, bool), present_lin])
+    g = jnp.where(present, jnp.concatenate([g4, g_lin]), 1.0)
+    lam = jnp.where(present, lam, 0.0)
+    grad_v, hess_v = jax.grad(potential_q)(q, design), jax.hessian(potential_q)(q, design)
+    # finger f: angles 2f, 2f + 1, links 2f, 2f + 1, stop 5 + f (FINGER_ANGLES, FINGER_CONSTRAINTS)
+    blocks = [slice(0, 2), slice(2, 4)]
+    hess = jnp.stack([hess_v[b, b] - lam[b][0] * hess4[b][0][b, b] - lam[b][1] * hess4[b][1][b, b] for b in blocks])  # (2, 2, 2)
+    zero = jnp.zeros(2, q.dtype)
+    jac = jnp.stack([jnp.concatenate([jac4[b, b], jnp.stack([present[5 + f] + zero[0], zero[0]])[None]]) for f, b in enumerate(blocks)])  # (2, 3, 2)
+    own = lambda x: jnp.stack([jnp.concatenate([x[b], x[5 + f:6 + f]]) for f, b in enumerate(blocks)])  # noqa: E731  (2, 3)
+    dq, lam_f = jax.vmap(_finger_hold_step, in_axes=(0, 0, 0, 0, 0, 0, None, None))(
+        (hess[:, 0, 0], hess[:, 0, 1], hess[:, 1, 1]), grad_v[:4].reshape(2, 2), jac, own(g), own(present), own(lam), 1.0 / h, options.pgs_iters)
+    lam_new = jnp.concatenate([lam_f[:, :2].reshape(4), jnp.zeros(1, q.dtype), lam_f[:, 2]])
+    return jnp.concatenate([dq.reshape(4), zero]), lam_new, g, present
+
+
+def _holds_apart(options: CompleteOptions) -> bool:
+    """Whether phase 0 takes :func:`_hold_direction`: without finger contact (with it, the fingers
+    can touch each other and phase 0 keeps the six-coordinate step)."""
+    return not options.finger_contact
+
+
+def _closing_step(state: ClosingState, design: Design, radius, options: CompleteOptions, direction) -> ClosingState:
+    """One proximal step of the closing (module docstring) in ``direction`` (:func:`_hold_direction`
+    or :func:`_proximal_direction`, :func:`_stages`); a phase ends at rest or after max_steps."""
+    dtype = state.q.dtype
+    rest_tol = 0.7 * jnp.finfo(dtype).eps ** 0.5  # 1e-8 in float64, 2.4e-4 in float32: then Newton polishes
+    k, k_phase, phase, q, lam, h, q0, level, status = state
+    cap = _step_cap(level, options)
+    h_max = jnp.where(level > 0, REFINED_H_MAX, H_MAX)
+    q = q.at[4].add(jnp.where((phase == 2) & (k_phase == 0), options.nudge, 0.0))  # phase 2 starts nudged
+    dq, lam_new, g, present = direction(q, lam, h, phase, design, radius, options)
     size = jnp.max(jnp.abs(dq))
     scale = _step_scale(dq, g, present, design, options, cap)
     q_new = q + scale * dq
     finite = jnp.all(jnp.isfinite(q_new)) & jnp.all(jnp.isfinite(lam_new))
     q_new = jnp.where(finite, q_new, q)
-    lam_new = jnp.where(finite, lam_new, lam)
-    h_new = jnp.where(scale < 1, h * scale, jnp.minimum(2 * h, h_max))
+    lam_new = jnp.where(finite, lam_new, jnp.where(present, lam, 0.0))
+    # a step cut to the cap shrinks h to the step taken, a whole one doubles it; a step that the cap
+    # cuts by less than rounding (|dq| = cap: h was cut to it last step) counts as whole, so that the
+    # choice does not turn on the last bit, which differs between compiled programs
+    h_new = jnp.where(scale < 1 - 64 * jnp.finfo(dtype).eps, h * scale, jnp.minimum(2 * h, h_max))
     wrapped = jnp.any(jnp.abs(q_new[:4]) > 2 * math.pi)
     at_rest = size < rest_tol
     timeout = k_phase + 1 >= options.max_steps
@@ -576,22 +669,38 @@ def _refine_after_timeout(state: ClosingState, again, options: CompleteOptions) 
     return jax.tree_util.tree_map(lambda a, b: jnp.where(again, a, b), restart, state)
 
 
+def _stages(options: CompleteOptions):
+    """[(direction, outside)] of the closing's stages, in order: a step of a stage is
+    :func:`_closing_step` in its ``direction``, and a closing leaves it where ``outside(state)``.
+
+    Where the fingers step apart on the held disc (:func:`_holds_apart`), phase 0 in
+    :func:`_hold_direction` and the later phases in :func:`_proximal_direction` (a closing rerun
+    after a timeout, :func:`_refine_after_timeout`, goes back to the first); else one stage.
+    """
+    if not _holds_apart(options):
+        return [(_proximal_direction, lambda st: st.phase < 0)]  # never outside
+    return [(_hold_direction, lambda st: st.phase != 0), (_proximal_direction, lambda st: st.phase == 0)]
+
+
 def _closing_loop(q0, design: Design, radius, options: CompleteOptions):
     """The closing's descent (q, lam, steps, status): phase 0 holds the disc (conform closing),
     phase 1 lets it go, phase 2 starts after the nudge; a phase ends at rest or after max_steps.
 
-    One compiled step body for all phases (:func:`_closing_step`): a ``while_loop`` to the end or
-    the rest state of phase 1, then :func:`after_rest_check`, twice (phase 2 after a failed
-    check). A ``fori_loop`` of those two stages, not two ``while_loop``s in a row, which compiled
-    the step twice: 6.7 s against 2.5 s for this kernel of 4 lanes.
+    A round: each stage's ``while_loop`` (:func:`_stages`) to the end, the rest state of phase 1
+    or the stage's end, then :func:`after_rest_check`. Four rounds (phase 2 after a failed check,
+    and the same again after a rerun). A ``fori_loop`` of rounds, not ``while_loop``s in a row,
+    which compiled each step again: 6.7 s against 2.5 s for this kernel of 4 lanes. The pools
+    (:func:`closings`) run the same stages, each in a program of its own.
     """
 
     def stage(_, state):
-        state = jax.lax.while_loop(lambda st: st.status == RUNNING, lambda st: _closing_step(st, design, radius, options), state)
+        for direction, outside in _stages(options):
+            step = lambda st, direction=direction: _closing_step(st, design, radius, options, direction)  # noqa: E731
+            state = jax.lax.while_loop(lambda st, outside=outside: (st.status == RUNNING) & ~outside(st), step, state)
         return state._replace(status=after_rest_check(state, design, radius, options))
 
-    # two stages per refinement level: a closing rerun after a timeout (REFINE_LEVELS) may meet a
-    # saddle again; a stage after the end is a no-op (its while_loop does not start)
+    # two rounds per refinement level: a closing rerun after a timeout (REFINE_LEVELS) may meet a
+    # saddle again; a round after the end is a no-op (its while_loops do not start)
     state = jax.lax.fori_loop(0, 2 * (REFINE_LEVELS + 1), stage, closing_init(q0, options))
     return state.q, state.lam, state.k, state.status
 
@@ -601,13 +710,17 @@ def _burst(step, finished, state, burst: int):
     return jax.lax.while_loop(lambda c: ~finished(c[1]) & (c[0] < burst), lambda c: (c[0] + 1, step(c[1])), (jnp.asarray(0), state))[1]
 
 
-def closing_advance(state: ClosingState, design: Design, radius, options: CompleteOptions, burst: int) -> ClosingState:
-    """At most ``burst`` more steps of a running closing (a finished one is returned unchanged).
+def closing_advance(state: ClosingState, design: Design, radius, options: CompleteOptions, burst: int, stage: int = 0) -> ClosingState:
+    """At most ``burst`` more steps of a running closing in its ``stage`` (:func:`_stages`; a
+    finished one, or one outside the stage, is returned unchanged).
 
-    Steps are :func:`_closing_step`, so a closing advanced in bursts (with :func:`after_rest_check`
-    applied where it stops AT_NUDGE) ends exactly where :func:`_closing_loop` ends.
+    Steps are :func:`_closing_step`, so a closing advanced in bursts, each stage while it has
+    lanes (with :func:`after_rest_check` applied where it stops AT_NUDGE), ends exactly where
+    :func:`_closing_loop` ends.
     """
-    return _burst(lambda st: _closing_step(st, design, radius, options), lambda st: st.status != RUNNING, state, burst)
+    direction, outside = _stages(options)[stage]
+    step = lambda st: _closing_step(st, design, radius, options, direction)  # noqa: E731
+    return _burst(step, lambda st: (st.status != RUNNING) | outside(st), state, burst)
 
 
 #: The smallest margin (:func:`reduced_hessian_margin`) and contact force (T) of a rest state that
@@ -1353,9 +1466,9 @@ def _closing_init_kernel(options: CompleteOptions):
 
 
 @_aot.kernel_factory
-def _closing_burst_kernel(options: CompleteOptions, burst: int):
-    """jit: :func:`closing_advance` of a pool of lanes."""
-    return jax.jit(jax.vmap(lambda st, d, r: closing_advance(st, d, r, options, burst)))
+def _closing_burst_kernel(options: CompleteOptions, burst: int, stage: int = 0):
+    """jit: :func:`closing_advance` of a pool of lanes in ``stage`` (:func:`_stages`)."""
+    return jax.jit(jax.vmap(lambda st, d, r: closing_advance(st, d, r, options, burst, stage)))
 
 
 #: Lanes of the compiled :func:`after_rest_check` (one shape; a check costs a few of a closing's ~80 steps).
@@ -1407,7 +1520,7 @@ def _pool_size(tasks: int, lanes=POOL_LANES) -> int:
     return next((k for k in reversed(lanes) if k >= tasks), lanes[0])
 
 
-def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES, settle=None):
+def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES, settle=None, spread: int = 1):
     """Run every task of a batch (numpy states ``init``, leading axis n) to its end in a pool of lanes.
 
     ``step(states, design, radius)`` advances a pool of lanes by a burst of steps and leaves a
@@ -1418,7 +1531,8 @@ def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES, set
     steps, not n times the largest. ``lanes`` are the pool sizes, largest first (one compiled
     program each): the tail, when few tasks are left, runs in the smallest that holds them.
     Each task takes the same steps as it would alone. ``settle(states, rows)``, if given, may
-    update the rows just advanced (numpy, in place) before the next burst.
+    update the rows just advanced (numpy, in place) before the next burst. ``spread``: the pool is
+    the smallest that holds 1/spread of the waiting tasks (the others wait for its lanes to free).
 
     One pool at a time: two bursts executed at once from two Python threads deadlocked XLA's
     CPU runtime (every thread idle; JAX 0.10.2, 2 cores), as LAPACK in a large batch once did
@@ -1429,7 +1543,7 @@ def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES, set
         todo = np.flatnonzero(~finished(cur))
         if todo.size == 0:
             return cur
-        size = _pool_size(todo.size, lanes)
+        size = _pool_size(-(-todo.size // spread), lanes)
         rows = todo[:size]
         fill = np.concatenate([rows, np.full(size - rows.size, rows[0])])  # a padded lane repeats a task, unused
         out = jax.device_get(step(_take(cur, fill), _take(design, fill), radius[fill]))
@@ -1438,13 +1552,19 @@ def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES, set
             settle(cur, rows)
 
 
-def closings(design: Design, radius, init: ClosingState, options: CompleteOptions, lanes=POOL_LANES, burst: int = BURST) -> ClosingState:
+def closings(design: Design, radius, init: ClosingState, options: CompleteOptions, lanes=POOL_LANES, burst: int = BURST, rest_check: bool = True) -> ClosingState:
     """Every closing of a batch (numpy, leading axis n) run to its end by :func:`run_pool`: the
     same end states as :func:`closing`, at the cost of the total number of steps.
 
     As in :func:`_closing_loop`, a burst stops a closing at the rest state of phase 1; between
     bursts :func:`after_rest_check` (in chunks of CHECK_LANES) ends it there at a strict minimum,
-    or sends it on to phase 2 in the same pool (on 1024 grid points, 11 of 606 rest states)."""
+    or sends it on to phase 2 in the same pool (on 1024 grid points, 11 of 606 rest states).
+
+    Each stage of the closing (:func:`_stages`) runs in a pool of its own: where the fingers step
+    apart on the held disc, phase 0's steps first, at a quarter of the cost of the later phases'
+    steps, which follow; a closing rerun after a timeout goes back to the first (rare: 11 of the
+    study grid's 8528 closings). ``rest_check`` False: a closing stops at the rest state of phase 1
+    (status AT_NUDGE), unchecked."""
     check = _rest_check_kernel(options)
 
     def settle(cur, rows):
@@ -1452,7 +1572,29 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
         if wait.size:
             cur.status[wait] = chunked_map(check, wait.size, CHECK_LANES, _take(cur, wait), _take(design, wait), radius[wait])
 
-    return run_pool(_closing_burst_kernel(options, int(burst)), init, design, radius, lambda st: st.status != RUNNING, lanes, settle)
+    stages = [(_closing_burst_kernel(options, int(burst), i), outside) for i, (_, outside) in enumerate(_stages(options))]
+    cur = init
+    while (cur.status == RUNNING).any():
+        for i, (kernel, outside) in enumerate(stages):
+            if ((cur.status == RUNNING) & ~outside(cur)).any():
+                pool, spread = _stage_lanes(lanes, i, len(stages))
+                cur = run_pool(kernel, cur, design, radius, lambda st, outside=outside: (st.status != RUNNING) | outside(st), pool,
+                               settle if rest_check and i == len(stages) - 1 else None, spread)
+    return cur
+
+
+#: The hold stage's pools (:func:`_stage_lanes`) take up to HOLD_SPREAD times their lanes in waiting closings.
+HOLD_SPREAD = 8
+
+
+def _stage_lanes(lanes, stage: int, stages: int) -> tuple[tuple[int, ...], int]:
+    """(pool sizes, spread) of a closing stage (:func:`run_pool`): ``lanes``, but for the hold stage
+    of two (the first) no middle size, one program less to compile, and a pool that holds an
+    eighth of the waiting closings (HOLD_SPREAD): up to 64 run in 8 lanes. Its steps are cheap, and
+    on the study grid its 64-lane pool ran one burst."""
+    if stages == 1 or stage > 0 or len(lanes) < 3:
+        return tuple(lanes), 1
+    return (lanes[0], lanes[-1]), HOLD_SPREAD
 
 
 def solves(design: Design, radius, init: SolveState, options: CompleteOptions, lanes=None, burst: int = SOLVE_BURST) -> SolveState:
@@ -1578,7 +1720,9 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     while this thread runs the study's search (its own compile, cold) and the closing pool.
 
     Only shapes sure to come: the closing init, the rest check, every closing pool size at or
-    below the first, the solve pool's size for 2n slots (:func:`solve_lanes`; the seeded slots
+    below the first, in the hold stage for n closings (:func:`_stage_lanes`) and in the free one for
+    n/4 (:func:`closings`),
+    the solve pool's size for 2n slots (:func:`solve_lanes`; the seeded slots
     outnumber the points, 2.2 to 1 on the study grid), and the evaluation where n fills its
     largest chunk (else :func:`analyze_host` asks for it once the study's candidates fix its
     chunk: :func:`_evaluation_chunk`). The seeds and the assembly take the study's shapes, and
@@ -1595,9 +1739,14 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     def lanes(k, *trees):
         return jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct((k,) + a.shape[1:], a.dtype), trees)
 
-    burst, first = _closing_burst_kernel(options, BURST), _pool_size(n)
-    sizes = [k for k in POOL_LANES if k <= first]
-    for kernel, k in [(burst, sizes[0]), (_rest_check_kernel(options), CHECK_LANES)] + [(burst, k) for k in sizes[1:]]:
+    sizes = [k for k in POOL_LANES if k <= _pool_size(n)]
+    hold_lanes, spread = _stage_lanes(POOL_LANES, 0, 2)
+    hold_first = _pool_size(-(-n // spread), hold_lanes)
+    held = [(_closing_burst_kernel(options, BURST, 0), k) for k in hold_lanes if k <= hold_first] if _holds_apart(options) else []  # first, to its tail
+    if held:  # a quarter of the closings sure to go on past phase 0 (on the study grid 61%, with stops more)
+        sizes = [k for k in POOL_LANES if k <= _pool_size(max(1, n // 4))]
+    burst = _closing_burst_kernel(options, BURST, int(bool(held)))
+    for kernel, k in held + [(burst, sizes[0]), (_rest_check_kernel(options), CHECK_LANES)] + [(burst, k) for k in sizes[1:]]:
         _aot.prepare(kernel, *lanes(k, state, batch[0], batch[1]))
     m = _n_constraints(options)
     k = solve_lanes(2 * n)[0]  # the seeded slots (study candidates, closings at rest): 2.2 per point on the study grid

@@ -147,7 +147,9 @@ def test_background_compiles_are_the_kernels_called_and_change_no_value(monkeypa
         assert bool(_aot._PREPARED) == (on == "1")
     kernels = sorted(name for name, _ in _aot.prepared().values())
     # the evaluation's chunk is known once the study's candidates are: 19 solved, so 19 to 31 seeded slots, a chunk of
-    # 128; the solve pool has one size, for the 2 x 12 slots expected: 64 lanes, the size 19 to 31 slots take
+    # 128; the solve pool has one size, for the 2 x 12 slots expected: 64 lanes, the size 19 to 31 slots take; the
+    # closing pools of 8 lanes in the hold stage (it holds an eighth of the 12 closings) and in the free one (a
+    # quarter of them goes on)
     assert kernels == sorted(["_complete._closing_init_kernel", "_complete._rest_check_kernel", "_complete._evaluate_kernel"]
                              + ["_complete._closing_burst_kernel"] * 2 + ["_complete._solve_burst_kernel"])
     assert all(called for _, called in _aot.prepared().values())
@@ -207,12 +209,15 @@ def test_pools_take_each_closing_and_solve_through_its_own_steps(batch):
     init = jax.tree_util.tree_map(np.asarray, jax.vmap(lambda q: C.closing_init(q, o))(q0))
     ended = C.closings(d, r, init, o, lanes=lanes, burst=burst)
     assert np.all(np.asarray(ok)) and np.all(ended.status == np.asarray(ref[3]))
-    np.testing.assert_array_equal(ended.k, np.asarray(ref[2]))
     assert ended.k.max() > 2 * burst  # several bursts (and, with 4 lanes for 16 tasks, refills)
-    # the same steps in another compiled program: equal to rounding (the steps' 1e-8 rest
-    # threshold is reached at the same step; the end states differ by ~1e-11)
-    np.testing.assert_allclose(ended.q, np.asarray(ref[0]), rtol=0, atol=1e-9)
-    np.testing.assert_allclose(ended.lam, np.asarray(ref[1]), rtol=0, atol=1e-9)
+    # the same steps in another compiled program: equal to rounding. Where the last step's |dq|
+    # sits at the 1e-8 rest threshold, rounding (~1e-16 in steps of ~1e-8) can end a closing at
+    # rest one step apart; then its states differ by less than that step
+    k_ref = np.asarray(ref[2])
+    apart = ended.k != k_ref
+    assert np.all(np.abs(ended.k - k_ref) <= 1) and np.all(ended.status[apart] == gd.ClosingStatus.REST) and apart.sum() <= 1
+    assert np.all(np.abs(ended.q - np.asarray(ref[0])).max(axis=1) <= np.where(apart, 1e-8, 1e-9))
+    np.testing.assert_allclose(ended.lam[~apart], np.asarray(ref[1])[~apart], rtol=0, atol=1e-9)
     # the active-set solves from the study's seeds
     study = gd.analyze(design, radius).equilibria
     q, lam, act, pres = (np.asarray(x) for x in jax.vmap(lambda e: C.study_seeds(e, o))(study))
@@ -236,15 +241,13 @@ def test_rest_check_ends_a_closing_only_where_the_nudge_comes_back(batch):
     o = C.CompleteOptions()
     q0, ok = jax.vmap(lambda d, r: C.closing_start(d, r, C.default_start(d, r), o))(d, r)
     init = jax.tree_util.tree_map(np.asarray, jax.vmap(lambda q: C.closing_init(q, o))(q0))
-    step = C._closing_burst_kernel(o, C.BURST)
-    until_stop = lambda st: st.status != C.RUNNING  # noqa: E731
-    rest = C.run_pool(step, init, d, r, until_stop, lanes=(8,))
+    rest = C.closings(d, r, init, o, lanes=(8,), rest_check=False)
     wait = np.flatnonzero(rest.status == C.AT_NUDGE)
     assert np.all(np.asarray(ok)) and wait.size >= 10
     strict = np.asarray(jax.jit(jax.vmap(lambda st, d, r: C.rest_is_strict_minimum(st.q, st.lam, d, r, o)))(rest, d, r))
     forced = jax.tree_util.tree_map(np.copy, rest)
     forced.status[wait] = C.RUNNING
-    forced = C.run_pool(step, forced, d, r, until_stop, lanes=(8,))
+    forced = C.closings(d, r, forced, o, lanes=(8,), rest_check=False)
     moved = np.max(np.abs(forced.q - rest.q), axis=1)
     same = np.all((forced.lam > 0) == (rest.lam > 0), axis=1)
     yes, no = wait[strict[wait]], wait[~strict[wait]]
@@ -269,8 +272,9 @@ def test_a_closing_that_times_out_is_rerun_from_its_start_with_half_the_step():
     and grid_stops_disagreements.csv, copied here: a redrawn map lists only the disagreements), which
     holds the first two discs in ``link2 + link3 + link4 + palm``, the third in ``link2 + link4 +
     palm`` and the fourth in ``link2 + link4(tip) + palm + stop_left + stop_right``, to its 0.05
-    tolerance. And the rerun is a closing at half the step from the start: the same end state, bit
-    for bit, as a closing started at level 1, after the steps of the first run."""
+    tolerance (the second up to its mirror, below). And the rerun is a closing at half the step from
+    the start: the same end state, bit for bit, as a closing started at level 1, after the steps of
+    the first run."""
     cases = [(5.6, 14.0, 1.2, None, None), (5.2, 10.0, 1.9, None, None), (5.8, 8.0, 1.8, None, None), (9.4, 8.0, 1.5, (0.40, 0.35), None)]
     simulated = [(1.245841392089728, 5.5998166721725635), (0.5509197500511368, 5.1997626436884765),
                  (0.000182296235683196, 5.799765676086874), (-0.7822877421365755, 9.399920716683763)]  # MuJoCo's rest (x, y)
@@ -280,14 +284,21 @@ def test_a_closing_that_times_out_is_rerun_from_its_start_with_half_the_step():
     init = jax.tree_util.tree_map(np.asarray, jax.vmap(lambda q: C.closing_init(q, o))(q0))
     ended = C.closings(d, r, init, o, lanes=(8,))
     assert np.all(np.asarray(ok)) and np.all(ended.status == gd.ClosingStatus.REST)
-    assert np.all(ended.level == 1) and np.all(ended.k > o.max_steps)
+    # O_r = 5.2, b_r = 10, rho = 1.9 is a symmetric closing that wanders through its whole first run:
+    # whether it runs out of steps there, and in which of two mirror grasps it settles, turn on
+    # rounding (at the suite's -O0 it settles at x = -0.55 without a rerun since the hold step of
+    # 2026-12-18; XLA's default level reruns it and ends at +0.55). Its grasp is MuJoCo's up to the mirror
+    wander = np.array([False, True, False, False])
+    assert np.all(ended.level[~wander] == 1) and np.all(ended.k > o.max_steps)
     for i, (x, y) in enumerate(simulated):
-        assert np.hypot(ended.q[i, 4] - x, ended.q[i, 5] - y) < 0.05
+        x_end = np.copysign(ended.q[i, 4], x) if wander[i] else ended.q[i, 4]
+        assert np.hypot(x_end - x, ended.q[i, 5] - y) < 0.05
     half = jax.tree_util.tree_map(np.copy, init)
     half.level[:], half.h[:] = 1, o.max_step / 2
     rerun = C.closings(d, r, half, o, lanes=(8,))
-    np.testing.assert_array_equal(rerun.q, ended.q)
-    assert np.all(rerun.status == gd.ClosingStatus.REST) and np.all(rerun.k < ended.k)
+    again = ended.level == 1
+    np.testing.assert_array_equal(rerun.q[again], ended.q[again])
+    assert np.all(rerun.status == gd.ClosingStatus.REST) and np.all(rerun.k[again] < ended.k[again]) and again.sum() >= 3
 
 
 def test_batch_equals_point_kernel(batch):
@@ -306,7 +317,13 @@ def test_batch_equals_point_kernel(batch):
     rows = np.arange(len(CASES))
     assert np.array_equal(a.best >= 0, p.best >= 0)
     np.testing.assert_allclose(a.equilibria.q[rows, a.best], p.equilibria.q[rows, p.best], atol=1e-9)
-    for (path, x), y in zip(jax.tree_util.tree_flatten_with_path(a._replace(best=p.best))[0], jax.tree_util.tree_leaves(p)):
+    # a closing's last step, where |dq| falls below its 1e-8 rest threshold, can come a step apart in
+    # two compiled programs (here the batch's 64-lane bursts against the point kernel's loop, at the
+    # suite's -O0): their rounding differs by ~1e-16 in steps of ~1e-8. Only at rest, and the
+    # polished end points below agree to 1e-9
+    at_rest = a.closing_status == gd.ClosingStatus.REST
+    assert np.all(np.abs(a.closing_steps - p.closing_steps) <= at_rest) and np.mean(a.closing_steps == p.closing_steps) > 0.9
+    for (path, x), y in zip(jax.tree_util.tree_flatten_with_path(a._replace(best=p.best, closing_steps=p.closing_steps))[0], jax.tree_util.tree_leaves(p)):
         name = jax.tree_util.keystr(path)
         if np.issubdtype(x.dtype, np.floating):
             np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-9, err_msg=name)
@@ -741,3 +758,84 @@ def test_complete_max_radius_gradient_against_finite_differences_of_the_search()
         lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
     fd = (lo[0::2] - lo[1::2]) / (2 * h)
     np.testing.assert_allclose(np.asarray(g.rho), fd, rtol=2e-3)
+
+
+def test_positive_part_2x2_equals_the_eigendecomposition():
+    """The hold step's closed-form [M]_+ of a symmetric 2 x 2 matrix against numpy's eigh (clipped
+    eigenvalues), on random matrices and on the edges: a zero, a diagonal one with mixed signs,
+    equal eigenvalues of either sign, a singular one."""
+    rng = np.random.default_rng(3)
+    mats = [rng.normal(size=(2, 2)) * 10.0 ** rng.uniform(-3, 3) for _ in range(300)]
+    mats = [m + m.T for m in mats] + [np.zeros((2, 2)), np.diag([-1.0, 2.0]), np.diag([3.0, 3.0]), np.diag([-3.0, -3.0]), np.array([[1.0, 1.0], [1.0, 1.0]])]
+    a, b, c = (jnp.asarray([m[i, j] for m in mats]) for i, j in ((0, 0), (0, 1), (1, 1)))
+    pa, pb, pc = (np.asarray(x) for x in jax.jit(C._positive_part_2x2)(a, b, c))
+    for m, got in zip(mats, np.stack([np.stack([pa, pb], -1), np.stack([pb, pc], -1)], 1)):
+        w, u = np.linalg.eigh(m)
+        np.testing.assert_allclose(got, (u * np.maximum(w, 0.0)) @ u.T, rtol=0, atol=1e-13 * (1 + np.abs(m).max()))
+
+
+def _held_qp_by_enumeration(grad, metric, jac, g):
+    """min grad.d + d'Md/2 s.t. g + J d >= 0 (M positive definite): every active set, the lowest
+    feasible KKT point whose multipliers are >= 0 (the convex QP's unique minimizer)."""
+    import itertools
+
+    n, best = metric.shape[0], None
+    for k in range(min(len(g), n) + 1):
+        for act in itertools.combinations(range(len(g)), k):
+            js = jac[list(act)]
+            kkt = np.block([[metric, -js.T], [js, np.zeros((k, k))]])
+            sol = np.linalg.lstsq(kkt, np.concatenate([-grad, -g[list(act)]]), rcond=None)[0]
+            d, mu = sol[:n], sol[n:]
+            if np.all(g + jac @ d >= -1e-10) and np.all(mu >= -1e-10) and np.allclose(kkt @ sol, np.concatenate([-grad, -g[list(act)]]), atol=1e-9):
+                val = grad @ d + 0.5 * d @ metric @ d
+                best = (val, d) if best is None or val < best[0] - 1e-14 else best
+    return best[1]
+
+
+def test_hold_direction_solves_the_held_fingers_problem():
+    """Phase 0's step direction (:func:`_hold_direction`: per finger, closed forms, projected
+    Gauss-Seidel) against the same proximal problem over the four angles solved independently:
+    the Lagrangian's Hessian from nested forward mode over the constraints, numpy's eigh for the
+    positive part of the whole 4 x 4 angle block, the QP by enumerating its active sets. At the
+    states that closings of random designs (springs, stops) pass through in phase 0. And where no
+    contact force couples the angles to the held disc (lam = 0), the six-coordinate direction of
+    the later phases (:func:`_proximal_direction`) takes the same step."""
+    rng = np.random.default_rng(8)
+    k = 24
+    stop = np.where(rng.uniform(size=k) < 0.5, rng.uniform(0.2, 0.5, k), NO_STOP)
+    d = normalize(gd.Design(base=rng.uniform(2, 14, k), rho=rng.uniform(0.6, 2.0, k), k_a=rng.uniform(0, 0.05, k), k_b=rng.uniform(0, 0.05, k),
+                            stop_left=stop, stop_right=np.where(stop < NO_STOP, stop - 0.05, NO_STOP)))
+    d = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(jnp.asarray(a, jnp.float64), (k,)), d)
+    r = jnp.asarray(rng.uniform(4, 12, k))
+    o = C.CompleteOptions()
+    q0, _ = jax.vmap(lambda d, r: C.closing_start(d, r, C.default_start(d, r), o))(d, r)
+    st = jax.vmap(lambda q: C.closing_init(q, o))(q0)
+    step = jax.jit(jax.vmap(lambda st, d, r: C._closing_step(st, d, r, o, C._hold_direction)))  # phase 0's states are kept
+    states = []
+    for n in range(40):
+        st = step(st, d, r)
+        if n % 4 == 3:
+            states.append(jax.tree_util.tree_map(np.asarray, st))
+    st = jax.tree_util.tree_map(lambda *a: np.concatenate(a), *states)
+    held = (st.phase == 0) & (st.status == C.RUNNING)
+    rows = np.flatnonzero(held)
+    st, dd, rr = jax.tree_util.tree_map(lambda a: a[rows], st), jax.tree_util.tree_map(lambda a: np.tile(np.asarray(a), len(states))[rows], d), np.tile(np.asarray(r), len(states))[rows]
+    hold = jax.jit(jax.vmap(lambda q, l, h, d, r: C._hold_direction(q, l, h, 0, d, r, o)))
+    dq, lam_new, g, present = (np.asarray(x) for x in hold(st.q, st.lam, st.h, dd, rr))
+    ref = jax.jit(jax.vmap(lambda q, d, r: C.constraint_derivatives(q, d, r, o)))(st.q, dd, rr)
+    hv = np.asarray(jax.vmap(jax.hessian(C.potential_q))(jnp.asarray(st.q), dd))
+    gv = np.asarray(jax.vmap(jax.grad(C.potential_q))(jnp.asarray(st.q), dd))
+    links_and_stops = [0, 1, 2, 3, 5, 6]  # the palm's gradient has no angle part
+    for i in range(rows.size):
+        lam_i = np.where(np.asarray(ref.present[i]), st.lam[i], 0.0)
+        hl = hv[i][:4, :4] - np.einsum("j,jkl->kl", lam_i, np.asarray(ref.hess[i])[:, :4, :4])
+        w, u = np.linalg.eigh(hl)
+        metric = np.eye(4) / st.h[i] + (u * np.maximum(w, 0.0)) @ u.T
+        keep = [j for j in links_and_stops if ref.present[i][j]]
+        want = _held_qp_by_enumeration(gv[i][:4], metric, np.asarray(ref.jac[i])[keep, :4], np.asarray(ref.g[i])[keep])
+        np.testing.assert_allclose(dq[i, :4], want, rtol=0, atol=1e-9 * (1 + np.abs(want).max()))
+        assert np.all(dq[i, 4:] == 0) and lam_new[i, 4] == 0 and np.all(lam_new[i] >= 0)
+    assert rows.size > 100 and np.sum(np.any(lam_new[:, :4] > 0, axis=1)) > rows.size / 4  # contacts that push back
+    free = jax.jit(jax.vmap(lambda q, h, d, r: C._proximal_direction(q, jnp.zeros(7), h, 0, d, r, o)))(st.q, st.h, dd, rr)
+    zero = hold(st.q, np.zeros_like(st.lam), st.h, dd, rr)
+    np.testing.assert_allclose(np.asarray(zero[0]), np.asarray(free[0]), rtol=0, atol=1e-9)
