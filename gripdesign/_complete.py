@@ -557,11 +557,6 @@ def _positive_part_2x2(a, b, c):
     return jnp.where(psd, a, w * (a - lo)), jnp.where(psd, b, w * b), jnp.where(psd, c, w * (c - lo))
 
 
-#: Per finger (left, right): its angles' indices in q and its constraints' in g (its two links
-#: and its stop); without finger contact no constraint couples the fingers.
-FINGER_ANGLES, FINGER_CONSTRAINTS = ((0, 1), (2, 3)), ((0, 1, 5), (2, 3, 6))
-
-
 def _finger_hold_step(hess, grad_v, jac, g, present, lam, inv_h, iters):
     r"""One finger's proximal step on a held disc, before its scale: (dq (2,), lam (3,)).
 
@@ -605,7 +600,8 @@ def _hold_direction(q, lam, h, phase, design: Design, radius, options: CompleteO
     g = jnp.where(present, jnp.concatenate([g4, g_lin]), 1.0)
     lam = jnp.where(present, lam, 0.0)
     grad_v, hess_v = jax.grad(potential_q)(q, design), jax.hessian(potential_q)(q, design)
-    # finger f: angles 2f, 2f + 1, links 2f, 2f + 1, stop 5 + f (FINGER_ANGLES, FINGER_CONSTRAINTS)
+    # finger f (left 0, right 1): angles 2f, 2f + 1, links 2f, 2f + 1, stop 5 + f; without finger
+    # contact no constraint couples the fingers
     blocks = [slice(0, 2), slice(2, 4)]
     hess = jnp.stack([hess_v[b, b] - lam[b][0] * hess4[b][0][b, b] - lam[b][1] * hess4[b][1][b, b] for b in blocks])  # (2, 2, 2)
     zero = jnp.zeros(2, q.dtype)
@@ -1562,8 +1558,8 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
 
     Each stage of the closing (:func:`_stages`) runs in a pool of its own: where the fingers step
     apart on the held disc, phase 0's steps first, at a quarter of the cost of the later phases'
-    steps, which follow; a closing rerun after a timeout goes back to the first (rare: 11 of the
-    study grid's 8528 closings). ``rest_check`` False: a closing stops at the rest state of phase 1
+    steps, which follow; a closing rerun after a timeout goes back to the first (rare: 1 of the
+    study grid's 8528 closings, 10 with stops 0.40/0.35). ``rest_check`` False: a closing stops at the rest state of phase 1
     (status AT_NUDGE), unchecked."""
     check = _rest_check_kernel(options)
 
@@ -1720,10 +1716,9 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     while this thread runs the study's search (its own compile, cold) and the closing pool.
 
     Only shapes sure to come: the closing init, the rest check, every closing pool size at or
-    below the first, in the hold stage for n closings (:func:`_stage_lanes`) and in the free one for
-    n/4 (:func:`closings`),
-    the solve pool's size for 2n slots (:func:`solve_lanes`; the seeded slots
-    outnumber the points, 2.2 to 1 on the study grid), and the evaluation where n fills its
+    below the first, in the hold stage for n closings (:func:`_stage_lanes`) and in the free one
+    for n/4 (:func:`closings`), the solve pool's size for 2n slots (:func:`solve_lanes`; the seeded
+    slots outnumber the points, 2.2 to 1 on the study grid), and the evaluation where n fills its
     largest chunk (else :func:`analyze_host` asks for it once the study's candidates fix its
     chunk: :func:`_evaluation_chunk`). The seeds and the assembly take the study's shapes, and
     compile when called.
