@@ -792,6 +792,7 @@ def _held_qp_by_enumeration(grad, metric, jac, g):
     return best[1]
 
 
+@pytest.mark.deep  # its programs (the hold step's states, the enumerated reference) are its own
 def test_hold_direction_solves_the_held_fingers_problem():
     """Phase 0's step direction (:func:`_hold_direction`: per finger, closed forms, projected
     Gauss-Seidel) against the same proximal problem over the four angles solved independently:
