@@ -594,23 +594,25 @@ def _hold_direction(q, lam, h, phase, design: Design, radius, options: CompleteO
     problem in closed form, a quarter of the six-coordinate step's cost (no ``eigh``, no 6 x 6
     solve, two LCPs of 3). The palm's multiplier is 0: with the disc held it bears nothing."""
     del phase
+    # the links' own Hessians (not _closing_derivatives' lambda-weighted sum): each finger's block
+    # takes its two links' terms alone, as scalars
     g4, jac4, hess4 = _link_distance_derivatives(q, design, radius)
-    g_lin, present_lin, _ = _linear_constraints(q, design, radius)
+    g_lin, present_lin, jac_lin = _linear_constraints(q, design, radius)
     present = jnp.concatenate([jnp.ones(4, bool), present_lin])
     g = jnp.where(present, jnp.concatenate([g4, g_lin]), 1.0)
+    jac = jnp.concatenate([jac4, jac_lin]) * present[:, None]
     lam = jnp.where(present, lam, 0.0)
     grad_v, hess_v = jax.grad(potential_q)(q, design), jax.hessian(potential_q)(q, design)
     # finger f (left 0, right 1): angles 2f, 2f + 1, links 2f, 2f + 1, stop 5 + f; without finger
     # contact no constraint couples the fingers
     blocks = [slice(0, 2), slice(2, 4)]
     hess = jnp.stack([hess_v[b, b] - lam[b][0] * hess4[b][0][b, b] - lam[b][1] * hess4[b][1][b, b] for b in blocks])  # (2, 2, 2)
-    zero = jnp.zeros(2, q.dtype)
-    jac = jnp.stack([jnp.concatenate([jac4[b, b], jnp.stack([present[5 + f] + zero[0], zero[0]])[None]]) for f, b in enumerate(blocks)])  # (2, 3, 2)
-    own = lambda x: jnp.stack([jnp.concatenate([x[b], x[5 + f:6 + f]]) for f, b in enumerate(blocks)])  # noqa: E731  (2, 3)
+    own = lambda x: jnp.stack([jnp.concatenate([x[b], x[5 + f:6 + f]]) for f, b in enumerate(blocks)])  # noqa: E731  (2, 3, ...)
+    jac_f = jnp.stack([rows[:, b] for rows, b in zip(own(jac), blocks)])  # (2, 3, 2)
     dq, lam_f = jax.vmap(_finger_hold_step, in_axes=(0, 0, 0, 0, 0, 0, None, None))(
-        (hess[:, 0, 0], hess[:, 0, 1], hess[:, 1, 1]), grad_v[:4].reshape(2, 2), jac, own(g), own(present), own(lam), 1.0 / h, options.pgs_iters)
+        (hess[:, 0, 0], hess[:, 0, 1], hess[:, 1, 1]), grad_v[:4].reshape(2, 2), jac_f, own(g), own(present), own(lam), 1.0 / h, options.pgs_iters)
     lam_new = jnp.concatenate([lam_f[:, :2].reshape(4), jnp.zeros(1, q.dtype), lam_f[:, 2]])
-    return jnp.concatenate([dq.reshape(4), zero]), lam_new, g, present
+    return jnp.concatenate([dq.reshape(4), jnp.zeros(2, q.dtype)]), lam_new, g, present
 
 
 def _holds_apart(options: CompleteOptions) -> bool:
@@ -1510,10 +1512,11 @@ def _put(tree, rows, values):
         a[rows] = v
 
 
-def _pool_size(tasks: int, lanes=POOL_LANES) -> int:
-    """The lanes :func:`run_pool` runs ``tasks`` waiting tasks in: the smallest pool that holds them,
-    else the largest."""
-    return next((k for k in reversed(lanes) if k >= tasks), lanes[0])
+def _pool_size(tasks: int, lanes=POOL_LANES, spread: int = 1) -> int:
+    """The lanes :func:`run_pool` runs ``tasks`` waiting tasks in: the smallest pool that holds them
+    (1/``spread`` of them), else the largest."""
+    need = -(-tasks // spread)
+    return next((k for k in reversed(lanes) if k >= need), lanes[0])
 
 
 def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES, settle=None, spread: int = 1):
@@ -1539,7 +1542,7 @@ def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES, set
         todo = np.flatnonzero(~finished(cur))
         if todo.size == 0:
             return cur
-        size = _pool_size(-(-todo.size // spread), lanes)
+        size = _pool_size(todo.size, lanes, spread)
         rows = todo[:size]
         fill = np.concatenate([rows, np.full(size - rows.size, rows[0])])  # a padded lane repeats a task, unused
         out = jax.device_get(step(_take(cur, fill), _take(design, fill), radius[fill]))
@@ -1559,8 +1562,8 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
     Each stage of the closing (:func:`_stages`) runs in a pool of its own: where the fingers step
     apart on the held disc, phase 0's steps first, at a quarter of the cost of the later phases'
     steps, which follow; a closing rerun after a timeout goes back to the first (rare: 1 of the
-    study grid's 8528 closings, 10 with stops 0.40/0.35). ``rest_check`` False: a closing stops at the rest state of phase 1
-    (status AT_NUDGE), unchecked."""
+    study grid's 8528 closings, 10 with stops 0.40/0.35). ``rest_check`` False: a closing stops at
+    the rest state of phase 1 (status AT_NUDGE), unchecked."""
     check = _rest_check_kernel(options)
 
     def settle(cur, rows):
@@ -1734,13 +1737,14 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     def lanes(k, *trees):
         return jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct((k,) + a.shape[1:], a.dtype), trees)
 
-    sizes = [k for k in POOL_LANES if k <= _pool_size(n)]
-    hold_lanes, spread = _stage_lanes(POOL_LANES, 0, 2)
-    hold_first = _pool_size(-(-n // spread), hold_lanes)
-    held = [(_closing_burst_kernel(options, BURST, 0), k) for k in hold_lanes if k <= hold_first] if _holds_apart(options) else []  # first, to its tail
-    if held:  # a quarter of the closings sure to go on past phase 0 (on the study grid 61%, with stops more)
-        sizes = [k for k in POOL_LANES if k <= _pool_size(max(1, n // 4))]
-    burst = _closing_burst_kernel(options, BURST, int(bool(held)))
+    stages, held, tasks = len(_stages(options)), [], n
+    if stages == 2:  # the hold stage first, to its tail; then a quarter of the closings sure to go
+        # on past phase 0 (on the study grid 61%, with stops more)
+        hold_lanes, spread = _stage_lanes(POOL_LANES, 0, stages)
+        held = [(_closing_burst_kernel(options, BURST, 0), k) for k in hold_lanes if k <= _pool_size(n, hold_lanes, spread)]
+        tasks = max(1, n // 4)
+    sizes = [k for k in POOL_LANES if k <= _pool_size(tasks)]
+    burst = _closing_burst_kernel(options, BURST, stages - 1)
     for kernel, k in held + [(burst, sizes[0]), (_rest_check_kernel(options), CHECK_LANES)] + [(burst, k) for k in sizes[1:]]:
         _aot.prepare(kernel, *lanes(k, state, batch[0], batch[1]))
     m = _n_constraints(options)
