@@ -277,12 +277,29 @@ def default_start(design: Design, radius, gap=0.05, step=0.01):
 # ----------------------------------------------------------------------------- closing
 
 
+def _lcp_rows(a, ok):
+    """The rows of the LCP with matrix ``a`` that take part: ``ok`` and a diagonal above round-off."""
+    diag = jnp.diag(a)
+    return ok & (diag > 1e-13 * (1.0 + jnp.max(diag)))
+
+
+def _support_solve(a, b, sup, ok):
+    r"""(lam, good): the solution of the LCP $w = a \lambda + b \ge 0$, $\lambda \ge 0$,
+    $w \cdot \lambda = 0$ on the support ``sup`` ($w = 0$ there, $\lambda = 0$ elsewhere), and
+    whether it is one of the LCP (to 1e-9 (1 + max |b|) in w, over the rows ``ok``)."""
+    mat = jnp.where(sup[:, None] & sup[None, :], a, 0.0) + jnp.diag(jnp.where(sup, 0.0, 1.0))
+    exact = jnp.linalg.solve(mat, jnp.where(sup, -b, 0.0))
+    w = a @ exact + b
+    tol = 1e-9 * (1.0 + jnp.max(jnp.abs(b)))
+    good = jnp.all(jnp.isfinite(exact)) & jnp.all(jnp.where(sup, exact >= 0, True)) & jnp.all(jnp.where(ok & ~sup, w >= -tol, True))
+    return jnp.where(sup, exact, 0.0), good
+
+
 def _pgs(a, b, lam0, ok, iters):
     """Projected Gauss-Seidel for the LCP  w = a lam + b >= 0, lam >= 0, w.lam = 0."""
     m = a.shape[0]
-    diag = jnp.diag(a)
-    ok = ok & (diag > 1e-13 * (1.0 + jnp.max(diag)))
-    inv = jnp.where(ok, 1.0 / jnp.where(ok, diag, 1.0), 0.0)
+    ok = _lcp_rows(a, ok)
+    inv = jnp.where(ok, 1.0 / jnp.where(ok, jnp.diag(a), 1.0), 0.0)
 
     # the sweeps work on m scalars and write the row products out: once vmapped, each is a
     # vector over the lanes, where a vector lam with a select per update, and a dot per row,
@@ -302,13 +319,57 @@ def _pgs(a, b, lam0, ok, iters):
     lam = jnp.stack(jax.lax.fori_loop(0, iters, sweep, tuple(start[j] for j in range(m)), unroll=2))
     # PGS crawls on ill-conditioned contact sets: solve exactly on the support it found, and keep
     # that solution where it is a solution of the LCP
-    sup = lam > 0
-    mat = jnp.where(sup[:, None] & sup[None, :], a, 0.0) + jnp.diag(jnp.where(sup, 0.0, 1.0))
-    exact = jnp.linalg.solve(mat, jnp.where(sup, -b, 0.0))
-    w = a @ exact + b
-    tol = 1e-9 * (1.0 + jnp.max(jnp.abs(b)))
-    good = jnp.all(jnp.isfinite(exact)) & jnp.all(jnp.where(sup, exact >= 0, True)) & jnp.all(jnp.where(ok & ~sup, w >= -tol, True))
-    return jnp.where(good, jnp.where(sup, exact, 0.0), lam)
+    exact, good = _support_solve(a, b, lam > 0, ok)
+    return jnp.where(good, exact, lam)
+
+
+def _warm_lcp(a, b, lam0, ok):
+    """(lam, good): the LCP's solution on the support of ``lam0`` (:func:`_support_solve`)."""
+    ok = _lcp_rows(a, ok)
+    return _support_solve(a, b, ok & (lam0 > 0), ok)
+
+
+@functools.lru_cache(maxsize=None)
+def _lcp(iters: int):
+    r"""The LCP $w = a \lambda + b \ge 0$, $\lambda \ge 0$, $w \cdot \lambda = 0$ of a proximal step,
+    ``lcp(a, b, lam0, ok)``, from the last step's multipliers ``lam0``: its exact solution on their
+    support where that is one of the LCP (:func:`_warm_lcp`), else :func:`_pgs` from them
+    (``iters`` sweeps).
+
+    From one step to the next the contact set rarely changes, and where it does not, :func:`_pgs`
+    ends on the same support with the same exact solve: the same bits, without the sweeps. So,
+    vmapped (its batching rule), the sweeps run only for the lanes that need them, gathered a
+    sixteenth of the lanes at a time (:func:`_spare_lanes`): in the free stage of 512 closings
+    3% of the lane-steps needed them (about one of a closing's first steps in two, then 1%),
+    and they are a quarter of a free-stage step. Not differentiable (``custom_vmap``): the closing
+    runs on stopped gradients."""
+
+    @jax.custom_batching.custom_vmap
+    def lcp(a, b, lam0, ok):
+        warm, good = _warm_lcp(a, b, lam0, ok)
+        return jnp.where(good, warm, _pgs(a, b, lam0, ok, iters))
+
+    @lcp.def_vmap
+    def lcp_batched(lanes, batched, a, b, lam0, ok):
+        a, b, lam0, ok = (x if bat else jnp.broadcast_to(x, (lanes,) + x.shape) for x, bat in zip((a, b, lam0, ok), batched))
+        warm, good = jax.vmap(_warm_lcp)(a, b, lam0, ok)
+        spare = _spare_lanes(lanes)
+
+        def sweep_next(carry):  # the next ``spare`` lanes whose support is not the answer
+            lam, need = carry
+            rows = jnp.nonzero(need, size=spare, fill_value=lanes)[0]  # ``lanes``: none (dropped)
+            at = jnp.minimum(rows, lanes - 1)
+            swept = jax.vmap(lambda *x: _pgs(*x, iters))(a[at], b[at], lam0[at], ok[at])
+            return lam.at[rows].set(swept, mode="drop"), need.at[rows].set(False, mode="drop")
+
+        return jax.lax.while_loop(lambda c: jnp.any(c[1]), sweep_next, (warm, ~good))[0], True
+
+    return lcp
+
+
+def _spare_lanes(lanes: int) -> int:
+    """The lanes :func:`_lcp`'s batching rule sweeps at a time, of ``lanes``: a sixteenth, at least 4."""
+    return min(lanes, max(4, lanes // 16))
 
 
 class ClosingState(NamedTuple):
@@ -342,6 +403,10 @@ class ClosingState(NamedTuple):
 #: and 20 with stops 0.40/0.35 timed out (slow crawls of a finger along the disc); at 0.025, 5 and 10
 #: of them came to rest, each at MuJoCo's grasp (the ``validate --grid`` maps) to 1e-3; the others
 #: cycled at large time steps, which the rerun now caps (REFINED_H_MAX): all 26 come to rest.
+#: Since the step's LCP is solved exactly on the last support where that solves it (:func:`_lcp`,
+#: 2026-12-18), no closing of the study grid reaches max_steps, with or without stops (at most 721
+#: and 830 steps; the four tested cases rest at MuJoCo's grasp), and the rerun is a fallback. Where
+#: the 40 sweeps end off the answer they return an inexact force: the likely cause, not shown.
 REFINE_LEVELS = 1
 
 #: The longest time step h of the closing's proximal steps (H_MAX), and of a closing rerun after a
@@ -521,10 +586,11 @@ def _step_scale(dq, g, present, design: Design, options: CompleteOptions, cap):
     return jnp.minimum(1.0, jnp.maximum(base, free))
 
 
-def _proximal_direction(q, lam, h, phase, design: Design, radius, options: CompleteOptions):
+def _proximal_direction(q, lam, h, phase, design: Design, radius, options: CompleteOptions, live=True):
     r"""(dq, lam_new, g, present) of the proximal step at q (module docstring): the step before its
     scale, in the metric $D/h + [H_L]_+$ over all six coordinates, the disc held (phase 0) by
-    $d = 10^{12}$ and dq's (x, y) set to 0."""
+    $d = 10^{12}$ and dq's (x, y) set to 0. ``live`` False: a finished closing's step, which no one
+    takes (a vmapped loop computes it for every lane), solves an empty LCP (:func:`_lcp`)."""
     dtype = q.dtype
     d_free = jnp.asarray([1.0, 1.0, 1.0, 1.0, options.object_damping, options.object_damping], dtype)
     d_hold = jnp.asarray([1.0, 1.0, 1.0, 1.0, 1e12, 1e12], dtype)
@@ -539,7 +605,7 @@ def _proximal_direction(q, lam, h, phase, design: Design, radius, options: Compl
     mat = jnp.diag(jnp.where(hold, d_hold, d_free) / h) + (u * jnp.maximum(w, 0.0)) @ u.T
     sol = jnp.linalg.solve(mat, jnp.concatenate([grad_v[:, None], jac.T], axis=1))
     m_g, m_j = sol[:, 0], sol[:, 1:]
-    lam_new = _pgs(jac @ m_j, g - jac @ m_g, lam, present, options.pgs_iters)
+    lam_new = _lcp(options.pgs_iters)(jac @ m_j, g - jac @ m_g, lam, present & live)
     dq = -m_g + m_j @ lam_new
     return jnp.where(hold, dq.at[4:].set(0.0), dq), lam_new, g, present
 
@@ -583,7 +649,7 @@ def _finger_hold_step(hess, grad_v, jac, g, present, lam, inv_h, iters):
     return jnp.stack(dq), lam
 
 
-def _hold_direction(q, lam, h, phase, design: Design, radius, options: CompleteOptions):
+def _hold_direction(q, lam, h, phase, design: Design, radius, options: CompleteOptions, live=True):
     r"""(dq, lam_new, g, present) of the proximal step of phase 0 (the disc held), without finger
     contact: the disc's (x, y) are not free, so the step is over the four angles alone, in the
     metric $I/h + [H_{\theta\theta}]_+$ ($H_{\theta\theta}$ the angles' block of the Lagrangian's
@@ -593,7 +659,7 @@ def _hold_direction(q, lam, h, phase, design: Design, radius, options: CompleteO
     instead, which mixes in the curvature of the held coordinates; here each finger is a 2 x 2
     problem in closed form, a quarter of the six-coordinate step's cost (no ``eigh``, no 6 x 6
     solve, two LCPs of 3). The palm's multiplier is 0: with the disc held it bears nothing."""
-    del phase
+    del phase, live  # its LCPs are swept in every lane
     # the links' own Hessians (not _closing_derivatives' lambda-weighted sum): each finger's block
     # takes its two links' terms alone, as scalars
     g4, jac4, hess4 = _link_distance_derivatives(q, design, radius)
@@ -630,7 +696,7 @@ def _closing_step(state: ClosingState, design: Design, radius, options: Complete
     cap = _step_cap(level, options)
     h_max = jnp.where(level > 0, REFINED_H_MAX, H_MAX)
     q = q.at[4].add(jnp.where((phase == 2) & (k_phase == 0), options.nudge, 0.0))  # phase 2 starts nudged
-    dq, lam_new, g, present = direction(q, lam, h, phase, design, radius, options)
+    dq, lam_new, g, present = direction(q, lam, h, phase, design, radius, options, live=status == RUNNING)
     size = jnp.max(jnp.abs(dq))
     scale = _step_scale(dq, g, present, design, options, cap)
     q_new = q + scale * dq

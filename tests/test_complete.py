@@ -262,19 +262,19 @@ def test_rest_check_ends_a_closing_only_where_the_nudge_comes_back(batch):
 
 
 def test_a_closing_that_times_out_is_rerun_from_its_start_with_half_the_step():
-    """A closing that reaches max_steps in a phase without coming to rest starts over with the step cap
-    halved (REFINE_LEVELS) and its time step capped at REFINED_H_MAX. Two grid designs whose closing
-    crawls for 1500 steps at max_step 0.05 (O_r = 5.6, b_r = 14, rho = 1.2 and O_r = 5.2, b_r = 10,
-    rho = 1.9, no stops) come to rest at 0.025. Two whose large-h steps cycle through four states
-    (O_r = 5.8, b_r = 8, rho = 1.8, no stops; O_r = 9.4, b_r = 8, rho = 1.5, stops 0.40/0.35, a
-    fingertip grasp) timed out at either cap until the rerun capped h too. Independent truth: the damped MuJoCo
-    simulation of the ``validate --grid`` maps of 2026-12-17 (docs/figures/grid_disagreements.csv
-    and grid_stops_disagreements.csv, copied here: a redrawn map lists only the disagreements), which
+    """Four grid designs whose closing timed out at max_step 0.05 while the step's LCP was always
+    swept (:func:`_pgs`, 40 sweeps: an inexact contact force each step): two crawled for 1500 steps
+    (O_r = 5.6, b_r = 14, rho = 1.2 and O_r = 5.2, b_r = 10, rho = 1.9, no stops), two cycled through
+    four large-h states (O_r = 5.8, b_r = 8, rho = 1.8, no stops; O_r = 9.4, b_r = 8, rho = 1.5, stops
+    0.40/0.35, a fingertip grasp). With the LCP solved exactly on its support (:func:`_lcp`) each comes
+    to rest in its first run. Independent truth: the damped MuJoCo simulation of the ``validate
+    --grid`` maps of 2026-12-17 (docs/figures/grid_disagreements.csv and
+    grid_stops_disagreements.csv, copied here: a redrawn map lists only the disagreements), which
     holds the first two discs in ``link2 + link3 + link4 + palm``, the third in ``link2 + link4 +
     palm`` and the fourth in ``link2 + link4(tip) + palm + stop_left + stop_right``, to its 0.05
-    tolerance (the second up to its mirror, below). And the rerun is a closing at half the step from
-    the start: the same end state, bit for bit, as a closing started at level 1, after the steps of
-    the first run."""
+    tolerance. And a closing that reaches max_steps in a phase (started 3 steps short of it)
+    starts over with the step cap halved (REFINE_LEVELS): the same end state, bit for bit, as a
+    closing started at level 1, after the 3 steps of the first run."""
     cases = [(5.6, 14.0, 1.2, None, None), (5.2, 10.0, 1.9, None, None), (5.8, 8.0, 1.8, None, None), (9.4, 8.0, 1.5, (0.40, 0.35), None)]
     simulated = [(1.245841392089728, 5.5998166721725635), (0.5509197500511368, 5.1997626436884765),
                  (0.000182296235683196, 5.799765676086874), (-0.7822877421365755, 9.399920716683763)]  # MuJoCo's rest (x, y)
@@ -284,21 +284,19 @@ def test_a_closing_that_times_out_is_rerun_from_its_start_with_half_the_step():
     init = jax.tree_util.tree_map(np.asarray, jax.vmap(lambda q: C.closing_init(q, o))(q0))
     ended = C.closings(d, r, init, o, lanes=(8,))
     assert np.all(np.asarray(ok)) and np.all(ended.status == gd.ClosingStatus.REST)
-    # O_r = 5.2, b_r = 10, rho = 1.9 is a symmetric closing that wanders through its whole first run:
-    # whether it runs out of steps there, and in which of two mirror grasps it settles, turn on
-    # rounding (at the suite's -O0 it settles at x = -0.55 without a rerun since the hold step of
-    # 2026-12-18; XLA's default level reruns it and ends at +0.55). Its grasp is MuJoCo's up to the mirror
-    wander = np.array([False, True, False, False])
-    assert np.all(ended.level[~wander] == 1) and np.all(ended.k > o.max_steps)
+    assert np.all(ended.level == 0) and np.all(ended.k < o.max_steps)
     for i, (x, y) in enumerate(simulated):
-        x_end = np.copysign(ended.q[i, 4], x) if wander[i] else ended.q[i, 4]
-        assert np.hypot(x_end - x, ended.q[i, 5] - y) < 0.05
+        assert np.hypot(ended.q[i, 4] - x, ended.q[i, 5] - y) < 0.05
+    short = jax.tree_util.tree_map(np.copy, init)
+    short.k_phase[:] = o.max_steps - 3
+    timed_out = C.closings(d, r, short, o, lanes=(8,))
     half = jax.tree_util.tree_map(np.copy, init)
     half.level[:], half.h[:] = 1, o.max_step / 2
     rerun = C.closings(d, r, half, o, lanes=(8,))
-    again = ended.level == 1
-    np.testing.assert_array_equal(rerun.q[again], ended.q[again])
-    assert np.all(rerun.status == gd.ClosingStatus.REST) and np.all(rerun.k[again] < ended.k[again]) and again.sum() >= 3
+    assert np.all(timed_out.level == 1) and np.all(rerun.status == gd.ClosingStatus.REST)
+    np.testing.assert_array_equal(timed_out.q, rerun.q)
+    np.testing.assert_array_equal(timed_out.k, rerun.k + 3)
+    np.testing.assert_array_equal(timed_out.status, rerun.status)
 
 
 def test_batch_equals_point_kernel(batch):
@@ -772,6 +770,64 @@ def test_positive_part_2x2_equals_the_eigendecomposition():
     for m, got in zip(mats, np.stack([np.stack([pa, pb], -1), np.stack([pb, pc], -1)], 1)):
         w, u = np.linalg.eigh(m)
         np.testing.assert_allclose(got, (u * np.maximum(w, 0.0)) @ u.T, rtol=0, atol=1e-13 * (1 + np.abs(m).max()))
+
+
+def _lcp_by_enumeration(a, b):
+    """The solution of the LCP w = a lam + b >= 0, lam >= 0, w.lam = 0 (a positive definite: unique)
+    by trying every support."""
+    import itertools
+
+    m = len(b)
+    for k in range(m + 1):
+        for sup in itertools.combinations(range(m), k):
+            lam = np.zeros(m)
+            if k:
+                lam[list(sup)] = np.linalg.solve(a[np.ix_(sup, sup)], -b[list(sup)])
+            w = a @ lam + b
+            if np.all(lam >= -1e-12) and np.all(np.delete(w, list(sup)) >= -1e-12):
+                return lam
+    raise AssertionError("no solution")
+
+
+def test_lcp_takes_the_last_support_where_it_solves_the_lcp_else_sweeps():
+    """:func:`_lcp` (the closing step's contact LCP) against the LCP solved by enumerating its
+    supports, on 60 random positive definite ones of 5 rows. From the solution's own support the
+    support solve is the answer (:func:`_warm_lcp`), with :func:`_pgs`'s bits wherever the sweeps
+    end on that support. From a wrong support it is not, and the sweeps find the answer: vmapped,
+    through the batching rule's gathered lanes (4 at a time for 60), equal to the point function
+    lane by lane, also where half the lanes start right. And with a row left out (``ok``)."""
+    rng = np.random.default_rng(11)
+    a_s, b_s = [], []
+    for _ in range(60):
+        jac, metric = rng.normal(size=(5, 6)), rng.normal(size=(6, 6))
+        a_s.append(jac @ np.linalg.inv(metric @ metric.T + 0.5 * np.eye(6)) @ jac.T)
+        b_s.append(rng.normal(size=5))
+    a_s, b_s = np.stack(a_s), np.stack(b_s)
+    want = np.stack([_lcp_by_enumeration(a, b) for a, b in zip(a_s, b_s)])
+    ok = np.ones((60, 5), bool)
+    sweeps = 400  # 40 leave one of these 60 unsolved from a wrong support
+    batched = jax.jit(jax.vmap(C._lcp(sweeps)))
+    point = jax.jit(C._lcp(sweeps))
+    warm = jax.jit(jax.vmap(C._warm_lcp))
+    own = np.where(want > 0, rng.uniform(0.5, 2.0, want.shape), 0.0)
+    lam, good = (np.asarray(x) for x in warm(a_s, b_s, own, ok))
+    assert np.all(good)
+    np.testing.assert_allclose(lam, want, rtol=0, atol=1e-10)
+    np.testing.assert_array_equal(np.asarray(batched(a_s, b_s, own, ok)), lam)
+    swept = np.asarray(jax.jit(jax.vmap(lambda a, b, l, ok: C._pgs(a, b, l, ok, 40)))(a_s, b_s, own, ok))
+    same = np.all((swept > 0) == (want > 0), axis=1)
+    assert same.sum() > 50 and np.array_equal(lam[same], swept[same])
+    wrong = np.where(want > 0, 0.0, 1.0)  # the other rows: the solution's support only if lam = 0 and b = 0
+    assert not np.any(np.asarray(warm(a_s, b_s, wrong, ok)[1]))
+    for start in (wrong, np.where(np.arange(60)[:, None] % 2 == 0, own, wrong)):
+        lam = np.asarray(batched(a_s, b_s, start, ok))
+        np.testing.assert_allclose(lam, want, rtol=0, atol=1e-10)
+        alone = np.stack([np.asarray(point(a_s[i], b_s[i], start[i], ok[i])) for i in range(60)])
+        np.testing.assert_allclose(lam, alone, rtol=0, atol=1e-13)
+    # row 0 left out: the LCP of rows 1-4, lam_0 = 0
+    ok[:, 0] = False
+    want = np.stack([np.concatenate([[0.0], _lcp_by_enumeration(a[1:, 1:], b[1:])]) for a, b in zip(a_s, b_s)])
+    np.testing.assert_allclose(np.asarray(batched(a_s, b_s, np.where(want > 0, 1.0, 0.0) + np.eye(5)[0], ok)), want, rtol=0, atol=1e-10)
 
 
 def _held_qp_by_enumeration(grad, metric, jac, g):
