@@ -52,7 +52,8 @@ $D\dot q = -\nabla V + J^T\lambda$ with complementary contacts, $D = \operatorna
 d, d)$, $d$ = ``object_damping`` (0.05: the MuJoCo validation's slide / joint damping). Each step
 is a proximal (implicit-Euler) step with linearized constraints: $\min_{\Delta q} \nabla V\cdot
 \Delta q + \tfrac12\Delta q^T(D/h + [H_L]_+)\Delta q$ s.t. $g + J\Delta q \ge 0$, solved in its
-dual (an LCP in $\lambda$, projected Gauss-Seidel), $[H_L]_+$ the positive part of the
+dual (an LCP in $\lambda$, projected Gauss-Seidel; the six-coordinate step first solves it
+exactly on the last step's support, :func:`_lcp`), $[H_L]_+$ the positive part of the
 Lagrangian's Hessian (so that the steps turn into Newton steps near rest), the step capped at
 ``max_step`` (rad or r1) and $h$ adapted to it. Where no contact is within reach the cap is
 lifted (``free_flight``): the links' lever arms bound how fast each constraint can fall, so a
@@ -1627,9 +1628,9 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
 
     Each stage of the closing (:func:`_stages`) runs in a pool of its own: where the fingers step
     apart on the held disc, phase 0's steps first, at a quarter of the cost of the later phases'
-    steps, which follow; a closing rerun after a timeout goes back to the first (rare: 1 of the
-    study grid's 8528 closings, 10 with stops 0.40/0.35). ``rest_check`` False: a closing stops at
-    the rest state of phase 1 (status AT_NUDGE), unchecked."""
+    steps, which follow; a closing rerun after a timeout goes back to the first (none of the
+    study grid's 8528 closings since :func:`_lcp`, with or without stops: REFINE_LEVELS).
+    ``rest_check`` False: a closing stops at the rest state of phase 1 (status AT_NUDGE), unchecked."""
     check = _rest_check_kernel(options)
 
     def settle(cur, rows):
