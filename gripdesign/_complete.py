@@ -74,7 +74,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -1559,6 +1559,20 @@ def _solve_burst_kernel(options: CompleteOptions, burst: int):
 
 
 @_aot.kernel_factory
+def _closing_queue_kernel(options: CompleteOptions, stage: int, lanes: int):
+    """jit: :func:`queue_advance` of a block of closings in ``stage`` (:func:`_stages`), ``lanes`` at a time."""
+    direction, outside = _stages(options)[stage]
+    step = lambda st, d, r: _closing_step(st, d, r, options, direction)  # noqa: E731
+    return jax.jit(functools.partial(queue_advance, step, lambda st: (st.status != RUNNING) | outside(st), lanes))
+
+
+@_aot.kernel_factory
+def _solve_queue_kernel(options: CompleteOptions, lanes: int):
+    """jit: :func:`queue_advance` of a block of solves (:func:`solve_tick`), ``lanes`` at a time."""
+    return jax.jit(functools.partial(queue_advance, lambda st, d, r: solve_tick(st, d, r, options), lambda st: st.done, lanes))
+
+
+@_aot.kernel_factory
 def _evaluate_kernel(options: CompleteOptions):
     """jit: :func:`_evaluate` of a batch of solved slots (each with its own design and radius)."""
     return jax.jit(jax.vmap(lambda z, act, d, r: _evaluate(z, act, jnp.asarray(True), d, r, options)))
@@ -1586,7 +1600,58 @@ def _pool_size(tasks: int, lanes=POOL_LANES, spread: int = 1) -> int:
     return next((k for k in reversed(lanes) if k >= need), lanes[0])
 
 
-def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES, settle=None, spread: int = 1):
+#: A queue pool (:func:`queue_advance`) of L lanes takes its tasks from a block of QUEUE_BLOCK x L.
+QUEUE_BLOCK = 4
+#: A task pool of at least QUEUE_MIN_LANES lanes runs as a queue (:func:`queue_advance`): a smaller
+#: one, the tail of a batch, has too few tasks waiting to refill from.
+QUEUE_MIN_LANES = 512
+#: The most steps of one :func:`queue_advance` call (a bound only: a call ends when its block runs out).
+QUEUE_MAX_TICKS = 1 << 20
+
+
+class QueueState(NamedTuple):
+    """Loop state of :func:`queue_advance`: the block's task states ``tasks`` (leading axis Q), the
+    block row each lane runs ``lane`` (L,; Q where it has none), how many of the block's waiting
+    rows the lanes have taken, and the steps so far."""
+
+    tasks: Any
+    lane: jnp.ndarray
+    taken: jnp.ndarray
+    ticks: jnp.ndarray
+
+
+def queue_advance(step, finished, lanes: int, tasks, design: Design, radius, valid, drain, max_ticks):
+    """Advance the first ``valid`` tasks of a block of Q in ``lanes`` lanes, where a lane whose task
+    ends takes the block's next waiting one before the next step.
+
+    ``step(state, d, r)`` is one step of one task, ``finished(state)`` whether it has ended (both
+    vmapped here). A burst (:func:`_burst`) leaves a lane whose task ends idle to the burst's end:
+    on the study grid's solves, 8-tick bursts spent 35% of their lane-ticks so. Here every lane
+    steps a task to the last step, and each task takes exactly the steps it takes alone.
+
+    Ends (returning the block, tasks still running as they are) when an ended lane finds no task
+    left; with ``drain``, once every lane's task has ended; or after ``max_ticks`` steps.
+    """
+    q = radius.shape[0]
+    waiting = ~jax.vmap(finished)(tasks) & (jnp.arange(q) < valid)
+    order = jnp.nonzero(waiting, size=q + lanes, fill_value=q)[0]  # waiting rows in block order, then q: none
+
+    def body(c: QueueState) -> QueueState:
+        take = lambda a: jnp.take(a, c.lane, axis=0, mode="clip")  # noqa: E731  (a lane without a task: its writes drop)
+        s = jax.vmap(step)(jax.tree_util.tree_map(take, c.tasks), jax.tree_util.tree_map(take, design), take(radius))
+        tasks = jax.tree_util.tree_map(lambda a, v: a.at[c.lane].set(v, mode="drop"), c.tasks, s)
+        ended = (c.lane < q) & jax.vmap(finished)(s)
+        nxt = order[jnp.minimum(lanes + c.taken + jnp.cumsum(ended) - 1, q + lanes - 1)]
+        return QueueState(tasks, jnp.where(ended, nxt, c.lane), c.taken + jnp.sum(ended), c.ticks + 1)
+
+    def cond(c: QueueState):
+        busy = c.lane < q
+        return jnp.where(drain, jnp.any(busy), jnp.all(busy)) & (c.ticks < max_ticks)
+
+    return jax.lax.while_loop(cond, body, QueueState(tasks, order[:lanes], jnp.asarray(0), jnp.asarray(0))).tasks
+
+
+def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES, settle=None, spread: int = 1, queue=None):
     """Run every task of a batch (numpy states ``init``, leading axis n) to its end in a pool of lanes.
 
     ``step(states, design, radius)`` advances a pool of lanes by a burst of steps and leaves a
@@ -1603,6 +1668,11 @@ def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES, set
     One pool at a time: two bursts executed at once from two Python threads deadlocked XLA's
     CPU runtime (every thread idle; JAX 0.10.2, 2 cores), as LAPACK in a large batch once did
     (:func:`_gauss_solve`).
+
+    ``queue`` = (kernel, burst): the largest pool runs in ``kernel``, a :func:`queue_advance` of
+    lanes[0] lanes on blocks of QUEUE_BLOCK x lanes[0] tasks, where a lane takes the next task as
+    soon as its own ends; once the waiting tasks fit in its lanes, it drains them in bursts of
+    ``burst`` steps (``step``'s own, so that it need not be compiled at that size).
     """
     cur = jax.tree_util.tree_map(np.array, init)
     while True:
@@ -1610,9 +1680,17 @@ def run_pool(step, init, design: Design, radius, finished, lanes=POOL_LANES, set
         if todo.size == 0:
             return cur
         size = _pool_size(todo.size, lanes, spread)
+        queued = queue is not None and size == lanes[0]
+        size = QUEUE_BLOCK * size if queued else size
         rows = todo[:size]
         fill = np.concatenate([rows, np.full(size - rows.size, rows[0])])  # a padded lane repeats a task, unused
-        out = jax.device_get(step(_take(cur, fill), _take(design, fill), radius[fill]))
+        args = _take(cur, fill), _take(design, fill), radius[fill]
+        if queued:  # the padded rows (past rows.size) are never run
+            drain = todo.size <= lanes[0]
+            ticks = queue[1] if drain else QUEUE_MAX_TICKS
+            out = jax.device_get(queue[0](*args, np.int32(rows.size), np.bool_(drain), np.int32(ticks)))
+        else:
+            out = jax.device_get(step(*args))
         _put(cur, rows, _take(out, np.arange(rows.size)))
         if settle is not None:
             settle(cur, rows)
@@ -1644,8 +1722,10 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
         for i, (kernel, outside) in enumerate(stages):
             if ((cur.status == RUNNING) & ~outside(cur)).any():
                 pool, spread = _stage_lanes(lanes, i, len(stages))
+                queue = (_closing_queue_kernel(options, i, pool[0]), int(burst)) if pool[0] >= QUEUE_MIN_LANES else None
+                last = i == len(stages) - 1
                 cur = run_pool(kernel, cur, design, radius, lambda st, outside=outside: (st.status != RUNNING) | outside(st), pool,
-                               settle if rest_check and i == len(stages) - 1 else None, spread)
+                               settle if rest_check and last else None, spread, queue=queue)
     return cur
 
 
@@ -1669,7 +1749,8 @@ def solves(design: Design, radius, init: SolveState, options: CompleteOptions, l
 
     ``lanes`` default to one pool size, the one that holds the slots (:func:`solve_lanes`)."""
     lanes = solve_lanes(int(radius.shape[0])) if lanes is None else lanes
-    return run_pool(_solve_burst_kernel(options, int(burst)), init, design, radius, lambda st: st.done, lanes)
+    queue = (_solve_queue_kernel(options, lanes[0]), int(burst)) if lanes[0] >= QUEUE_MIN_LANES else None
+    return run_pool(_solve_burst_kernel(options, int(burst)), init, design, radius, lambda st: st.done, lanes, queue=queue)
 
 
 def solve_lanes(slots: int) -> tuple[int, ...]:
@@ -1787,7 +1868,8 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
 
     Only shapes sure to come: the closing init, the rest check, every closing pool size at or
     below the first, in the hold stage for n closings (:func:`_stage_lanes`) and in the free one
-    for n/4 (:func:`closings`), the solve pool's size for 2n slots (:func:`solve_lanes`; the seeded
+    for n/4 (:func:`closings`; its largest pool a queue, :func:`queue_advance`, from
+    QUEUE_MIN_LANES lanes on, as the solves'), the solve pool's size for 2n slots (:func:`solve_lanes`; the seeded
     slots outnumber the points, 2.2 to 1 on the study grid), and the evaluation where n fills its
     largest chunk (else :func:`analyze_host` asks for it once the study's candidates fix its
     chunk: :func:`_evaluation_chunk`). The seeds and the assembly take the study's shapes, and
@@ -1808,16 +1890,29 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     if stages == 2:  # the hold stage first, to its tail; then a quarter of the closings sure to go
         # on past phase 0 (on the study grid 61%, with stops more)
         hold_lanes, spread = _stage_lanes(POOL_LANES, 0, stages)
-        held = [(_closing_burst_kernel(options, BURST, 0), k) for k in hold_lanes if k <= _pool_size(n, hold_lanes, spread)]
+        held = [k for k in hold_lanes if k <= _pool_size(n, hold_lanes, spread)]
         tasks = max(1, n // 4)
+
+    def program(k, state, burst_kernel, queue_kernel):
+        """(kernel, input shapes) of :func:`run_pool`'s program for a pool of k lanes: from
+        QUEUE_MIN_LANES lanes on, ``queue_kernel(k)`` on a block of QUEUE_BLOCK x k tasks."""
+        if k < QUEUE_MIN_LANES:
+            return burst_kernel, lanes(k, state, batch[0], batch[1])
+        scalars = tuple(jax.ShapeDtypeStruct((), t) for t in (np.int32, np.bool_, np.int32))
+        return queue_kernel(k), lanes(QUEUE_BLOCK * k, state, batch[0], batch[1]) + scalars
+
+    def closing_pool(k, stage):
+        return program(k, state, _closing_burst_kernel(options, BURST, stage), lambda k: _closing_queue_kernel(options, stage, k))
+
     sizes = [k for k in POOL_LANES if k <= _pool_size(tasks)]
-    burst = _closing_burst_kernel(options, BURST, stages - 1)
-    for kernel, k in held + [(burst, sizes[0]), (_rest_check_kernel(options), CHECK_LANES)] + [(burst, k) for k in sizes[1:]]:
-        _aot.prepare(kernel, *lanes(k, state, batch[0], batch[1]))
+    jobs = [closing_pool(k, 0) for k in held] + [closing_pool(sizes[0], stages - 1)]
+    jobs += [(_rest_check_kernel(options), lanes(CHECK_LANES, state, batch[0], batch[1]))] + [closing_pool(k, stages - 1) for k in sizes[1:]]
     m = _n_constraints(options)
     k = solve_lanes(2 * n)[0]  # the seeded slots (study candidates, closings at rest): 2.2 per point on the study grid
-    seeds = solve_init(np.zeros((k, 6), radius.dtype), np.zeros((k, m), radius.dtype), np.zeros((k, m), bool))
-    _aot.prepare(_solve_burst_kernel(options, SOLVE_BURST), seeds, *lanes(k, batch[0], batch[1]))
+    seeds = solve_init(np.zeros((1, 6), radius.dtype), np.zeros((1, m), radius.dtype), np.zeros((1, m), bool))
+    jobs += [program(k, seeds, _solve_burst_kernel(options, SOLVE_BURST), lambda k: _solve_queue_kernel(options, k))]
+    for kernel, args in jobs:
+        _aot.prepare(kernel, *args)
     if n >= MAX_BATCH:
         _prepare_evaluation(design, radius, MAX_BATCH, options)
 

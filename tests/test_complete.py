@@ -4,6 +4,7 @@ One batched ``analyze_complete`` call of 16 points (one compilation; the study's
 it is the same compiled function as ``analyze`` of 16 points) serves most tests.
 """
 
+import functools
 import json
 import math
 
@@ -193,12 +194,13 @@ def _flat(design, radius):
     return gd.Design(*(np.broadcast_to(np.asarray(f), shape).reshape(n).copy() for f in d)), np.asarray(r).reshape(n)
 
 
-def test_pools_take_each_closing_and_solve_through_its_own_steps(batch):
+def test_pools_take_each_closing_and_solve_through_its_own_steps(batch, monkeypatch):
     """The batched path runs closings and active-set solves in task pools (refilled between
     bursts, the tail in a smaller pool): each task must end where its own loop ends alone.
 
     8 lanes for 16 closings and some 30 solves: every lane is refilled, with the batch's own
-    compiled bursts (the smallest pool size).
+    compiled bursts (the smallest pool size). Run again as a queue (:func:`queue_advance`, the
+    largest pool's route), the same 8 lanes give the same bits.
     """
     lanes, burst = (8,), C.BURST
     a, _, design, radius = batch
@@ -218,16 +220,80 @@ def test_pools_take_each_closing_and_solve_through_its_own_steps(batch):
     assert np.all(np.abs(ended.k - k_ref) <= 1) and np.all(ended.status[apart] == gd.ClosingStatus.REST) and apart.sum() <= 1
     assert np.all(np.abs(ended.q - np.asarray(ref[0])).max(axis=1) <= np.where(apart, 1e-8, 1e-9))
     np.testing.assert_allclose(ended.lam[~apart], np.asarray(ref[1])[~apart], rtol=0, atol=1e-9)
+    # the queue route (every stage's largest pool, here 8 lanes in blocks of 32): lanes refilled at
+    # once, then drained; the same steps, so the same ends to rounding (other programs)
+    monkeypatch.setattr(C, "QUEUE_MIN_LANES", lanes[0])
+    drains, real = [], C.run_pool
+
+    def spy(*args, queue=None, **kw):
+        if queue is not None:
+            queue = (lambda *x, k=queue[0]: drains.append(bool(x[-2])) or k(*x), queue[1])
+        return real(*args, queue=queue, **kw)
+
+    monkeypatch.setattr(C, "run_pool", spy)
+    queued = C.closings(d, r, init, o, lanes=lanes, burst=burst)
+    assert False in drains and True in drains
+    np.testing.assert_array_equal(queued.status, ended.status)
+    assert np.all(np.abs(queued.k - ended.k) <= 1) and np.all(queued.status[queued.k != ended.k] == gd.ClosingStatus.REST)
+    assert np.all(np.abs(queued.q - ended.q).max(axis=1) <= np.where(queued.k != ended.k, 1e-8, 1e-12))
     # the active-set solves from the study's seeds
     study = gd.analyze(design, radius).equilibria
     q, lam, act, pres = (np.asarray(x) for x in jax.vmap(lambda e: C.study_seeds(e, o))(study))
     i, j = np.nonzero(pres)
     d_t, r_t = jax.tree_util.tree_map(lambda f: f[i], d), r[i]
     z_ref, act_ref = jax.jit(jax.vmap(lambda q, l, a, d, r: C.active_set_solve(q, l, a, d, r, o)))(q[i, j], lam[i, j], act[i, j], d_t, r_t)
+    monkeypatch.undo()
     st = C.solves(d_t, r_t, C.solve_init(q[i, j], lam[i, j], act[i, j]), o, lanes=lanes)
+    monkeypatch.setattr(C, "QUEUE_MIN_LANES", lanes[0])
+    monkeypatch.setattr(C, "run_pool", spy)
     assert st.done.all() and i.size > 10
     np.testing.assert_array_equal(st.active, np.asarray(act_ref))
     np.testing.assert_allclose(st.z, np.asarray(z_ref), rtol=0, atol=1e-12)
+    drains.clear()
+    queued = C.solves(d_t, r_t, C.solve_init(q[i, j], lam[i, j], act[i, j]), o, lanes=lanes)
+    assert False in drains and True in drains and queued.done.all()
+    np.testing.assert_array_equal(queued.active, st.active)
+    np.testing.assert_allclose(queued.z, st.z, rtol=0, atol=1e-12)
+
+
+def _queue_on_host(need, valid, lanes, drain, max_ticks):
+    """The steps each task of a queue has had when :func:`queue_advance` ends, simulated in Python
+    the plain way: lanes take the waiting rows in order, one step each per tick."""
+    order = [i for i in range(valid) if need[i] > 0]
+    lane, done, taken, ticks = list(order[:lanes]) + [None] * (lanes - len(order[:lanes])), np.zeros(len(need), int), lanes, 0
+    while (any(x is not None for x in lane) if drain else all(x is not None for x in lane)) and ticks < max_ticks:
+        ticks += 1
+        for k, i in enumerate(lane):
+            if i is None:
+                continue
+            done[i] += 1
+            if done[i] == need[i]:
+                lane[k] = order[taken] if taken < len(order) else None
+                taken += 1
+    return done
+
+
+@pytest.mark.parametrize("drain, max_ticks", [(False, 10**6), (True, 10**6), (True, 3), (False, 7)])
+def test_queue_gives_each_task_its_own_steps_and_keeps_every_lane_busy(drain, max_ticks):
+    """:func:`queue_advance` on counting tasks (a task ends after its own number of steps) against
+    the same queue run in Python: a lane whose task ends takes the next waiting row at once.
+    Without ``drain`` the call ends once a lane finds no task, with the tasks still running
+    returned part-way; with ``drain``, when every task has ended; and never after ``max_ticks``.
+    Ended rows, and rows at or past ``valid``, are never run."""
+    rng = np.random.default_rng(3)
+    lanes, q, valid = 8, 48, 40
+    need = np.concatenate([rng.integers(1, 12, valid), np.full(q - valid, 5)])
+    need[[5, 17]] = 0  # already ended
+    step = lambda st, d, r: (st[0] + 1, st[1])  # noqa: E731
+    run = jax.jit(functools.partial(C.queue_advance, step, lambda st: st[0] >= st[1], lanes))
+    design, radius = jax.tree_util.tree_map(lambda f: np.full(q, f, float), gd.Design(base=6.0)), np.ones(q)  # not read by the step
+    count, _ = run((np.zeros(q, int), need), design, radius, np.int32(valid), np.bool_(drain), np.int32(max_ticks))
+    want = _queue_on_host(need, valid, lanes, drain, max_ticks)
+    np.testing.assert_array_equal(np.asarray(count), want)
+    assert np.all(want[valid:] == 0) and np.all(want <= need)
+    if max_ticks > 100:  # refilled; the queue ran dry with tasks part-way (drain: none)
+        assert np.sum(want > 0) > lanes and want.max() < want.sum() / lanes + need.max()
+        assert (np.sum((want > 0) & (want < need)) > 0) == (not drain)
 
 
 def test_rest_check_ends_a_closing_only_where_the_nudge_comes_back(batch):
