@@ -213,10 +213,25 @@ class ConstraintDerivatives(NamedTuple):
 
 
 def constraint_derivatives(q, design: Design, radius, options: CompleteOptions = CompleteOptions()) -> ConstraintDerivatives:
-    r"""g, present, $\partial g/\partial q$ and every $\nabla^2 g_j$ by nested forward mode, the lower
-    orders as primals (``has_aux``): one trace of the constraints serves the multipliers'
-    Hessian $\sum_j \lambda_j \nabla^2 g_j$ for any $\lambda$ (linear in it), where a
-    ``jax.hessian`` of $\lambda \cdot g$ per use traced them once per multiplier vector."""
+    r"""g, present, $\partial g/\partial q$ and every $\nabla^2 g_j$ at q: one evaluation serves the
+    multipliers' Hessian $\sum_j \lambda_j \nabla^2 g_j$ for any $\lambda$ (linear in it).
+
+    Without finger contact the links' derivatives come in closed form
+    (:func:`_link_distance_derivatives`) and the palm and stops are linear (zero Hessians): the
+    evaluation of a solved slot spent half its time in the nested forward pass
+    (:func:`forward_constraint_derivatives`, 13.5 of 26.6 us a slot on 4096 slots).
+    """
+    if options.finger_contact:
+        return forward_constraint_derivatives(q, design, radius, options)
+    g4, jac4, hess4 = _link_distance_derivatives(q, design, radius)
+    g_lin, present_lin, jac_lin = _linear_constraints(q, design, radius)
+    hess = jnp.concatenate([hess4, jnp.zeros((3, 6, 6), hess4.dtype)])
+    return ConstraintDerivatives(jnp.concatenate([g4, g_lin]), jnp.concatenate([jnp.ones(4, bool), present_lin]), jnp.concatenate([jac4, jac_lin]), hess)
+
+
+def forward_constraint_derivatives(q, design: Design, radius, options: CompleteOptions = CompleteOptions()) -> ConstraintDerivatives:
+    r""":func:`constraint_derivatives` by nested forward mode over :func:`constraints`, the lower
+    orders as primals (``has_aux``), for any options (finger contact's segment distances included)."""
 
     def value(w):
         g, present = constraints(w, design, radius, options)

@@ -486,12 +486,14 @@ def test_constraint_gradients_match_finite_differences_and_are_finite_at_singula
     assert np.all(np.isfinite(np.asarray(jac(qq))))
 
 
-def test_constraint_derivatives_match_finite_differences():
-    """The one nested forward pass the closing and the evaluation share (g, its Jacobian, every
-    constraint's Hessian) against central differences of ``constraints`` and of its Jacobian."""
+@pytest.mark.parametrize("finger_contact", [False, True])
+def test_constraint_derivatives_match_finite_differences(finger_contact):
+    """The evaluation's constraint derivatives (g, its Jacobian, every constraint's Hessian: in
+    closed form without finger contact, by nested forward mode with it) against central
+    differences of ``constraints`` and of its Jacobian."""
     d = normalize(gd.Design(base=8.0, rho=1.3, stop_left=0.4, stop_right=0.35))
     r = jnp.asarray(7.6)
-    opts = C.CompleteOptions(finger_contact=True)
+    opts = C.CompleteOptions(finger_contact=finger_contact)
     g = lambda q: C.constraints(q, d, r, opts)[0]  # noqa: E731
     derivs = jax.jit(lambda q: C.constraint_derivatives(q, d, r, opts))
     jac = jax.jit(jax.jacfwd(g))
@@ -533,8 +535,9 @@ def test_assembled_kkt_jacobian_matches_finite_differences(finger_contact):
 
 
 def test_closed_form_link_derivatives_equal_forward_mode():
-    """The closing's closed-form g, Jacobian and Hessians of the disc-link constraints against
-    nested forward mode over :func:`constraints`, on random poses and asymmetric fingers that put
+    """The closed-form g, Jacobian and Hessians of the disc-link constraints (the closing's, and in
+    :func:`constraint_derivatives` the evaluation's) against nested forward mode over
+    :func:`constraints`, on random poses and asymmetric fingers that put
     the disc's closest point inside each link and clipped at both of its ends."""
     rng = np.random.default_rng(11)
     k = 400
@@ -544,8 +547,14 @@ def test_closed_form_link_derivatives_equal_forward_mode():
     r = jnp.asarray(rng.uniform(4, 12, k))
     q = jnp.asarray(np.column_stack([rng.uniform(-0.5, 2.5, (k, 4)), rng.uniform(-15, 15, k), rng.uniform(-5, 30, k)]))
     opts = C.CompleteOptions()
-    ref = jax.jit(jax.vmap(lambda q, d, r: C.constraint_derivatives(q, d, r, opts)))(q, d, r)
+    ref = jax.jit(jax.vmap(lambda q, d, r: C.forward_constraint_derivatives(q, d, r, opts)))(q, d, r)
     g, jac, hess = jax.jit(jax.vmap(C._link_distance_derivatives))(q, d, r)
+    # the evaluation's route (the links' closed forms, the palm and stops linear) against the same
+    full = jax.jit(jax.vmap(lambda q, d, r: C.constraint_derivatives(q, d, r, opts)))(q, d, r)
+    np.testing.assert_array_equal(np.asarray(full.g), np.asarray(ref.g))
+    np.testing.assert_array_equal(np.asarray(full.present), np.asarray(ref.present))
+    np.testing.assert_allclose(np.asarray(full.jac), np.asarray(ref.jac), rtol=0, atol=1e-12)
+    assert np.max(np.abs(np.asarray(full.hess) - np.asarray(ref.hess)) / (1 + np.max(np.abs(np.asarray(ref.hess)), axis=(2, 3), keepdims=True))) < 1e-12
     np.testing.assert_array_equal(np.asarray(g), np.asarray(ref.g[:, :4]))  # the same operations
     np.testing.assert_allclose(np.asarray(jac), np.asarray(ref.jac[:, :4]), rtol=0, atol=1e-12)
     scale = 1 + np.max(np.abs(np.asarray(ref.hess[:, :4])), axis=(2, 3), keepdims=True)
