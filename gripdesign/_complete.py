@@ -1523,7 +1523,8 @@ _aot.register_pytrees(Design, Equilibria, CompleteEquilibria, CompleteAnalysis, 
 
 #: Lane counts of the task pools (:func:`closings`, :func:`solves`), and steps per burst between two refills
 #: (a lane whose task ends mid-burst idles to its end, a refill costs a host round trip: on the full
-#: study grid the closings took 7.5-7.7 s in bursts of 16, 7.9-8.0 s in 8 and 8.3-9.1 s in 32).
+#: study grid the closings took 7.5-7.7 s in bursts of 16, 7.9-8.0 s in 8 and 8.3-9.1 s in 32). A
+#: pool of 512 lanes runs as a queue instead (:func:`queue_advance`), in bursts only once it drains.
 POOL_LANES = (512, 64, 8)
 BURST = 16
 SOLVE_BURST = 8
@@ -1723,7 +1724,10 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
     apart on the held disc, phase 0's steps first, at a quarter of the cost of the later phases'
     steps, which follow; a closing rerun after a timeout goes back to the first (none of the
     study grid's 8528 closings since :func:`_lcp`, with or without stops: REFINE_LEVELS).
-    ``rest_check`` False: a closing stops at the rest state of phase 1 (status AT_NUDGE), unchecked."""
+    A stage's largest pool, from QUEUE_MIN_LANES lanes on, runs as a queue (:func:`queue_advance`):
+    a lane whose closing ends takes the next one at once; a closing at AT_NUDGE then waits for
+    its check until the call ends. ``rest_check`` False: a closing stops at the rest state of
+    phase 1 (status AT_NUDGE), unchecked."""
     check = _rest_check_kernel(options)
 
     def settle(cur, rows):
@@ -1762,7 +1766,8 @@ def solves(design: Design, radius, init: SolveState, options: CompleteOptions, l
     """Every active-set Newton solve of a batch of slots run to its end by :func:`run_pool`: the same
     end points as :func:`active_set_solve`, at the cost of the Newton steps each one takes.
 
-    ``lanes`` default to one pool size, the one that holds the slots (:func:`solve_lanes`)."""
+    ``lanes`` default to one pool size, the one that holds the slots (:func:`solve_lanes`); from
+    QUEUE_MIN_LANES lanes on it runs as a queue (:func:`queue_advance`)."""
     lanes = solve_lanes(int(radius.shape[0])) if lanes is None else lanes
     queue = (_solve_queue_kernel(options, lanes[0]), int(burst)) if lanes[0] >= QUEUE_MIN_LANES else None
     return run_pool(_solve_burst_kernel(options, int(burst)), init, design, radius, lambda st: st.done, lanes, queue=queue)
