@@ -526,20 +526,19 @@ def _closing_derivatives(q, lam, design: Design, radius, options: CompleteOption
     The forward pass over $q \mapsto (g, \nabla(\lambda \cdot g))$ (a vjp inside a jacfwd) gives
     both derivatives, with g as its primal: separate ``jacfwd`` and ``hessian`` calls traced the
     constraints three times, and the closing step is the complete model's largest program. Not
-    :func:`constraint_derivatives`: the step needs one multiplier vector's Hessian, and this hot
-    loop would pay for all m constraint Hessians (36 tangent pairs) there.
+    :func:`forward_constraint_derivatives`: the step needs one multiplier vector's Hessian, and this
+    hot loop would pay for all m constraint Hessians (36 tangent pairs) there.
 
-    Without finger contact the links' derivatives come in closed form
-    (:func:`_link_distance_derivatives`, equal to this forward pass to 1e-14, at a third to a half
-    of its cost) and the other constraints are linear: that is the default model's route.
+    Without finger contact it is :func:`constraint_derivatives`' closed form (the links'
+    :func:`_link_distance_derivatives`, equal to this forward pass to 1e-14, at a third to a half
+    of its cost; the other constraints linear), weighted by the links' multipliers: that is the
+    default model's route.
     """
 
-    if not options.finger_contact:  # the links' closed forms (:func:`_link_distance_derivatives`)
-        g4, jac4, hess4 = _link_distance_derivatives(q, design, radius)
-        g_lin, present_lin, jac_lin = _linear_constraints(q, design, radius)
-        present = jnp.concatenate([jnp.ones(4, bool), present_lin])
-        lam4 = lam[:4]  # the links are always present: mask_present changes nothing here
-        return jnp.concatenate([g4, g_lin]), present, jnp.concatenate([jac4, jac_lin]), jnp.einsum("j,jkl->kl", lam4, hess4)
+    if not options.finger_contact:  # the links' closed forms, as in :func:`constraint_derivatives`
+        d = constraint_derivatives(q, design, radius, options)
+        # the links alone carry curvature, and are always present: mask_present changes nothing here
+        return d.g, d.present, d.jac, jnp.einsum("j,jkl->kl", lam[:4], d.hess[:4])
 
     def g_and_grad(z):
         g, pullback, present = jax.vjp(lambda w: constraints(w, design, radius, options), z, has_aux=True)
