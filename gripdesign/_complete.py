@@ -885,6 +885,16 @@ def _kkt_system(z, active, design, radius, options):
     return _kkt_value(z, active, g, jac, design)
 
 
+def _kkt_trial(z, active, design, radius, options):
+    """:func:`_kkt_system`'s value where the Newton step's line search tries a point: without finger
+    contact from the links' closed-form Jacobian (:func:`constraint_derivatives`, whose Hessians
+    the program drops unused), else the same forward mode."""
+    if options.finger_contact:
+        return _kkt_system(z, active, design, radius, options)
+    d = constraint_derivatives(z[:6], design, radius, options)
+    return _kkt_value(z, active, d.g, d.jac, design)
+
+
 def _kkt_and_jacobian(z, active, design, radius, options):
     r""":func:`_kkt_system` at z = (q, lam) and its Jacobian, assembled from the constraints' derivatives:
 
@@ -911,7 +921,7 @@ def _newton_iteration(w, active, design, radius, options):
     move w by round-off and would then be rejected: the tick that rejection cost is saved.
     """
     alphas = jnp.asarray([1.0, 0.5, 0.25, 0.1], w.dtype)
-    fun = lambda v: _kkt_system(v, active, design, radius, options)  # noqa: E731
+    fun = lambda v: _kkt_trial(v, active, design, radius, options)  # noqa: E731
 
     def merit_of(r):
         m = r @ r

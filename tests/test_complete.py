@@ -514,7 +514,8 @@ def test_constraint_derivatives_match_finite_differences(finger_contact):
 @pytest.mark.parametrize("finger_contact", [False, True])
 def test_assembled_kkt_jacobian_matches_finite_differences(finger_contact):
     """The Newton solves' KKT Jacobian, assembled from the constraints' derivatives, against
-    central differences of the KKT system itself; its value is the system's value."""
+    central differences of the KKT system itself; its value, and the line search's trial values
+    (:func:`_kkt_trial`), are the system's value."""
     d = normalize(gd.Design(base=8.0, rho=1.3, stop_left=0.4, stop_right=NO_STOP))  # one stop absent
     r = jnp.asarray(7.6)
     opts = C.CompleteOptions(finger_contact=finger_contact)
@@ -530,6 +531,10 @@ def test_assembled_kkt_jacobian_matches_finite_differences(finger_contact):
     pts = np.concatenate([z[:, None], z[:, None] + h * np.eye(n)[None], z[:, None] - h * np.eye(n)[None]], axis=1)
     vals = np.asarray(kkt(jnp.asarray(pts.reshape(-1, n)), jnp.asarray(np.repeat(active, 1 + 2 * n, axis=0)))).reshape(k, 1 + 2 * n, n)
     np.testing.assert_allclose(value, vals[:, 0], rtol=1e-12, atol=1e-12)
+    # the line search's trial values (closed-form Jacobian without finger contact) at every point
+    trial = jax.jit(jax.vmap(lambda z, a: C._kkt_trial(z, a, d, r, opts)))
+    tried = np.asarray(trial(jnp.asarray(pts.reshape(-1, n)), jnp.asarray(np.repeat(active, 1 + 2 * n, axis=0)))).reshape(vals.shape)
+    np.testing.assert_allclose(tried, vals, rtol=1e-12, atol=1e-12)
     fd = np.swapaxes((vals[:, 1 : 1 + n] - vals[:, 1 + n :]) / (2 * h), 1, 2)
     np.testing.assert_allclose(jac, fd, rtol=1e-5, atol=1e-6)
 
