@@ -299,12 +299,52 @@ def _lcp_rows(a, ok):
     return ok & (diag > 1e-13 * (1.0 + jnp.max(diag)))
 
 
+def _cholesky_solve(m, b):
+    r"""$m x = b$ for a symmetric positive definite m (n x n, its lower triangle read) and b (n, k),
+    by Cholesky, written on scalars like :func:`_pgs`'s sweeps: once vmapped each is a vector over
+    the lanes, where LAPACK's batched LU spent 1-3 us per small matrix in call overhead. Not
+    positive definite: non-finite values (a negative or zero pivot's square root)."""
+    n, k = b.shape
+    low = [[None] * n for _ in range(n)]
+    for j in range(n):
+        s = m[j, j]
+        for i in range(j):
+            s = s - low[j][i] * low[j][i]
+        low[j][j] = jnp.sqrt(s)
+        inv = 1.0 / low[j][j]
+        for i in range(j + 1, n):
+            s = m[i, j]
+            for t in range(j):
+                s = s - low[i][t] * low[j][t]
+            low[i][j] = s * inv
+    cols = []
+    for c in range(k):
+        y = [None] * n
+        for i in range(n):
+            s = b[i, c]
+            for t in range(i):
+                s = s - low[i][t] * y[t]
+            y[i] = s / low[i][i]
+        x = [None] * n
+        for i in reversed(range(n)):
+            s = y[i]
+            for t in range(i + 1, n):
+                s = s - low[t][i] * x[t]
+            x[i] = s / low[i][i]
+        cols.append(jnp.stack(x))
+    return jnp.stack(cols, axis=1)
+
+
 def _support_solve(a, b, sup, ok):
     r"""(lam, good): the solution of the LCP $w = a \lambda + b \ge 0$, $\lambda \ge 0$,
     $w \cdot \lambda = 0$ on the support ``sup`` ($w = 0$ there, $\lambda = 0$ elsewhere), and
-    whether it is one of the LCP (to 1e-9 (1 + max |b|) in w, over the rows ``ok``)."""
+    whether it is one of the LCP (to 1e-9 (1 + max |b|) in w, over the rows ``ok``).
+
+    A step's $a = J M^{-1} J^T$ is symmetric positive semidefinite, so the support's block is
+    positive definite where its rows of J are independent (:func:`_cholesky_solve`); where they
+    are not, the solve is not finite and not ``good``."""
     mat = jnp.where(sup[:, None] & sup[None, :], a, 0.0) + jnp.diag(jnp.where(sup, 0.0, 1.0))
-    exact = jnp.linalg.solve(mat, jnp.where(sup, -b, 0.0))
+    exact = _cholesky_solve(mat, jnp.where(sup, -b, 0.0)[:, None])[:, 0]
     w = a @ exact + b
     tol = 1e-9 * (1.0 + jnp.max(jnp.abs(b)))
     good = jnp.all(jnp.isfinite(exact)) & jnp.all(jnp.where(sup, exact >= 0, True)) & jnp.all(jnp.where(ok & ~sup, w >= -tol, True))
@@ -353,7 +393,7 @@ def _lcp(iters: int):
     (``iters`` sweeps).
 
     From one step to the next the contact set rarely changes, and where it does not, :func:`_pgs`
-    ends on the same support with the same exact solve: the same bits, without the sweeps. So,
+    ends on the same support with the same exact solve: the same answer (to rounding), without the sweeps. So,
     vmapped (its batching rule), the sweeps run only for the lanes that need them, gathered a
     sixteenth of the lanes at a time (:func:`_spare_lanes`): in the free stage of 512 closings
     3% of the lane-steps needed them (about one of a closing's first steps in two, then 1%),
@@ -618,7 +658,7 @@ def _proximal_direction(q, lam, h, phase, design: Design, radius, options: Compl
     h_l = jax.hessian(potential_q)(q, design) - h_g
     w, u = jnp.linalg.eigh(0.5 * (h_l + h_l.T))
     mat = jnp.diag(jnp.where(hold, d_hold, d_free) / h) + (u * jnp.maximum(w, 0.0)) @ u.T
-    sol = jnp.linalg.solve(mat, jnp.concatenate([grad_v[:, None], jac.T], axis=1))
+    sol = _cholesky_solve(mat, jnp.concatenate([grad_v[:, None], jac.T], axis=1))
     m_g, m_j = sol[:, 0], sol[:, 1:]
     lam_new = _lcp(options.pgs_iters)(jac @ m_j, g - jac @ m_g, lam, present & live)
     dq = -m_g + m_j @ lam_new

@@ -200,7 +200,8 @@ def test_pools_take_each_closing_and_solve_through_its_own_steps(batch, monkeypa
 
     8 lanes for 16 closings and some 30 solves: every lane is refilled, with the batch's own
     compiled bursts (the smallest pool size). Run again as a queue (:func:`queue_advance`, the
-    largest pool's route), the same 8 lanes give the same bits.
+    largest pool's route), the same 8 lanes take the same steps, to the same ends to rounding
+    (another program: the steps' small solves, written on scalars, round as each program fuses them).
     """
     lanes, burst = (8,), C.BURST
     a, _, design, radius = batch
@@ -235,7 +236,7 @@ def test_pools_take_each_closing_and_solve_through_its_own_steps(batch, monkeypa
     assert False in drains and True in drains
     np.testing.assert_array_equal(queued.status, ended.status)
     assert np.all(np.abs(queued.k - ended.k) <= 1) and np.all(queued.status[queued.k != ended.k] == gd.ClosingStatus.REST)
-    assert np.all(np.abs(queued.q - ended.q).max(axis=1) <= np.where(queued.k != ended.k, 1e-8, 1e-12))
+    assert np.all(np.abs(queued.q - ended.q).max(axis=1) <= np.where(queued.k != ended.k, 1e-8, 1e-9))
     # the active-set solves from the study's seeds
     study = gd.analyze(design, radius).equilibria
     q, lam, act, pres = (np.asarray(x) for x in jax.vmap(lambda e: C.study_seeds(e, o))(study))
@@ -869,11 +870,35 @@ def _lcp_by_enumeration(a, b):
     raise AssertionError("no solution")
 
 
+@pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
+def test_cholesky_solve_matches_lapack_and_flags_indefinite_matrices(dtype):
+    """The closing's small solves (:func:`_cholesky_solve`, written on scalars) against numpy's
+    float64 LAPACK solve of the same (rounded) systems: 200 random positive definite ones of each
+    of the step's sizes (6 x 6 with 8 right-hand sides, over 6 decades of conditioning, as h
+    grows; 3 x 3 and 7 x 7 with one), batched and alone, within the backward-stable bound
+    100 cond(m) eps. An indefinite or singular matrix gives non-finite values, not a number."""
+    rng = np.random.default_rng(5)
+    eps = np.finfo(dtype).eps
+    for n, k in [(6, 8), (3, 1), (7, 1)]:
+        root = rng.normal(size=(200, n, n))
+        m = (root @ np.swapaxes(root, 1, 2) + np.logspace(-6, 0, 200)[:, None, None] * np.eye(n)).astype(dtype)
+        b = rng.normal(size=(200, n, k)).astype(dtype)
+        want = np.linalg.solve(m.astype(float), b.astype(float))
+        bound = 100 * np.linalg.cond(m.astype(float)) * eps
+        got = np.asarray(jax.jit(jax.vmap(C._cholesky_solve))(m, b), float)
+        err = np.max(np.abs(got - want), axis=(1, 2)) / np.max(np.abs(want), axis=(1, 2))
+        assert np.all(err <= bound)
+        alone = np.asarray(C._cholesky_solve(jnp.asarray(m[0]), jnp.asarray(b[0])), float)
+        assert np.max(np.abs(alone - want[0])) / np.max(np.abs(want[0])) <= bound[0]
+    for bad in (np.diag([1.0, -1.0, 2.0]), np.zeros((3, 3)), np.ones((3, 3))):  # indefinite, zero, singular
+        assert not np.all(np.isfinite(np.asarray(C._cholesky_solve(jnp.asarray(bad, dtype), jnp.ones((3, 1), dtype)))))
+
+
 def test_lcp_takes_the_last_support_where_it_solves_the_lcp_else_sweeps():
     """:func:`_lcp` (the closing step's contact LCP) against the LCP solved by enumerating its
     supports, on 60 random positive definite ones of 5 rows. From the solution's own support the
-    support solve is the answer (:func:`_warm_lcp`), with :func:`_pgs`'s bits wherever the sweeps
-    end on that support. From a wrong support it is not, and the sweeps find the answer: vmapped,
+    support solve is the answer (:func:`_warm_lcp`), equal to :func:`_pgs`'s (to rounding) wherever
+    the sweeps end on that support. From a wrong support it is not, and the sweeps find the answer: vmapped,
     through the batching rule's gathered lanes (4 at a time for 60), equal to the point function
     lane by lane, also where half the lanes start right. And with a row left out (``ok``)."""
     rng = np.random.default_rng(11)
@@ -893,10 +918,13 @@ def test_lcp_takes_the_last_support_where_it_solves_the_lcp_else_sweeps():
     lam, good = (np.asarray(x) for x in warm(a_s, b_s, own, ok))
     assert np.all(good)
     np.testing.assert_allclose(lam, want, rtol=0, atol=1e-10)
-    np.testing.assert_array_equal(np.asarray(batched(a_s, b_s, own, ok)), lam)
+    # the same support solve in other programs: equal to rounding (each program fuses the
+    # scalar Cholesky its own way)
+    np.testing.assert_allclose(np.asarray(batched(a_s, b_s, own, ok)), lam, rtol=1e-13, atol=1e-15)
     swept = np.asarray(jax.jit(jax.vmap(lambda a, b, l, ok: C._pgs(a, b, l, ok, 40)))(a_s, b_s, own, ok))
     same = np.all((swept > 0) == (want > 0), axis=1)
-    assert same.sum() > 50 and np.array_equal(lam[same], swept[same])
+    assert same.sum() > 50
+    np.testing.assert_allclose(lam[same], swept[same], rtol=1e-13, atol=1e-15)
     wrong = np.where(want > 0, 0.0, 1.0)  # the other rows: the solution's support only if lam = 0 and b = 0
     assert not np.any(np.asarray(warm(a_s, b_s, wrong, ok)[1]))
     for start in (wrong, np.where(np.arange(60)[:, None] % 2 == 0, own, wrong)):
