@@ -83,7 +83,7 @@ import numpy as np
 from . import _aot
 from ._analyze import analyze_for_seeds, broadcast_inputs
 from ._batching import MAX_BATCH, bucket_size, chunked_map, shard_batch
-from ._design import Design, has_stop, normalize, safe_stop, validate
+from ._design import Design, finger, has_stop, normalize, safe_stop, validate
 from ._equilibrium import Equilibria, SolverOptions, tolerances, equilibria, slot_count
 from .codes import ACTIVE_CONSTRAINTS, CandidateStatus, ClosingStatus, ContactEnd, Outcome, Status
 from ._geometry import segment_distance
@@ -742,6 +742,42 @@ def _holds_apart(options: CompleteOptions) -> bool:
     return not options.finger_contact
 
 
+def _mirror_symmetric(design: Design):
+    """Whether the design is its own mirror image (traced): the right finger's parameters equal
+    the left's, and so do the stops (or both are absent)."""
+    left, right = finger(design, 0), finger(design, 1)
+    return jnp.all(jnp.stack([a == b for a, b in zip(left, right)])) & (design.stop_left == design.stop_right)
+
+
+def _mirror_constraints(options: CompleteOptions) -> np.ndarray:
+    """Each constraint's mirror image (CONSTRAINT_NAMES): link 1 <-> 3, 2 <-> 4, the stops, and
+    the finger pairs 1-4 <-> 2-3 (1-3, 2-4 and the palm are their own)."""
+    return np.asarray([2, 3, 0, 1, 4, 6, 5] + ([7, 9, 8, 10] if options.finger_contact else []))
+
+
+def _mirror_step(q, dq, lam, design: Design, options: CompleteOptions):
+    r"""(q, dq, lam) of a step made mirror-symmetric where the design is its own mirror image and q
+    is within rounding of a mirror-symmetric state: $|x|$, $|\theta_1 - \theta_3|$ and
+    $|\theta_2 - \theta_4|$ all at most $\epsilon^{0.7}$ (1.1e-11 in float64, 1.4e-5 in float32).
+    There q is put on that state, and the step dq and the multipliers are averaged with their
+    mirror images (so the step's x is 0 and both fingers move alike, bit for bit).
+
+    In exact arithmetic a symmetric design's closing from x = 0 stays symmetric until phase 2's
+    nudge (+x, :data:`AT_NUDGE`) breaks the symmetry on purpose, as the simulation's +x push does.
+    In floating point the fingers' terms round differently (and the LCP's sweeps update the left
+    links first), and at a symmetric saddle that asymmetry grew and chose the side before the
+    nudge came: a change of the step's small solves turned 9 of the study grid's closings into
+    their mirror images, 8 of them away from MuJoCo's grasp (``validate --grid``)."""
+    tol = jnp.finfo(q.dtype).eps ** 0.7
+    sym = _mirror_symmetric(design) & (jnp.abs(q[4]) <= tol) & (jnp.abs(q[0] - q[2]) <= tol) & (jnp.abs(q[1] - q[3]) <= tol)
+    a, b = 0.5 * (q[0] + q[2]), 0.5 * (q[1] + q[3])
+    q_sym = jnp.stack([a, b, a, b, jnp.zeros_like(a), q[5]])
+    da, db = 0.5 * (dq[0] + dq[2]), 0.5 * (dq[1] + dq[3])
+    dq_sym = jnp.stack([da, db, da, db, jnp.zeros_like(da), dq[5]])
+    lam_sym = 0.5 * (lam + lam[_mirror_constraints(options)])
+    return jnp.where(sym, q_sym, q), jnp.where(sym, dq_sym, dq), jnp.where(sym, lam_sym, lam)
+
+
 def _closing_step(state: ClosingState, design: Design, radius, options: CompleteOptions, direction) -> ClosingState:
     """One proximal step of the closing (module docstring) in ``direction`` (:func:`_hold_direction`
     or :func:`_proximal_direction`, :func:`_stages`); a phase ends at rest or after max_steps."""
@@ -752,6 +788,7 @@ def _closing_step(state: ClosingState, design: Design, radius, options: Complete
     h_max = jnp.where(level > 0, REFINED_H_MAX, H_MAX)
     q = q.at[4].add(jnp.where((phase == 2) & (k_phase == 0), options.nudge, 0.0))  # phase 2 starts nudged
     dq, lam_new, g, present = direction(q, lam, h, phase, design, radius, options, live=status == RUNNING)
+    q, dq, lam_new = _mirror_step(q, dq, lam_new, design, options)
     size = jnp.max(jnp.abs(dq))
     scale = _step_scale(dq, g, present, design, options, cap)
     q_new = q + scale * dq

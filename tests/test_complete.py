@@ -328,6 +328,41 @@ def test_rest_check_ends_a_closing_only_where_the_nudge_comes_back(batch):
     assert ended.k[15] > rest.k[15]
 
 
+def test_a_symmetric_closing_stays_symmetric_until_the_nudge_and_ends_on_its_side():
+    """Three symmetric designs of the study grid whose closing from x = 0 meets a symmetric saddle
+    (O_r = 4.2, b_r = 14, rho = 1.4; 4.6, 13, 1.6; 4.8, 12, 1.7). Every state before phase 2's
+    nudge is its own mirror image bit for bit (:func:`_mirror_step`), and the grasp is on the
+    nudge's side (+x): where the damped MuJoCo simulation, pushed +x, ends (the ``validate --grid``
+    map of 2026-12-18, copied here: x = 0.454, 1.011, 0.784 at y = O_r), to its 0.05 tolerance.
+    A design that is not its own mirror image (stops 0.40/0.35) is never made symmetric."""
+    cases = [(4.2, 14.0, 1.4, None, None), (4.6, 13.0, 1.6, None, None), (4.8, 12.0, 1.7, None, None), (7.6, 8.0, 1.3, S, None)]
+    simulated = [(0.454, 4.2), (1.011, 4.6), (0.784, 4.8)]
+    d, r = _flat(*_design(cases))
+    o = C.CompleteOptions()
+    directions = [direction for direction, _ in C._stages(o)]
+    steps = [jax.jit(lambda st, d, r, f=f: C._closing_step(st, d, r, o, f)) for f in directions]
+    check = jax.jit(lambda st, d, r: C.after_rest_check(st, d, r, o))
+    for i in range(len(cases)):
+        di = jax.tree_util.tree_map(lambda f: jnp.asarray(f[i]), d)
+        ri = jnp.asarray(r[i])
+        st = C.closing_init(C.closing_start(di, ri, C.default_start(di, ri), o)[0], o)
+        symmetric = []
+        while int(st.phase) < 2 and int(st.status) in (C.RUNNING, C.AT_NUDGE):
+            if int(st.status) == C.AT_NUDGE:
+                st = st._replace(status=check(st, di, ri))
+                continue
+            st = steps[min(int(st.phase), 1)](st, di, ri)
+            q = np.asarray(st.q)
+            symmetric.append(q[0] == q[2] and q[1] == q[3] and q[4] == 0.0)
+        if i < 3:
+            assert int(st.phase) == 2 and len(symmetric) > 20 and all(symmetric)
+        else:
+            assert not symmetric[-1]  # the stops differ: the closing leaves x = 0 on its own
+    a = C.analyze_complete(*_design(cases))
+    x = np.asarray(a.position)
+    np.testing.assert_allclose(x[:3], simulated, rtol=0, atol=0.05)
+
+
 def test_a_closing_that_times_out_is_rerun_from_its_start_with_half_the_step():
     """Four grid designs whose closing timed out at max_step 0.05 while the step's LCP was always
     swept (:func:`_pgs`, 40 sweeps: an inexact contact force each step): two crawled for 1500 steps
