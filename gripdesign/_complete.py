@@ -64,7 +64,9 @@ held (without finger contact) each finger steps on its own two angles, in the me
 $I/h + [H_{\theta\theta}]_+$ of their block of the Lagrangian's Hessian (:func:`_hold_direction`).
 At rest the disc is displaced by ``nudge`` in $+x$ and the descent resumed (leaving a symmetric unstable rest
 state, as the validation's nudge does), unless that rest state is a strict local minimum
-(:func:`rest_is_strict_minimum`), from which the nudged descent only comes back. The
+(:func:`rest_is_strict_minimum`), from which the nudged descent only comes back. A mirror-
+symmetric design's closing from a mirror-symmetric state stays on such states until the nudge,
+bit for bit (:func:`_mirror_step`), so the nudge, not rounding, picks the side. The
 rest state is polished by the active-set Newton method above; a joint beyond $2\pi$ means a
 finger slid off the disc and wrapped around: failed. A closing whose phase runs out of steps
 (``max_steps``) without coming to rest starts over once with half the step cap (REFINE_LEVELS).

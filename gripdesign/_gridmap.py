@@ -134,7 +134,7 @@ def grid_validation(out_dir, radius="4:12:0.2", base="2:14:1", rho="0.5:2.0:0.1"
                                          disagreements={k: int(np.sum(cls == i)) for i, k in enumerate(CLASSES)},
                                          object_damping=getattr(getattr(m, "options", None), "object_damping", None),
                                          seconds=round(time.perf_counter() - t, 1))
-        log(f"{m.name}: agrees with MuJoCo on {int(agree.sum())}/{len(cases)} = {100 * agree.mean():.1f}% "
+        log(f"{m.name}: agrees with MuJoCo on {int(agree.sum())}/{len(cases)} = {100 * agree.mean():.2f}% "
             + ", ".join(f"{k} {int(np.sum(cls == i))}" for i, k in enumerate(CLASSES)))
     table.to_csv(out / "grid_cases.csv", index=False)
     summary["max_radius"] = _max_radius_figure(out / "grid_max_radius.png", table, radius, base, rho, list(answers), stops)
