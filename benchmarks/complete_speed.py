@@ -1,6 +1,7 @@
 """The complete model's speed on the full study grid, stage by stage (issue #15).
 
-    python benchmarks/complete_speed.py [--stops | --stops-only] [--reps 3] [--baseline DIR] [--processes N] [--json]
+    python benchmarks/complete_speed.py [--stops | --stops-only] [--reps 3] [--baseline DIR] [--processes N]
+                                        [--baseline-processes N] [--json]
 
 Runs ``gd.analyze_complete`` on the study grid (8528 points; ``--stops``: with stops 0.40/0.35
 as well) ``--reps`` times in this process and reports the first call (compile included) and the
@@ -10,7 +11,8 @@ steady calls, split into the closing pool, the solve pool and the rest, with the
 the gripdesign package in DIR (e.g. a ``git worktree`` of an older commit) in a subprocess with
 its own compile cache, alternating with this tree's runs, and compares the outcomes point by point.
 ``--processes N`` shares this tree's calls by N processes (``analyze_complete(processes=N)``); without
-``--baseline`` it is compared, the same way, with this tree in one process.
+``--baseline`` it is compared, the same way, with this tree in one process. ``--baseline-processes N``
+shares the baseline's calls so (default 1).
 """
 
 from __future__ import annotations
@@ -100,6 +102,7 @@ def main():
     ap.add_argument("--baseline", help="a directory holding another gripdesign package (a git worktree)")
     ap.add_argument("--processes", type=int, default=1, help="this tree's calls shared by N processes (analyze_complete(processes=N)); "
                     "the stage split is then this process's part only")
+    ap.add_argument("--baseline-processes", type=int, default=1, help="the baseline's calls shared by N processes (with --baseline)")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--child-stops", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -107,17 +110,19 @@ def main():
         ap.error("--reps: must be an integer >= 1")
     if not 1 <= args.processes <= 64:
         ap.error(f"--processes: must be an integer in [1, 64] (got {args.processes})")
+    if not 1 <= args.baseline_processes <= 64:
+        ap.error(f"--baseline-processes: must be an integer in [1, 64] (got {args.baseline_processes})")
     if args.baseline and not os.path.isfile(os.path.join(args.baseline, "gripdesign", "__init__.py")):
         ap.error(f"--baseline: must be a directory holding a gripdesign package (got {args.baseline!r})")
     if args.child_stops:
         return child(args)
     here_pkg = os.path.abspath(os.path.join(HERE, ".."))
-    # (name, package, processes, cache): against --baseline (one process), or else, with
+    # (name, package, processes, cache): against --baseline (--baseline-processes), or else, with
     # --processes N, this tree in one process against the same tree shared by N (one cache)
     mine = tempfile.mkdtemp(prefix="gd-speed-")
     trees = [("this tree", here_pkg, args.processes, mine)]
     if args.baseline:
-        trees.append(("baseline", os.path.abspath(args.baseline), 1, tempfile.mkdtemp(prefix="gd-speed-")))
+        trees.append(("baseline", os.path.abspath(args.baseline), args.baseline_processes, tempfile.mkdtemp(prefix="gd-speed-")))
     elif args.processes > 1:
         trees = [(f"{args.processes} procs", here_pkg, args.processes, mine), ("1 process", here_pkg, 1, mine)]
     grids = ([] if args.stops_only else [None]) + ([(0.40, 0.35)] if args.stops or args.stops_only else [])

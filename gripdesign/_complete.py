@@ -91,7 +91,7 @@ from .codes import ACTIVE_CONSTRAINTS, CandidateStatus, ClosingStatus, ContactEn
 from ._geometry import segment_distance
 from ._numerics import det2, implicit_root, safe_norm, solve_dense, value_and_jacfwd
 from ._statics import potential_of_angles
-from ._workers import check_processes, default_processes, run_shared
+from ._workers import check_processes, default_processes, pinned, run_shared
 
 try:  # per-finger parameters (issue 8) where the design has them
     from ._design import finger as _finger
@@ -1948,10 +1948,12 @@ def analyze_complete(design: Design, radius, start=None, *, options: CompleteOpt
 
 
 def _analyze_shared(flat_d0, flat_r0, flat_s0, options, processes):
-    """:func:`analyze_host` of n points shared by ``processes`` processes (this one and helpers):
-    process p takes points p, p + processes, ... (neighbours in a grid cost alike)."""
+    """:func:`analyze_host` of n points shared by ``processes`` processes: part p takes points p,
+    p + processes, ... (neighbours in a grid cost alike). Up to one process per CPU every part runs
+    in a helper pinned to a CPU of its own, this one waiting (:func:`gripdesign._workers.pinned`);
+    beyond, this process takes part 0."""
     parts = [(Design(*(f[p::processes] for f in flat_d0)), flat_r0[p::processes], flat_s0[p::processes], options) for p in range(processes)]
-    results = run_shared(analyze_host, parts)
+    results = run_shared(analyze_host, parts, local=None if pinned(processes) else 0)
 
     def gather(*leaves):
         out = np.empty((flat_r0.shape[0],) + leaves[0].shape[1:], leaves[0].dtype)

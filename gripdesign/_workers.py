@@ -13,6 +13,14 @@ task names a module-level function by module and name. The helpers are started o
 kept for the life of this process (their JAX import and kernel loads are paid once), and stop when
 their stdin closes: at exit, or when one fails.
 
+**One core each.** XLA:CPU runs a program on a pool of as many threads as the process may use
+CPUs, and the complete model's loops hop between them: one process on 2 cores used 1.25 cores
+(half the study grid: 2.27 s wall, 2.8 s CPU), and two such processes on 2 cores took 2.8-3.2 s
+each for their halves. Helper i is therefore pinned to the i-th CPU this process may use
+(``os.sched_setaffinity`` before it imports JAX, so its pool has one thread), and a batch shared
+by at most as many processes as there are CPUs runs all its parts in pinned helpers
+(:func:`pinned`), this process waiting: two pinned halves took 2.0-2.3 s at once.
+
 ``GRIPDESIGN_PROCESSES`` (an integer >= 1) sets the default number of processes a batch is shared
 by, this one included; unset, it is 1 (no helpers).
 """
@@ -29,6 +37,8 @@ import sys
 import threading
 
 ENV = "GRIPDESIGN_PROCESSES"
+#: The CPU a helper pins itself to (set by :func:`helpers` in the helper's environment).
+CPU_ENV = "GRIPDESIGN_HELPER_CPU"
 _HEADER = struct.Struct("<Q")
 _helpers: list[subprocess.Popen] = []
 _lock = threading.Lock()
@@ -74,8 +84,32 @@ def _receive(stream):
     return pickle.loads(data)
 
 
-def _start() -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-c", "from gripdesign._workers import serve; serve()"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=dict(os.environ))
+def cpus() -> list[int]:
+    """The CPUs this process may run on, in order ([] where the platform cannot pin a process)."""
+    if not hasattr(os, "sched_setaffinity"):
+        return []
+    return sorted(os.sched_getaffinity(0))
+
+
+def pinned(processes: int) -> bool:
+    """Whether a batch shared by ``processes`` processes runs every part in a helper pinned to a CPU
+    of its own (:func:`run_shared` with ``local=None``): from 2 processes up to the CPUs this
+    process may use. Beyond that (or where pinning is not available) this process runs a part."""
+    return 2 <= processes <= len(cpus())
+
+
+def helper_count(processes: int) -> int:
+    """The helpers a batch shared by ``processes`` processes runs on (:func:`pinned`: all of them)."""
+    return processes if pinned(processes) else processes - 1
+
+
+def _start(index: int) -> subprocess.Popen:
+    env = dict(os.environ)
+    env.pop(CPU_ENV, None)
+    where = cpus()
+    if where:
+        env[CPU_ENV] = str(where[index % len(where)])
+    return subprocess.Popen([sys.executable, "-c", "from gripdesign._workers import serve; serve()"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
 
 
 def _stop_all() -> None:
@@ -92,20 +126,24 @@ atexit.register(_stop_all)
 
 
 def helpers(count: int) -> list[subprocess.Popen]:
-    """``count`` running helper processes (started as needed, dead ones replaced)."""
+    """``count`` running helper processes (started as needed, a dead one replaced in its place):
+    helper i pinned to the i-th of :func:`cpus` (round robin)."""
     with _lock:
-        _helpers[:] = [p for p in _helpers if p.poll() is None]
+        for i, p in enumerate(_helpers):
+            if p.poll() is not None:
+                _helpers[i] = _start(i)
         while len(_helpers) < count:
-            _helpers.append(_start())
+            _helpers.append(_start(len(_helpers)))
         return _helpers[:count]
 
 
-def run_shared(func, parts: list, local: int = 0):
-    """``[func(*args) for args in parts]``: part ``local`` here, the others in helper processes at once.
+def run_shared(func, parts: list, local: int | None = 0):
+    """``[func(*args) for args in parts]``: part ``local`` here, the others in helper processes at
+    once (``local`` None: every part in a helper, part i in helper i, this process waiting).
 
     ``func`` must be a module-level function (it is found by module and name in the helper). An
     exception raised by ``func`` in a helper is raised here again; a helper that dies raises
-    :class:`WorkerError` and is dropped (the next call starts a new one).
+    :class:`WorkerError`, and the next call starts a new one in its place.
     """
     remote = [i for i in range(len(parts)) if i != local]
     procs = helpers(len(remote))
@@ -119,7 +157,8 @@ def run_shared(func, parts: list, local: int = 0):
     results = [None] * len(parts)
     failure = None
     try:
-        results[local] = func(*parts[local])
+        if local is not None:
+            results[local] = func(*parts[local])
     except Exception as exc:  # noqa: BLE001 -- raised below, once every helper's answer is read
         failure = exc  # (an unread answer would be taken for the next call's)
     for p, i in zip(procs, remote):
@@ -140,6 +179,12 @@ def run_shared(func, parts: list, local: int = 0):
 
 def serve() -> None:
     """The helper's loop: task in, ``(True, result)`` or ``(False, exception)`` out, until EOF."""
+    cpu = os.environ.get(CPU_ENV, "")
+    if cpu and hasattr(os, "sched_setaffinity"):  # before JAX starts: its CPU pool then has one thread
+        try:
+            os.sched_setaffinity(0, {int(cpu)})
+        except (OSError, ValueError):  # a CPU the helper may not use: it runs unpinned
+            pass
     out = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)  # a print in a task goes to stderr, never into the answer stream
     src = sys.stdin.buffer

@@ -30,6 +30,22 @@ def test_run_shared_answers_raises_and_survives_a_dead_helper():
     assert W.helpers(1)[0].pid != pids[0]
 
 
+@pytest.mark.skipif(len(W.cpus()) < 2, reason="needs 2 CPUs this process may use")
+def test_pinned_helpers_take_every_part_each_on_a_cpu_of_its_own():
+    # local=None: part i in helper i, none here; helper i runs on the i-th CPU alone, so its JAX
+    # pool has one thread (checked through the affinity the helper itself sees)
+    cpus = W.cpus()
+    assert W.pinned(2) and not W.pinned(len(cpus) + 1) and not W.pinned(1)
+    assert W.helper_count(2) == 2 and W.helper_count(len(cpus) + 1) == len(cpus)
+    where = W.run_shared(os.sched_getaffinity, [(0,), (0,)], local=None)
+    assert where == [{cpus[0]}, {cpus[1]}]
+    assert os.getpid() not in W.run_shared(os.getpid, [(), ()], local=None)
+    # a helper that dies is replaced in its place, pinned as before
+    with pytest.raises(W.WorkerError, match="exited"):
+        W.run_shared(operator.call, [(abs, -1), (os._exit, 3)], local=None)
+    assert W.run_shared(os.sched_getaffinity, [(0,), (0,)], local=None) == [{cpus[0]}, {cpus[1]}]
+
+
 @pytest.mark.parametrize("raw,ok", [("", 1), ("3", 3), ("0", None), ("65", None), ("two", None), ("1.5", None)])
 def test_default_processes_reads_the_variable(monkeypatch, raw, ok):
     monkeypatch.setenv(W.ENV, raw)

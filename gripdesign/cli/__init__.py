@@ -84,7 +84,7 @@ def _processes(args):
     work; without the flag the variable as it is, else 1), restored afterwards. The complete
     model's helpers start here, so their JAX import overlaps the command's own start."""
     from .._model import get_model
-    from .._workers import ENV, check_processes, default_processes, helpers
+    from .._workers import ENV, check_processes, default_processes, helper_count, helpers
 
     if not hasattr(args, "processes"):
         yield
@@ -94,7 +94,7 @@ def _processes(args):
     os.environ[ENV] = str(n)
     try:
         if get_model(getattr(args, "model", "study")).shares_batches:
-            helpers(n - 1)
+            helpers(helper_count(n))
         yield
     finally:
         if before is None:

@@ -16,7 +16,8 @@ def model_choices() -> tuple:
 def add_processes_arg(p: argparse.ArgumentParser) -> None:
     """``--processes N``: the processes a large complete-model batch is shared by (:mod:`gripdesign._workers`)."""
     p.add_argument("--processes", type=int, default=None, metavar="N",
-                   help="--model complete: share each batch of 1024+ points per process by N processes, this one and N-1 helpers "
+                   help="--model complete: share each batch of 1024+ points per process by N processes (up to one per CPU: N helpers, "
+                   "each pinned to a CPU of its own, this one waiting; beyond: this one and N-1 helpers) "
                    "(default: GRIPDESIGN_PROCESSES, else 1). Pays off on sweeps of 10^4+ points: a helper takes ~10 s to load")
 
 
