@@ -1697,11 +1697,28 @@ def _put(tree, rows, values):
         a[rows] = v
 
 
+#: A pool of several sizes (``spread`` 1) leaves its largest for the next one down once at most
+#: DRAIN_ROUNDS times the next one's lanes wait (:func:`_pool_size`).
+DRAIN_ROUNDS = 4
+
+
 def _pool_size(tasks: int, lanes=POOL_LANES, spread: int = 1) -> int:
     """The lanes :func:`run_pool` runs ``tasks`` waiting tasks in: the smallest pool that holds them
-    (1/``spread`` of them), else the largest."""
+    (1/``spread`` of them), else the largest; but with ``spread`` 1, the next size down as soon as
+    it can run them in DRAIN_ROUNDS rounds (256 tasks of (512, 64, 8)).
+
+    Why: once the waiting tasks fit in the largest pool's lanes it drains them, and every lane
+    whose task has ended idles (a vmapped step costs the same for it) until the longest ends. On
+    the study grid 13.7% of the closings' 512-lane queue steps were idle lanes, nearly all in
+    that drain. From 256 waiting closings down, the 64-lane bursts took the closings from
+    2.11-2.35 s to 1.78-2.08 s (no stops) and 3.54-3.73 to 3.07-3.30 s (stops 0.40/0.35), with
+    the same bits (alternating in one process). Not for a spread pool (the hold stage's 8 lanes
+    would take 32 rounds)."""
     need = -(-tasks // spread)
-    return next((k for k in reversed(lanes) if k >= need), lanes[0])
+    size = next((k for k in reversed(lanes) if k >= need), lanes[0])
+    if spread == 1 and size == lanes[0] and len(lanes) > 1 and tasks <= DRAIN_ROUNDS * lanes[1]:
+        return lanes[1]
+    return size
 
 
 #: A queue pool (:func:`queue_advance`) of L lanes takes its tasks from a block of QUEUE_BLOCK x L.
