@@ -93,11 +93,6 @@ from ._numerics import det2, implicit_root, safe_norm, solve_dense, value_and_ja
 from ._statics import potential_of_angles
 from ._workers import check_processes, default_processes, pinned, run_shared
 
-try:  # per-finger parameters (issue 8) where the design has them
-    from ._design import finger as _finger
-except ImportError:  # pragma: no cover - older _design
-    _finger = None
-
 #: Constraint names, in the order of the multipliers.
 CONSTRAINT_NAMES = ("link1", "link2", "link3", "link4", "palm", "stop_left", "stop_right", "fingers_1_3", "fingers_1_4", "fingers_2_3", "fingers_2_4")
 LINK_NAMES = CONSTRAINT_NAMES[:4]
@@ -147,9 +142,7 @@ def _n_constraints(options: CompleteOptions) -> int:
 
 def _finger_lengths(design: Design):
     """(l1_left, l2_left, l1_right, l2_right)."""
-    if _finger is None:  # pragma: no cover
-        return design.l1, design.l2, design.l1, design.l2
-    fl, fr = _finger(design, 0), _finger(design, 1)
+    fl, fr = finger(design, 0), finger(design, 1)
     return fl.l1, fl.l2, fr.l1, fr.l2
 
 
