@@ -28,22 +28,52 @@ def bucket_size(n: int, cap: int | None = None) -> int:
     return size if cap is None else max(1, min(size, cap))
 
 
+#: Where a batch beyond its full chunks of MAX_BATCH leaves a rest that a few chunks of TAIL_CHUNK
+#: hold in fewer rows than one more chunk of MAX_BATCH, the rest runs in those (``chunked_map``'s
+#: ``tail``): half of the study grid (4264 points) in 4096 + 1024 rows instead of 2 x 4096.
+TAIL_CHUNK = 1024
+
+
+def chunk_sizes(n: int, size: int, tail: bool = False) -> list[int]:
+    """The chunks :func:`chunked_map` cuts ``n`` rows into: as many full chunks of ``size`` as fit,
+    then the rest in one more of ``size``, or with ``tail`` (and ``size`` above TAIL_CHUNK) in chunks of
+    TAIL_CHUNK where they hold it in fewer rows than ``size``. At least one chunk (n = 0 too)."""
+    full, rest = divmod(max(n, 1), size)
+    if not rest:
+        return [size] * full
+    k = -(-rest // TAIL_CHUNK)
+    return [size] * full + ([TAIL_CHUNK] * k if tail and k * TAIL_CHUNK < size else [size])
+
+
+def sure_chunk_sizes(lo: int, hi: int, size_of, tail: bool = False) -> set[int]:
+    """The chunk sizes that :func:`chunk_sizes` of every n in [lo, hi] uses, the chunk size of n
+    being ``size_of(n)`` (a step function of :data:`BUCKETS`). Plans change only where a bucket,
+    a chunk or a tail fills, so those n are all that need checking."""
+    edges = {b + d for b in BUCKETS for d in (0, 1)}
+    for m in range(MAX_BATCH * (lo // MAX_BATCH), hi + 1, MAX_BATCH):
+        edges |= {m + d for d in (0, 1, MAX_BATCH - TAIL_CHUNK, MAX_BATCH - TAIL_CHUNK + 1)}
+    marks = {lo, hi} | {m for m in edges if lo <= m <= hi}
+    return set.intersection(*(set(chunk_sizes(m, size_of(m), tail)) for m in marks))
+
+
 def padded_rows(start: int, size: int, n: int) -> np.ndarray:
     """Row indices of the chunk of ``size`` rows from ``start`` of ``n``: past the end, the last row again."""
     return np.minimum(np.arange(start, start + size), max(n - 1, 0))
 
 
-def chunked_map(fn, n: int, size: int, *trees):
-    """``fn`` over ``trees`` (leading axis: ``n`` rows) in chunks of exactly ``size`` rows, as numpy.
+def chunked_map(fn, n: int, size: int, *trees, tail: bool = False):
+    """``fn`` over ``trees`` (leading axis: ``n`` rows) in chunks of exactly ``size`` rows, as numpy
+    (with ``tail``, the rest in chunks of TAIL_CHUNK where they hold it in fewer rows: :func:`chunk_sizes`).
 
-    Each chunk is padded with the last row (:func:`padded_rows`), so ``fn`` sees one shape and
-    compiles once; the results are fetched to the host, cut to ``n`` rows and concatenated.
+    Each chunk is padded with the last row (:func:`padded_rows`), so ``fn`` sees one shape (two with
+    ``tail``) and compiles once for it; the results are fetched to the host, cut to ``n`` rows and concatenated.
     """
-    pieces = []
-    for start in range(0, max(n, 1), size):
-        take = padded_rows(start, size, n)
+    pieces, start = [], 0
+    for rows in chunk_sizes(n, size, tail):
+        take = padded_rows(start, rows, n)
         out = fn(*(jax.tree_util.tree_map(lambda a, t=take: a[t], tree) for tree in trees))
-        pieces.append(jax.tree_util.tree_map(lambda a, k=min(size, n - start): np.asarray(a)[:k], jax.device_get(out)))
+        pieces.append(jax.tree_util.tree_map(lambda a, k=max(min(rows, n - start), 0): np.asarray(a)[:k], jax.device_get(out)))
+        start += rows
     return pieces[0] if len(pieces) == 1 else jax.tree_util.tree_map(lambda *a: np.concatenate(a), *pieces)
 
 

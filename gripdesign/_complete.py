@@ -84,7 +84,7 @@ import numpy as np
 
 from . import _aot
 from ._analyze import analyze_for_seeds, broadcast_inputs
-from ._batching import MAX_BATCH, bucket_size, chunked_map, shard_batch
+from ._batching import MAX_BATCH, bucket_size, chunk_sizes, chunked_map, shard_batch, sure_chunk_sizes
 from ._design import Design, finger, has_stop, normalize, safe_stop, validate
 from ._equilibrium import Equilibria, SolverOptions, tolerances, equilibria, slot_count
 from .codes import ACTIVE_CONSTRAINTS, CandidateStatus, ClosingStatus, ContactEnd, Outcome, Status
@@ -1885,20 +1885,20 @@ def _analyze_flat(design: Design, radius, start, study, options: CompleteOptions
     chunk = bucket_size(n, cap=MAX_BATCH)
     kernels = [k(options) for k in (_closing_init_kernel, _seed_kernel, _evaluate_kernel, _assemble_kernel)]
     init_k, seed_k, eval_k, assemble_k = [(lambda *a, k=k: k(*shard_batch(*a))) if jax.device_count() > 1 else k for k in kernels]
-    start, ok, init = chunked_map(init_k, n, chunk, design, radius, start)
+    start, ok, init = chunked_map(init_k, n, chunk, design, radius, start, tail=True)
     ended = closings(design, radius, init, options)
     ended = (ended.q, ended.lam, ended.k, np.where(ok, ended.status, ClosingStatus.INVALID_START).astype(np.int32))
-    q, lam, active, present = chunked_map(seed_k, n, chunk, design, radius, ended, study)
+    q, lam, active, present = chunked_map(seed_k, n, chunk, design, radius, ended, study, tail=True)
     point, slot = np.nonzero(present)
     if point.size == 0:  # nothing to solve: one dummy slot gives the shapes (every slot reads as blank)
         point, slot = np.zeros(1, int), np.zeros(1, int)
     d_t, r_t = _take(design, point), radius[point]
     st = solves(d_t, r_t, solve_init(q[point, slot], lam[point, slot], active[point, slot]), options)
-    solved = chunked_map(eval_k, point.size, bucket_size(point.size, cap=MAX_BATCH), st.z, st.active, d_t, r_t)
+    solved = chunked_map(eval_k, point.size, bucket_size(point.size, cap=MAX_BATCH), st.z, st.active, d_t, r_t, tail=True)
     eq = jax.tree_util.tree_map(lambda a: np.zeros((n, present.shape[1]) + a.shape[1:], a.dtype), solved)
     for full, part in zip(jax.tree_util.tree_leaves(eq), jax.tree_util.tree_leaves(solved)):
         full[point, slot] = part
-    return chunked_map(assemble_k, n, chunk, eq, present, radius, start, ended)
+    return chunked_map(assemble_k, n, chunk, eq, present, radius, start, ended, tail=True)
 
 
 def _check_options(options: CompleteOptions):
@@ -1986,21 +1986,24 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     :func:`analyze_host` of these n flat points will call, in the order it calls them: they compile
     while this thread runs the study's search (its own compile, cold) and the closing pool.
 
-    Only shapes sure to come: the closing init, the rest check, every closing pool size at or
+    Only shapes sure to come: the closing init (in each of n's chunks, :func:`gripdesign._batching.chunk_sizes`
+    with its tail), the rest check, every closing pool size at or
     below the first, in the hold stage for n closings (:func:`_stage_lanes`) and in the free one
     for n/4 (:func:`closings`; its largest pool a queue, :func:`queue_advance`, from
     QUEUE_MIN_LANES lanes on, as the solves'), the solve pool's size for 2n slots (:func:`solve_lanes`; the seeded
     slots outnumber the points, 2.2 to 1 on the study grid), and the evaluation where n fills its
-    largest chunk (else :func:`analyze_host` asks for it once the study's candidates fix its
-    chunk: :func:`_evaluation_chunk`). The seeds and the assembly take the study's shapes, and
+    largest chunk (:func:`analyze_host` asks for the chunks the study's candidates make sure of:
+    :func:`_evaluation_chunks`). The seeds and the assembly take the study's shapes, and
     compile when called.
     """
     if not _aot.preparing():
         return
     n = int(radius.shape[0])
+    for rows in sorted(set(chunk_sizes(n, bucket_size(n, cap=MAX_BATCH), tail=True)), reverse=True):
+        chunk = np.zeros(rows, int)
+        _aot.prepare(_closing_init_kernel(options), _take(design, chunk), radius[chunk], start[chunk])
     chunk = np.zeros(bucket_size(n, cap=MAX_BATCH), int)
     batch = _take(design, chunk), radius[chunk], start[chunk]
-    _aot.prepare(_closing_init_kernel(options), *batch)
     state = _closing_state_shape(options, np.dtype(radius.dtype))
 
     def lanes(k, *trees):
@@ -2033,7 +2036,7 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     jobs += [program(k, seeds, _solve_burst_kernel(options, SOLVE_BURST), lambda k: _solve_queue_kernel(options, k))]
     for kernel, args in jobs:
         _aot.prepare(kernel, *args)
-    if n >= MAX_BATCH:
+    if n >= MAX_BATCH:  # the seeded slots are at least the points on the study grid (2.2 to 1)
         _prepare_evaluation(design, radius, MAX_BATCH, options)
 
 
@@ -2044,14 +2047,12 @@ def _prepare_evaluation(design: Design, radius, chunk: int, options: CompleteOpt
     _aot.prepare(_evaluate_kernel(options), np.zeros((chunk, 6 + m), radius.dtype), np.zeros((chunk, m), bool), _take(design, rows), radius[rows])
 
 
-def _evaluation_chunk(n: int, study) -> int | None:
-    """The chunk :func:`_analyze_flat` evaluates the seeded slots of n points in, where the
-    study's candidates already decide it: the seeded slots are the study's solved candidates
+def _evaluation_chunks(n: int, study) -> set[int]:
+    """The chunks :func:`_analyze_flat` surely evaluates the seeded slots of n points in, as far
+    as the study's candidates decide them: the seeded slots are the study's solved candidates
     (``study_seeds``) plus the closings that come to rest (0 to n)."""
     lo = int(np.sum(solved_candidates(study)))
-    hi = lo + n
-    chunk = bucket_size(max(lo, 1), cap=MAX_BATCH)
-    return chunk if chunk == bucket_size(hi, cap=MAX_BATCH) else None
+    return sure_chunk_sizes(max(lo, 1), lo + n, lambda k: bucket_size(k, cap=MAX_BATCH), tail=True)
 
 
 def analyze_host(flat_d0, flat_r0, flat_s0, options) -> CompleteAnalysis:
@@ -2068,9 +2069,8 @@ def analyze_host(flat_d0, flat_r0, flat_s0, options) -> CompleteAnalysis:
     k_pad = max(k, slot_count(options.study._replace(stop_search=True, asymmetric=False)))
     study = jax.tree_util.tree_map(lambda a: np.concatenate([a, np.zeros((a.shape[0], k_pad - k) + a.shape[2:], a.dtype)], axis=1), study)
     study = study._replace(status=np.where(np.arange(k_pad) < k, study.status, CandidateStatus.EMPTY).astype(study.status.dtype))
-    chunk = _evaluation_chunk(n, study) if _aot.preparing() else None
-    if chunk is not None:  # (a chunk prepare_kernels asked for already is not queued twice)
-        _prepare_evaluation(flat_d0, flat_r0, chunk, options)
+    for chunk in sorted(_evaluation_chunks(n, study), reverse=True) if _aot.preparing() else ():
+        _prepare_evaluation(flat_d0, flat_r0, chunk, options)  # (a chunk prepare_kernels asked for is not queued twice)
     flat = _analyze_flat(flat_d0, flat_r0, flat_s0, study, options)
     return jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], flat)
 

@@ -21,6 +21,15 @@ each for their halves. Helper i is therefore pinned to the i-th CPU this process
 by at most as many processes as there are CPUs runs all its parts in pinned helpers
 (:func:`pinned`), this process waiting: two pinned halves took 2.0-2.3 s at once.
 
+**Answers in shared memory.** A helper's answer to a full-grid part is 42 MB of arrays. Through
+the pipe (a pickle, read in 64 KiB pieces, then unpickled) it took 0.11-0.15 s after the helpers
+had finished, of a 1.9-2.4 s call. A large answer's arrays therefore travel out of band (pickle
+protocol 5): the helper writes them into an anonymous file (``memfd_create``, else an unlinked
+temporary file) and passes its descriptor over a socket pair (``SCM_RIGHTS``); this process maps it
+copy-on-write, and the unpickled arrays are views of the mapping (writable, no copy, freed with
+them). No file name exists to be left behind. Small answers, and platforms without descriptor
+passing, go through the pipe as before.
+
 ``GRIPDESIGN_PROCESSES`` (an integer >= 1) sets the default number of processes a batch is shared
 by, this one included; unset, it is 1 (no helpers).
 """
@@ -29,16 +38,26 @@ from __future__ import annotations
 
 import atexit
 import importlib
+import mmap
 import os
 import pickle
+import socket
 import struct
 import subprocess
 import sys
+import tempfile
 import threading
+from typing import NamedTuple
 
 ENV = "GRIPDESIGN_PROCESSES"
 #: The CPU a helper pins itself to (set by :func:`helpers` in the helper's environment).
 CPU_ENV = "GRIPDESIGN_HELPER_CPU"
+#: The descriptor of a helper's end of the socket its large answers' files come through.
+SOCKET_ENV = "GRIPDESIGN_HELPER_SOCKET"
+#: Answers whose out-of-band arrays take at least this many bytes come back in a shared file.
+SHARED_ANSWER_BYTES = 1 << 20
+#: Each array of a shared answer starts at a multiple of this many bytes (numpy's SIMD alignment).
+_ALIGN = 64
 _HEADER = struct.Struct("<Q")
 _helpers: list[subprocess.Popen] = []
 _lock = threading.Lock()
@@ -73,7 +92,7 @@ def _send(stream, obj) -> None:
     stream.flush()
 
 
-def _receive(stream):
+def _receive(stream, share: socket.socket | None = None):
     head = stream.read(_HEADER.size)
     if len(head) < _HEADER.size:
         raise EOFError
@@ -81,7 +100,75 @@ def _receive(stream):
     data = stream.read(size)
     if len(data) < size:
         raise EOFError
-    return pickle.loads(data)
+    obj = pickle.loads(data)
+    if isinstance(obj, SharedAnswer):
+        if share is None:
+            raise pickle.UnpicklingError("a shared answer without a socket to take its file from")
+        return obj.load(share)
+    return obj
+
+
+class SharedAnswer(NamedTuple):
+    """The pipe's part of an answer whose arrays are in a file sent over the socket pair:
+    ``data`` the pickle (protocol 5) without them, ``spans`` (offset, length) of each in the file."""
+
+    data: bytes
+    spans: tuple
+    size: int
+
+    def load(self, share: socket.socket):
+        """The answer: its file's descriptor from ``share``, mapped copy-on-write, the pickle's
+        arrays views of the mapping (it lives as long as they do)."""
+        _, fds, _, _ = socket.recv_fds(share, 1, 1)
+        if len(fds) != 1:
+            raise pickle.UnpicklingError("a shared answer's file did not come")
+        try:
+            view = memoryview(mmap.mmap(fds[0], self.size, access=mmap.ACCESS_COPY))
+        finally:
+            os.close(fds[0])
+        return pickle.loads(self.data, buffers=[view[o:o + n] for o, n in self.spans])
+
+
+def _answer_file(size: int) -> int:
+    """A descriptor of a new anonymous file of ``size`` bytes (memfd where there is one)."""
+    if hasattr(os, "memfd_create"):
+        fd = os.memfd_create("gripdesign-answer", getattr(os, "MFD_CLOEXEC", 0))
+    else:  # unlinked at once: the file lives only as long as a descriptor to it
+        f = tempfile.TemporaryFile()
+        fd = os.dup(f.fileno())
+        f.close()
+    os.ftruncate(fd, size)
+    return fd
+
+
+def _send_answer(stream, obj, share: socket.socket | None) -> None:
+    """:func:`_send` of ``obj``, its large arrays through a shared file when ``share`` is given."""
+    if share is None:
+        return _send(stream, obj)
+    buffers = []
+    data = pickle.dumps(obj, protocol=5, buffer_callback=buffers.append)
+    raws = [b.raw() for b in buffers]
+    if sum(r.nbytes for r in raws) < SHARED_ANSWER_BYTES:
+        return _send(stream, obj)
+    spans, size = [], 0
+    for r in raws:
+        spans.append((size, r.nbytes))
+        size += -(-r.nbytes // _ALIGN) * _ALIGN
+    try:
+        fd = _answer_file(max(size, 1))
+    except OSError:  # no room for the file: the pipe
+        return _send(stream, obj)
+    try:
+        for (offset, _), r in zip(spans, raws):
+            done = 0
+            while done < r.nbytes:
+                done += os.pwrite(fd, r[done:], offset + done)
+        socket.send_fds(share, [b"f"], [fd])  # before the pipe's part: the reader takes it next
+    except OSError:  # the file could not be filled or sent (nothing was sent): the pipe
+        return _send(stream, obj)
+    finally:
+        os.close(fd)  # the socket holds its own reference until this process's reader takes it
+    _send(stream, SharedAnswer(data, tuple(spans), max(size, 1)))
 
 
 def cpus() -> list[int]:
@@ -104,12 +191,33 @@ def helper_count(processes: int) -> int:
 
 
 def _start(index: int) -> subprocess.Popen:
+    """Helper ``index``: pinned to the index-th CPU, with a socket pair for its large answers
+    (``proc.share``, None where the platform cannot pass descriptors)."""
     env = dict(os.environ)
-    env.pop(CPU_ENV, None)
+    for name in (CPU_ENV, SOCKET_ENV):
+        env.pop(name, None)
     where = cpus()
     if where:
         env[CPU_ENV] = str(where[index % len(where)])
-    return subprocess.Popen([sys.executable, "-c", "from gripdesign._workers import serve; serve()"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+    ours = theirs = None
+    if hasattr(socket, "send_fds") and hasattr(socket, "AF_UNIX"):
+        ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+        env[SOCKET_ENV] = str(theirs.fileno())
+    try:
+        proc = subprocess.Popen([sys.executable, "-c", "from gripdesign._workers import serve; serve()"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                env=env, pass_fds=() if theirs is None else (theirs.fileno(),))
+    finally:
+        if theirs is not None:
+            theirs.close()
+    proc.share = ours
+    return proc
+
+
+def _forget(proc: subprocess.Popen) -> None:
+    """Close this process's end of a finished helper's socket pair."""
+    share = getattr(proc, "share", None)
+    if share is not None:
+        share.close()
 
 
 def _stop_all() -> None:
@@ -119,6 +227,7 @@ def _stop_all() -> None:
             p.wait(timeout=10)
         except Exception:  # noqa: BLE001 -- best effort at exit
             p.kill()
+        _forget(p)
     _helpers.clear()
 
 
@@ -131,6 +240,7 @@ def helpers(count: int) -> list[subprocess.Popen]:
     with _lock:
         for i, p in enumerate(_helpers):
             if p.poll() is not None:
+                _forget(p)
                 _helpers[i] = _start(i)
         while len(_helpers) < count:
             _helpers.append(_start(len(_helpers)))
@@ -163,7 +273,7 @@ def run_shared(func, parts: list, local: int | None = 0):
         failure = exc  # (an unread answer would be taken for the next call's)
     for p, i in zip(procs, remote):
         try:
-            ok, value = _receive(p.stdout)
+            ok, value = _receive(p.stdout, getattr(p, "share", None))
         except (EOFError, pickle.UnpicklingError, OSError):
             p.kill()
             failure = failure or WorkerError(f"a helper process exited (code {p.wait()}) before answering")
@@ -185,6 +295,8 @@ def serve() -> None:
             os.sched_setaffinity(0, {int(cpu)})
         except (OSError, ValueError):  # a CPU the helper may not use: it runs unpinned
             pass
+    share = os.environ.get(SOCKET_ENV, "")
+    share = socket.socket(fileno=int(share)) if share and hasattr(socket, "send_fds") else None
     out = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)  # a print in a task goes to stderr, never into the answer stream
     src = sys.stdin.buffer
@@ -206,5 +318,5 @@ def serve() -> None:
             except Exception:  # noqa: BLE001
                 exc = RuntimeError(f"{type(exc).__name__}: {exc}")
             answer = (False, exc)
-        _send(out, answer)
+        _send_answer(out, answer, share)
 

@@ -1,8 +1,11 @@
 """Helper processes (gripdesign._workers): a batch shared with them gives this process's answers."""
 
+import gc
 import math
+import mmap
 import operator
 import os
+import socket
 
 import numpy as np
 import pytest
@@ -28,6 +31,40 @@ def test_run_shared_answers_raises_and_survives_a_dead_helper():
         W.run_shared(operator.call, [(abs, -1), (os._exit, 3)])
     assert W.run_shared(math.hypot, [(6.0, 8.0), (9.0, 40.0)]) == [10.0, 41.0]
     assert W.helpers(1)[0].pid != pids[0]
+
+
+def _mapped(array) -> bool:
+    """Whether ``array``'s memory is a mapping (an answer's shared file), not memory of its own."""
+    while isinstance(array, np.ndarray):
+        array = array.base
+    return isinstance(getattr(array, "obj", None), mmap.mmap)
+
+
+@pytest.mark.skipif(not hasattr(socket, "send_fds"), reason="needs descriptor passing (SCM_RIGHTS)")
+def test_large_answers_come_back_in_a_shared_file_small_ones_through_the_pipe():
+    # a C- and an F-ordered answer of 2 MiB each: equal to the values computed here, views of the
+    # helpers' files mapped copy-on-write (writable, and a write stays in this process)
+    a = np.arange(W.SHARED_ANSWER_BYTES // 4, dtype=np.float64).reshape(-1, 4)
+    big = W.run_shared(np.multiply, [(a, 2.0), (a.T, 3.0)], local=None)
+    np.testing.assert_array_equal(big[0], a * 2.0)
+    np.testing.assert_array_equal(big[1], a.T * 3.0)
+    assert big[1].flags.f_contiguous and all(_mapped(b) and b.flags.writeable for b in big)
+    big[0][0, 0] = -1.0
+    again = W.run_shared(np.multiply, [(a, 2.0), (a.T, 3.0)], local=None)
+    assert again[0][0, 0] == 0.0 and big[0][0, 0] == -1.0
+    # mixed with other objects, and a task whose answer is small: the pipe alone
+    mixed = W.run_shared(dict, [(), ()], local=None)
+    assert mixed == [{}, {}]
+    small = W.run_shared(np.multiply, [(a[:2], 2.0), (a[:2], 3.0)], local=None)
+    np.testing.assert_array_equal(small[1], a[:2] * 3.0)
+    assert not any(_mapped(s) for s in small)
+    # the mappings go with their arrays: no descriptor is left behind
+    gc.collect()
+    before = len(os.listdir("/proc/self/fd")) if os.path.isdir("/proc/self/fd") else None
+    del big, again
+    gc.collect()
+    if before is not None:
+        assert len(os.listdir("/proc/self/fd")) == before - 4
 
 
 @pytest.mark.skipif(len(W.cpus()) < 2, reason="needs 2 CPUs this process may use")
