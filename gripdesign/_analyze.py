@@ -361,7 +361,5 @@ def _analyze_concrete(design: Design, radius, options: SolverOptions, dtype, sho
     n = int(np.prod(shape))
     flat_d = Design(*(np.broadcast_to(f, shape).reshape(n) if n else np.ones(1, f.dtype) for f in d))
     flat_r = np.broadcast_to(r, shape).reshape(n) if n else np.ones(1, r.dtype)  # an empty batch: one dummy row, cut below
-    # the complete model's seeds (short_runs) leave a large batch's rest to 1024-point chunks (at -O0):
-    # half of the study grid, 4264 points, in 4096 + 1024 lanes instead of 2 x 4096
-    flat = chunked_map(lambda d_, r_: analyze_flat(d_, r_, options, True, short_runs), n, bucket_size(n, cap=MAX_BATCH), flat_d, flat_r, tail=short_runs)
+    flat = chunked_map(lambda d_, r_: analyze_flat(d_, r_, options, True, short_runs), n, bucket_size(n, cap=MAX_BATCH), flat_d, flat_r)
     return jax.tree_util.tree_map(lambda a: jnp.asarray(a[:n].reshape(shape + a.shape[1:])), flat)
