@@ -77,8 +77,23 @@ def register_pytrees(*types) -> None:
 
 
 
+#: The keys made so far, by (name, static, tree, leaf shapes and dtypes): a pool's hundreds of calls
+#: of one kernel then skip the hash of the tree's and the options' text (0.27 ms a call).
+_KEYS: dict = {}
+
+
 def _key(name, static, args) -> str:
     leaves, tree = jax.tree_util.tree_flatten(args)
+    sig = (name, static, tree, tuple((x.shape, x.dtype) for x in leaves))
+    key = _KEYS.get(sig)
+    if key is None:
+        if len(_KEYS) > 4096:  # bounded, whatever a caller does with shapes
+            _KEYS.clear()
+        key = _KEYS[sig] = _hash_key(name, static, tree, leaves)
+    return key
+
+
+def _hash_key(name, static, tree, leaves) -> str:
     h = hashlib.sha256()
     for part in (name, repr(static), str(tree), jax.__version__, jax.default_backend(), source_hash()):
         h.update(part.encode())

@@ -217,3 +217,23 @@ def test_background_compiles_can_be_switched_off(cache, background, monkeypatch)
     monkeypatch.setattr(_cache, "cache_dir", None)  # no export cache: nothing to prepare
     assert not _aot.prepare(_aot.Kernel("test.kernel", "off", FN), d, r)
     assert not _aot._PENDING and not _aot._PREPARED
+
+
+def test_kernel_keys_are_remembered_and_stay_the_hash_of_their_text():
+    # a kernel's key is the hash of its name, static text, tree and leaf shapes and dtypes; the memo
+    # (_KEYS) only skips recomputing it: the same key as the hash, and a new one for any change
+    args = {"a": np.zeros(3), "b": np.zeros((2, 2), np.float32)}
+    key = _aot._key("test.key", ("s", 1), args)
+    leaves, tree = jax.tree_util.tree_flatten(args)
+    assert key == _aot._hash_key("test.key", ("s", 1), tree, leaves)
+    assert _aot._key("test.key", ("s", 1), args) == key
+    shapes = {k: jax.ShapeDtypeStruct(v.shape, v.dtype) for k, v in args.items()}
+    assert _aot._key("test.key", ("s", 1), shapes) == key  # prepare's shapes meet the call's arrays
+    changed = [
+        _aot._key("test.other", ("s", 1), args),
+        _aot._key("test.key", ("s", 2), args),
+        _aot._key("test.key", ("s", 1), {"a": np.zeros(4), "b": args["b"]}),
+        _aot._key("test.key", ("s", 1), {"a": args["a"], "b": np.zeros((2, 2))}),
+        _aot._key("test.key", ("s", 1), (args["a"], args["b"])),
+    ]
+    assert len({key, *changed}) == 6
