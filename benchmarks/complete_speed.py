@@ -1,7 +1,7 @@
 """The complete model's speed on the full study grid, stage by stage (issue #15).
 
-    python benchmarks/complete_speed.py [--stops | --stops-only] [--reps 3] [--baseline DIR] [--processes N]
-                                        [--baseline-processes N] [--json]
+    python benchmarks/complete_speed.py [--stops | --stops-only] [--reps 3] [--rounds 2] [--baseline DIR]
+                                        [--processes N] [--baseline-processes N] [--json]
 
 Runs ``gd.analyze_complete`` on the study grid (8528 points; ``--stops``: with stops 0.40/0.35
 as well) ``--reps`` times in this process and reports the first call (compile included) and the
@@ -12,7 +12,10 @@ the gripdesign package in DIR (e.g. a ``git worktree`` of an older commit) in a 
 its own compile cache, alternating with this tree's runs, and compares the outcomes point by point.
 ``--processes N`` shares this tree's calls by N processes (``analyze_complete(processes=N)``); without
 ``--baseline`` it is compared, the same way, with this tree in one process. ``--baseline-processes N``
-shares the baseline's calls so (default 1).
+shares the baseline's calls so (default 1). ``--rounds R`` runs each tree R times, alternating
+(baseline first; R = 2, the default: baseline, this tree, this tree, baseline), each run a new
+process; a machine whose speed drifts within minutes needs more rounds. Each row gives the
+fastest steady call (its analyses/s) and the median of the steady calls.
 """
 
 from __future__ import annotations
@@ -87,7 +90,8 @@ def summary(name, row):
     steady = row["runs"][1:] or row["runs"]
     best = min(steady, key=lambda r: r["wall_s"])
     first = row["runs"][0]["wall_s"]
-    return (f"{name:10s} stops={str(row['stops']):12s} first {first:6.2f} s | steady {best['wall_s']:6.2f} s "
+    median = float(np.median([r["wall_s"] for r in steady]))
+    return (f"{name:10s} stops={str(row['stops']):12s} first {first:6.2f} s | steady {best['wall_s']:6.2f} s, median {median:5.2f} s "
             f"({row['points'] / best['wall_s']:5.0f}/s; closings {best['closings_s']:.2f}, solves {best['solves_s']:.2f}, "
             f"rest {best['wall_s'] - best['closings_s'] - best['solves_s']:.2f}) | steps mean {row['steps_mean']:.1f} "
             f"median {row['steps_median']:.0f} max {row['steps_max']}"
@@ -99,6 +103,7 @@ def main():
     ap.add_argument("--stops", action="store_true", help="also the grid with stops 0.40/0.35")
     ap.add_argument("--stops-only", action="store_true", help="only the grid with stops 0.40/0.35")
     ap.add_argument("--reps", type=int, default=3, help="calls per grid (the first compiles)")
+    ap.add_argument("--rounds", type=int, default=2, help="runs of each tree, alternating (each a new process)")
     ap.add_argument("--baseline", help="a directory holding another gripdesign package (a git worktree)")
     ap.add_argument("--processes", type=int, default=1, help="this tree's calls shared by N processes (analyze_complete(processes=N)); "
                     "the stage split is then this process's part only")
@@ -108,6 +113,8 @@ def main():
     args = ap.parse_args()
     if args.reps < 1:
         ap.error("--reps: must be an integer >= 1")
+    if not 1 <= args.rounds <= 100:
+        ap.error(f"--rounds: must be an integer in [1, 100] (got {args.rounds})")
     if not 1 <= args.processes <= 64:
         ap.error(f"--processes: must be an integer in [1, 64] (got {args.processes})")
     if not 1 <= args.baseline_processes <= 64:
@@ -129,7 +136,9 @@ def main():
     results = []
     for stops in grids:
         rows = {}
-        for name, pkg, procs, cache in (trees if len(trees) == 1 else trees[::-1] + trees):  # baseline, this tree, baseline, this tree
+        # baseline, this tree, this tree, baseline, ... (one tree: its runs)
+        order = [t for r in range(args.rounds) for t in (trees[::-1] if r % 2 == 0 else trees)]
+        for name, pkg, procs, cache in order:
             row = run_in(pkg, stops, args.reps, cache, procs)
             rows.setdefault(name, []).append(row)
             print(summary(name, row), flush=True)
