@@ -72,7 +72,7 @@ def chunked_map(fn, n: int, size: int, *trees, tail: bool = False):
     for rows in chunk_sizes(n, size, tail):
         take = padded_rows(start, rows, n)
         out = fn(*(jax.tree_util.tree_map(lambda a, t=take: a[t], tree) for tree in trees))
-        pieces.append(jax.tree_util.tree_map(lambda a, k=max(min(rows, n - start), 0): np.asarray(a)[:k], jax.device_get(out)))
+        pieces.append(jax.tree_util.tree_map(lambda a, k=min(rows, n - start): np.asarray(a)[:k], jax.device_get(out)))
         start += rows
     return pieces[0] if len(pieces) == 1 else jax.tree_util.tree_map(lambda *a: np.concatenate(a), *pieces)
 

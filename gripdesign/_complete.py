@@ -2000,8 +2000,8 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
         return
     n = int(radius.shape[0])
     for rows in sorted(set(chunk_sizes(n, bucket_size(n, cap=MAX_BATCH), tail=True)), reverse=True):
-        chunk = np.zeros(rows, int)
-        _aot.prepare(_closing_init_kernel(options), _take(design, chunk), radius[chunk], start[chunk])
+        first = np.zeros(rows, int)
+        _aot.prepare(_closing_init_kernel(options), _take(design, first), radius[first], start[first])
     chunk = np.zeros(bucket_size(n, cap=MAX_BATCH), int)
     batch = _take(design, chunk), radius[chunk], start[chunk]
     state = _closing_state_shape(options, np.dtype(radius.dtype))

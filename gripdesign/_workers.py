@@ -154,8 +154,8 @@ def _send_answer(stream, obj, share: socket.socket | None) -> None:
     for r in raws:
         spans.append((size, r.nbytes))
         size += -(-r.nbytes // _ALIGN) * _ALIGN
-    try:
-        fd = _answer_file(max(size, 1))
+    try:  # (size >= SHARED_ANSWER_BYTES > 0 here)
+        fd = _answer_file(size)
     except OSError:  # no room for the file: the pipe
         return _send(stream, obj)
     try:
@@ -168,7 +168,7 @@ def _send_answer(stream, obj, share: socket.socket | None) -> None:
         return _send(stream, obj)
     finally:
         os.close(fd)  # the socket holds its own reference until this process's reader takes it
-    _send(stream, SharedAnswer(data, tuple(spans), max(size, 1)))
+    _send(stream, SharedAnswer(data, tuple(spans), size))
 
 
 def cpus() -> list[int]:
