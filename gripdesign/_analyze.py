@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _aot
-from ._batching import MAX_BATCH, MIN_BUCKET, bucket_size, chunked_map, shard_batch
+from ._batching import MAX_BATCH, MIN_BUCKET, bucket_size, chunked_map, shard_batch, to_device
 from ._design import Design, is_symmetric, normalize, validate
 from ._geometry import link_lengths
 from ._equilibrium import Equilibria, SolverOptions, seeds, equilibria, evaluate, mark_unique, needs_polish, polish
@@ -325,11 +325,12 @@ def analyze_for_seeds(design: Design, radius, *, options: SolverOptions | None =
     """:func:`analyze` of concrete inputs whose kernels, in batches of up to SHORT_RUN_POINTS,
     compile for short runs (:func:`gripdesign._xla.short_run_options`: LLVM at -O0 outside the
     test suite): the complete model's study search, which runs once per batch and whose compile
-    was the largest part of that model's first call. The same equilibria up to rounding."""
-    return _analyze_any(design, radius, options, dtype, short_runs=True)
+    was the largest part of that model's first call. The same equilibria up to rounding, as numpy
+    arrays: the caller works on them on the host."""
+    return _analyze_any(design, radius, options, dtype, short_runs=True, host=True)
 
 
-def _analyze_any(design: Design, radius, options: SolverOptions | None, dtype, short_runs: bool) -> Analysis:
+def _analyze_any(design: Design, radius, options: SolverOptions | None, dtype, short_runs: bool, host: bool = False) -> Analysis:
     options = SolverOptions() if options is None else options
     validate(design, radius)
     if not options.asymmetric and not is_symmetric(design):
@@ -338,7 +339,7 @@ def _analyze_any(design: Design, radius, options: SolverOptions | None, dtype, s
     if dtype is None and hasattr(radius, "dtype") and jnp.issubdtype(radius.dtype, jnp.floating):
         dtype = radius.dtype
     if is_concrete(design, radius):
-        return _analyze_concrete(design, radius, options, dtype, short_runs)
+        return _analyze_concrete(design, radius, options, dtype, short_runs, host)
     d, r, shape = broadcast_inputs(design, radius, dtype)
     options = specialize(options, d.stop_left, d.stop_right)
     n = int(np.prod(shape))
@@ -346,13 +347,13 @@ def _analyze_any(design: Design, radius, options: SolverOptions | None, dtype, s
     return jax.tree_util.tree_map(lambda a: a.reshape(shape + a.shape[1:]), flat)
 
 
-def _analyze_concrete(design: Design, radius, options: SolverOptions, dtype, short_runs: bool = False) -> Analysis:
+def _analyze_concrete(design: Design, radius, options: SolverOptions, dtype, short_runs: bool = False, host: bool = False) -> Analysis:
     """:func:`analyze` of concrete inputs: padded, bucketed batches through :func:`analyze_flat`.
 
     Batches beyond MAX_BATCH run in chunks of MAX_BATCH (bounded memory, one compilation, at most
     one partly padded chunk). Broadcasting, padding and cutting are done in numpy: a jnp op on
     the host side costs a (cached) XLA program of its own, ~15 ms each, which is most of a
-    warm single-point call otherwise.
+    warm single-point call otherwise. ``host``: numpy leaves, else JAX arrays.
     """
     d = jax.tree_util.tree_map(np.asarray, normalize(design, dtype))
     r = np.asarray(radius, dtype=d.base.dtype)
@@ -362,4 +363,5 @@ def _analyze_concrete(design: Design, radius, options: SolverOptions, dtype, sho
     flat_d = Design(*(np.broadcast_to(f, shape).reshape(n) if n else np.ones(1, f.dtype) for f in d))
     flat_r = np.broadcast_to(r, shape).reshape(n) if n else np.ones(1, r.dtype)  # an empty batch: one dummy row, cut below
     flat = chunked_map(lambda d_, r_: analyze_flat(d_, r_, options, True, short_runs), n, bucket_size(n, cap=MAX_BATCH), flat_d, flat_r)
-    return jax.tree_util.tree_map(lambda a: jnp.asarray(a[:n].reshape(shape + a.shape[1:])), flat)
+    out = jax.tree_util.tree_map(lambda a: np.asarray(a)[:n].reshape(shape + a.shape[1:]), flat)
+    return out if host else to_device(out)

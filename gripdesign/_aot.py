@@ -13,8 +13,9 @@ source files (any edit of the package invalidates every entry). A warm call dese
 A first call compiles. :func:`prepare` starts that early, in a background thread, for a kernel whose
 input shapes are known before its inputs are (issue #15: the complete model compiles eleven
 programs one after another, while its study search and its closing pool each keep about one of
-two cores busy); :func:`call` then takes the compiled program, waits for it, or compiles it
-itself if the thread has not started on it.
+two cores busy); :func:`call` then takes the compiled program, waits for it (meanwhile doing
+the queue's next jobs that have not started), or compiles it itself if the thread has not
+started on it.
 
 Entries are written to a temporary file and published with ``os.replace`` (atomic), so
 processes that share the folder (pytest-xdist workers, parallel CLI calls) never read a partial
@@ -263,8 +264,50 @@ def _claim(key):
         if not job.started:
             del _PENDING[key]
             return None
-    job.done.wait()
+    _await(job)
     return _MEMO.get(key)
+
+
+def _await(job: _Job) -> None:
+    """Wait for the started ``job``, meanwhile doing the queue's next jobs that have not started here.
+
+    Why: every queued job is a kernel sure to be called. A caller that only waited left a core
+    idle: on a cold full-grid call the main thread waited 5.8 s for the thread's compiles while
+    the thread, at the end, sat idle 4.7 s while the main thread compiled."""
+    while not job.done.is_set():
+        other = _next_unstarted()
+        if other is None:
+            job.done.wait()
+            return
+        _run(other)
+
+
+def _next_unstarted() -> _Job | None:
+    """The first queued job that has not started, now marked started (this thread runs it)."""
+    with _lock:
+        if _stopping.is_set():
+            return None
+        for job in _PENDING.values():  # in the order asked (dicts keep it)
+            if not job.started:
+                job.started = True
+                return job
+    return None
+
+
+def _run(job: _Job) -> None:
+    """Export and compile ``job``'s kernel, then hand it over (:data:`_MEMO`, :data:`_READY`)."""
+    run = None
+    try:
+        run = _jitted_export(job.name, job.key, job.fn, job.structs)
+        if run is not False:
+            _READY[job.key] = run.lower(*job.structs).compile()
+    except Exception:  # the caller compiles it, and meets the error itself if it is real
+        pass
+    with _lock:
+        if run is not None:
+            _MEMO.setdefault(job.key, run)
+        _PENDING.pop(job.key, None)
+    job.done.set()
 
 
 def _work():
@@ -273,25 +316,17 @@ def _work():
         if job is None:
             return
         with _lock:
-            mine = _PENDING.get(job.key) is job  # else withdrawn by a caller, who does it
+            taken = job.started  # by a caller waiting for another job (:func:`_await`): it runs it
+            mine = not taken and _PENDING.get(job.key) is job  # else withdrawn by a caller, who does it
             if mine and _stopping.is_set():  # the process is exiting
                 del _PENDING[job.key]
-            job.started = mine and not _stopping.is_set()
+            job.started = taken or (mine and not _stopping.is_set())
+        if taken:
+            continue
         if not job.started:
             job.done.set()
             continue
-        run = None
-        try:
-            run = _jitted_export(job.name, job.key, job.fn, job.structs)
-            if run is not False:
-                _READY[job.key] = run.lower(*job.structs).compile()
-        except Exception:  # the caller compiles it, and meets the error itself if it is real
-            pass
-        with _lock:
-            if run is not None:
-                _MEMO.setdefault(job.key, run)
-            _PENDING.pop(job.key, None)
-        job.done.set()
+        _run(job)
 
 
 def prepared() -> dict:

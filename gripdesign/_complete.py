@@ -84,7 +84,7 @@ import numpy as np
 
 from . import _aot
 from ._analyze import analyze_for_seeds, broadcast_inputs
-from ._batching import MAX_BATCH, bucket_size, chunk_sizes, chunked_map, shard_batch, sure_chunk_sizes
+from ._batching import MAX_BATCH, bucket_size, chunk_sizes, chunked_map, shard_batch, sure_chunk_sizes, to_device
 from ._design import Design, finger, has_stop, normalize, safe_stop, validate
 from ._equilibrium import Equilibria, SolverOptions, tolerances, equilibria, slot_count
 from .codes import ACTIVE_CONSTRAINTS, CandidateStatus, ClosingStatus, ContactEnd, Outcome, Status
@@ -1495,9 +1495,11 @@ def study_seeds(eq, options: CompleteOptions = CompleteOptions()):
 
 def solved_candidates(eq):
     """Which of the study's candidates ``eq`` (leading axes ..., k) :func:`study_seeds` seeds from: the
-    solved ones (``OK`` or ``INFEASIBLE``) with a finite configuration. Numpy or JAX arrays alike."""
+    solved ones (``OK`` or ``INFEASIBLE``) with a finite configuration. Numpy or JAX arrays alike
+    (numpy ones in numpy: a jnp op on them compiles a program of its own)."""
+    xp = np if isinstance(eq.theta, np.ndarray) else jnp
     solved = (eq.status == CandidateStatus.OK) | (eq.status == CandidateStatus.INFEASIBLE)
-    return solved & jnp.all(jnp.isfinite(eq.theta), axis=-1) & jnp.all(jnp.isfinite(eq.position), axis=-1)
+    return solved & xp.all(xp.isfinite(eq.theta), axis=-1) & xp.all(xp.isfinite(eq.position), axis=-1)
 
 
 def analyze_complete_point(design: Design, radius, start, options: CompleteOptions = CompleteOptions(), study=None) -> CompleteAnalysis:
@@ -1838,7 +1840,7 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
     while (cur.status == RUNNING).any():
         for i, (kernel, outside) in enumerate(stages):
             if ((cur.status == RUNNING) & ~outside(cur)).any():
-                pool, spread = _stage_lanes(lanes, i, len(stages))
+                pool, spread = _stage_lanes(lanes, i, len(stages), int(radius.shape[0]))
                 queue = (_closing_queue_kernel(options, i, pool[0]), int(burst)) if pool[0] >= QUEUE_MIN_LANES else None
                 last = i == len(stages) - 1
                 cur = run_pool(kernel, cur, design, radius, lambda st, outside=outside: (st.status != RUNNING) | outside(st), pool,
@@ -1850,14 +1852,24 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
 HOLD_SPREAD = 8
 
 
-def _stage_lanes(lanes, stage: int, stages: int) -> tuple[tuple[int, ...], int]:
-    """(pool sizes, spread) of a closing stage (:func:`run_pool`): ``lanes``, but for the hold stage
-    of two (the first) no middle size, one program less to compile, and a pool that holds an
-    eighth of the waiting closings (HOLD_SPREAD): up to 64 run in 8 lanes. Its steps are cheap, and
-    on the study grid its 64-lane pool ran one burst."""
-    if stages == 1 or stage > 0 or len(lanes) < 3:
+def _stage_lanes(lanes, stage: int, stages: int, batch: int) -> tuple[tuple[int, ...], int]:
+    """(pool sizes, spread) of a closing stage (:func:`run_pool`) in a batch of ``batch`` closings:
+    ``lanes``, but
+
+    - for the hold stage of two (the first) no middle size, one program less to compile, and a
+      pool that holds an eighth of the waiting closings (HOLD_SPREAD): up to 64 run in 8 lanes.
+      Its steps are cheap, and on the study grid its 64-lane pool ran one burst;
+    - for a later stage of a batch larger than the middle size, no smallest size: there the
+      middle pool drains the stage, and the smallest took one burst of half the study grid
+      (0.001 s; stops 0.40/0.35: 17 bursts, 0.035 s) for a program of 3.7-4.5 s of export and
+      compile. One design (the CLI's) keeps its 8 lanes."""
+    if len(lanes) < 3:
         return tuple(lanes), 1
-    return (lanes[0], lanes[-1]), HOLD_SPREAD
+    if stages == 2 and stage == 0:
+        return (lanes[0], lanes[-1]), HOLD_SPREAD
+    if batch > lanes[-2]:
+        return tuple(lanes[:-1]), 1
+    return tuple(lanes), 1
 
 
 def solves(design: Design, radius, init: SolveState, options: CompleteOptions, lanes=None, burst: int = SOLVE_BURST) -> SolveState:
@@ -1892,6 +1904,8 @@ def _analyze_flat(design: Design, radius, start, study, options: CompleteOptions
     point, slot = np.nonzero(present)
     if point.size == 0:  # nothing to solve: one dummy slot gives the shapes (every slot reads as blank)
         point, slot = np.zeros(1, int), np.zeros(1, int)
+    for rows in sorted(set(chunk_sizes(point.size, bucket_size(point.size, cap=MAX_BATCH), tail=True)), reverse=True) if _aot.preparing() else ():
+        _prepare_evaluation(design, radius, rows, options)  # now sure: compiled during the solves
     d_t, r_t = _take(design, point), radius[point]
     st = solves(d_t, r_t, solve_init(q[point, slot], lam[point, slot], active[point, slot]), options)
     solved = chunked_map(eval_k, point.size, bucket_size(point.size, cap=MAX_BATCH), st.z, st.active, d_t, r_t, tail=True)
@@ -1954,7 +1968,7 @@ def analyze_complete(design: Design, radius, start=None, *, options: CompleteOpt
             raise ValueError(
                 f"invalid start: the disc at ({x0:g}, {y0:g}) must clear the palm (y0 >= O_r) and the open fingers (distance >= O_r + t)"
             )
-    return jax.tree_util.tree_map(lambda a: jnp.asarray(a.reshape(shape + a.shape[1:])), flat)
+    return to_device(jax.tree_util.tree_map(lambda a: a.reshape(shape + a.shape[1:]), flat))
 
 
 def _analyze_shared(flat_d0, flat_r0, flat_s0, options, processes):
@@ -1993,8 +2007,9 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     QUEUE_MIN_LANES lanes on, as the solves'), the solve pool's size for 2n slots (:func:`solve_lanes`; the seeded
     slots outnumber the points, 2.2 to 1 on the study grid), and the evaluation where n fills its
     largest chunk (:func:`analyze_host` asks for the chunks the study's candidates make sure of:
-    :func:`_evaluation_chunks`). The seeds and the assembly take the study's shapes, and
-    compile when called.
+    :func:`_evaluation_chunks`; the rest of them once the slots are counted). The seeds take the
+    study's shapes: :func:`analyze_host` asks for them after its search. The assembly compiles
+    when called.
     """
     if not _aot.preparing():
         return
@@ -2012,7 +2027,7 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     stages, held, tasks = len(_stages(options)), [], n
     if stages == 2:  # the hold stage first, to its tail; then a quarter of the closings sure to go
         # on past phase 0 (on the study grid 61%, with stops more)
-        hold_lanes, spread = _stage_lanes(POOL_LANES, 0, stages)
+        hold_lanes, spread = _stage_lanes(POOL_LANES, 0, stages, n)
         held = [k for k in hold_lanes if k <= _pool_size(n, hold_lanes, spread)]
         tasks = max(1, n // 4)
 
@@ -2027,7 +2042,8 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     def closing_pool(k, stage):
         return program(k, state, _closing_burst_kernel(options, BURST, stage), lambda k: _closing_queue_kernel(options, stage, k))
 
-    sizes = [k for k in POOL_LANES if k <= _pool_size(tasks)]
+    free_lanes = _stage_lanes(POOL_LANES, stages - 1, stages, n)[0]
+    sizes = [k for k in free_lanes if k <= _pool_size(tasks, free_lanes)]
     jobs = [closing_pool(k, 0) for k in held] + [closing_pool(sizes[0], stages - 1)]
     jobs += [(_rest_check_kernel(options), lanes(CHECK_LANES, state, batch[0], batch[1]))] + [closing_pool(k, stages - 1) for k in sizes[1:]]
     m = _n_constraints(options)
@@ -2047,6 +2063,21 @@ def _prepare_evaluation(design: Design, radius, chunk: int, options: CompleteOpt
     _aot.prepare(_evaluate_kernel(options), np.zeros((chunk, 6 + m), radius.dtype), np.zeros((chunk, m), bool), _take(design, rows), radius[rows])
 
 
+def _prepare_seeds(design: Design, radius, study, options: CompleteOptions) -> None:
+    """:func:`gripdesign._aot.prepare` the seeds (:func:`slot_seeds`) of n points in their chunks,
+    once the study's search has given its candidates' shapes: they compile during the closings."""
+    n = int(radius.shape[0])
+    state = _closing_state_shape(options, np.dtype(radius.dtype))
+
+    for rows in sorted(set(chunk_sizes(n, bucket_size(n, cap=MAX_BATCH), tail=True)), reverse=True):
+        # shapes, not rows: taking the study's rows cost 14 ms a call once the kernels are compiled
+        def lanes(tree):
+            return jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct((rows,) + a.shape[1:], a.dtype), tree)
+
+        ended = lanes((state.q, state.lam, state.k)) + (jax.ShapeDtypeStruct((rows,), np.int32),)
+        _aot.prepare(_seed_kernel(options), lanes(design), lanes(radius), ended, lanes(study))
+
+
 def _evaluation_chunks(n: int, study) -> set[int]:
     """The chunks :func:`_analyze_flat` surely evaluates the seeded slots of n points in, as far
     as the study's candidates decide them: the seeded slots are the study's solved candidates
@@ -2062,15 +2093,17 @@ def analyze_host(flat_d0, flat_r0, flat_s0, options) -> CompleteAnalysis:
     prepare_kernels(flat_d0, flat_r0, flat_s0, options)
     # the study's equilibria seed the search; up to 1024 points its search compiles at -O0
     # (``analyze_for_seeds``): a third of the CPU time, for a run of a few tens of milliseconds
-    study = jax.tree_util.tree_map(np.asarray, analyze_for_seeds(flat_d0, flat_r0, options=options.study, dtype=flat_r0.dtype).equilibria)
+    study = analyze_for_seeds(flat_d0, flat_r0, options=options.study, dtype=flat_r0.dtype).equilibria
     # ``analyze`` compiles fewer candidate slots for designs without stops: pad to a fixed
     # count (empty slots), so that every kind of design shares one compilation here
     k = study.position.shape[1]
     k_pad = max(k, slot_count(options.study._replace(stop_search=True, asymmetric=False)))
     study = jax.tree_util.tree_map(lambda a: np.concatenate([a, np.zeros((a.shape[0], k_pad - k) + a.shape[2:], a.dtype)], axis=1), study)
     study = study._replace(status=np.where(np.arange(k_pad) < k, study.status, CandidateStatus.EMPTY).astype(study.status.dtype))
-    for chunk in sorted(_evaluation_chunks(n, study), reverse=True) if _aot.preparing() else ():
-        _prepare_evaluation(flat_d0, flat_r0, chunk, options)  # (a chunk prepare_kernels asked for is not queued twice)
+    if _aot.preparing():
+        _prepare_seeds(flat_d0, flat_r0, study, options)
+        for chunk in sorted(_evaluation_chunks(n, study), reverse=True):
+            _prepare_evaluation(flat_d0, flat_r0, chunk, options)  # (a chunk prepare_kernels asked for is not queued twice)
     flat = _analyze_flat(flat_d0, flat_r0, flat_s0, study, options)
     return jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], flat)
 

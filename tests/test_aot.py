@@ -209,6 +209,43 @@ def test_a_job_not_yet_started_is_taken_over_by_the_caller(cache, background):
     assert _aot.prepared() == {k1: ("test.slow", False), k2: ("test.kernel", True)}
 
 
+def test_a_caller_waiting_for_a_started_job_does_the_next_queued_one_itself(cache, background):
+    """A call that waits for the thread's running job meanwhile exports and compiles the queue's next
+    job that has not started (a core would idle otherwise); the thread then skips that job, which is
+    traced once, and its later call runs the executable the caller made."""
+    import threading
+    import time
+
+    gate, traced_in = threading.Event(), []
+
+    def slow(d, r):
+        gate.wait(60)  # holds the thread while it traces this kernel
+        return _kernel(d, r)
+
+    def opening(d, r):
+        traced_in.append(threading.current_thread().name)
+        gate.set()  # the waiting caller traces this one: the thread's job may now end
+        return _kernel(d, r)
+
+    d, r = _args()
+    first, second = _aot.Kernel("test.slow", "w", jax.jit(slow)), _aot.Kernel("test.opening", "w", jax.jit(opening))
+    assert _aot.prepare(first, d, r) and _aot.prepare(second, d, r)
+    k1, k2 = (_aot._key(k.name, k.static, (d, r)) for k in (first, second))
+    deadline = time.monotonic() + 30
+    while not _aot._PENDING[k1].started:
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    got = first(d, r)  # waits for the thread's job, doing the second meanwhile
+    assert traced_in == [threading.current_thread().name]
+    assert k2 in _aot._READY and k2 not in _aot._PENDING
+    _aot.wait_prepared()
+    assert _aot.prepared() == {k1: ("test.slow", True), k2: ("test.opening", False)}
+    ready = _aot._READY[k2] = _Counted(_aot._READY[k2])
+    np.testing.assert_array_equal(np.asarray(second(d, r)["reach"]), np.asarray(got["reach"]))
+    assert ready.calls == 1 and traced_in == [threading.current_thread().name]
+    np.testing.assert_array_equal(np.asarray(got["reach"]), np.asarray(FN(d, r)["reach"]))
+
+
 def test_background_compiles_can_be_switched_off(cache, background, monkeypatch):
     d, r = _args()
     monkeypatch.setenv("GRIPDESIGN_BACKGROUND_COMPILE", "0")

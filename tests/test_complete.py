@@ -150,9 +150,9 @@ def test_background_compiles_are_the_kernels_called_and_change_no_value(monkeypa
     # the evaluation's chunk is known once the study's candidates are: 19 solved, so 19 to 31 seeded slots, a chunk of
     # 128; the solve pool has one size, for the 2 x 12 slots expected: 64 lanes, the size 19 to 31 slots take; the
     # closing pools of 8 lanes in the hold stage (it holds an eighth of the 12 closings) and in the free one (a
-    # quarter of them goes on)
+    # quarter of them goes on); the seeds, once the study's search has given its candidates' shapes
     assert kernels == sorted(["_complete._closing_init_kernel", "_complete._rest_check_kernel", "_complete._evaluate_kernel"]
-                             + ["_complete._closing_burst_kernel"] * 2 + ["_complete._solve_burst_kernel"])
+                             + ["_complete._closing_burst_kernel"] * 2 + ["_complete._solve_burst_kernel", "_complete._seed_kernel"])
     assert all(called for _, called in _aot.prepared().values())
     jax.tree_util.tree_map(np.testing.assert_array_equal, answers[1], answers[0])
 
