@@ -85,8 +85,21 @@ class Analysis(NamedTuple):
     equilibria: Equilibria
 
 
+class StudyCandidates(NamedTuple):
+    """The study model's candidate slots as seeds of the complete model: the fields of
+    :class:`Equilibria` that ``gripdesign._complete.study_seeds`` reads (leading axes (..., k))."""
+
+    active_set: jnp.ndarray
+    status: jnp.ndarray
+    theta: jnp.ndarray
+    position: jnp.ndarray
+    contact_forces: jnp.ndarray
+    palm_force: jnp.ndarray
+    stop_torques: jnp.ndarray
+
+
 # the exported kernels' inputs and outputs (gripdesign._aot serializes their structure)
-_aot.register_pytrees(Design, Analysis, Equilibria)
+_aot.register_pytrees(Design, Analysis, Equilibria, StudyCandidates)
 
 
 def select(eq: Equilibria, radius) -> tuple[jnp.ndarray, jnp.ndarray]:
@@ -275,6 +288,29 @@ def analyze_flat(design: Design, radius, options: SolverOptions, compact: bool, 
     return _analyze_flat(*shard_batch(design, radius), options, compact)
 
 
+@functools.lru_cache(maxsize=None)
+def _seeds_kernel(options: SolverOptions):
+    """The jitted batched study search of :func:`analyze_for_seeds`: the compacted analysis, of which
+    only the :class:`StudyCandidates` fields leave the program, so XLA drops the rest (stability
+    margins, holding forces, the selection). 4096 study-grid lanes, one CPU: 6.1 s of compile CPU
+    and 71 ms a call, against 7.4 s and 85 ms for the whole analysis."""
+
+    def seeds_of(design, radius):
+        eq = _analyze_compact(design, radius, options).equilibria
+        return StudyCandidates(*(getattr(eq, f) for f in StudyCandidates._fields))
+
+    return jax.jit(seeds_of)
+
+
+def seeds_flat(design: Design, radius, options: SolverOptions, short_runs: bool = True):
+    """:func:`_seeds_kernel` over a flat batch, exported as :func:`analyze_flat`'s kernel (with its
+    compile options)."""
+    if jax.device_count() == 1:
+        return _aot.call("analyze_seeds", _seeds_kernel(options), (options,), design, radius,
+                         compile_options=search_compile_options(np.shape(radius)[0], short_runs))
+    return _seeds_kernel(options)(*shard_batch(design, radius))
+
+
 def is_concrete(*trees) -> bool:
     """No leaf is a tracer (inside ``jit``/``grad`` the compacted path cannot be used)."""
     return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(trees))
@@ -321,16 +357,20 @@ def analyze(design: Design, radius, *, options: SolverOptions | None = None, dty
     return _analyze_any(design, radius, options, dtype, short_runs=False)
 
 
-def analyze_for_seeds(design: Design, radius, *, options: SolverOptions | None = None, dtype=None) -> Analysis:
-    """:func:`analyze` of concrete inputs whose kernels, in batches of up to SHORT_RUN_POINTS,
-    compile for short runs (:func:`gripdesign._xla.short_run_options`: LLVM at -O0 outside the
-    test suite): the complete model's study search, which runs once per batch and whose compile
-    was the largest part of that model's first call. The same equilibria up to rounding, as numpy
-    arrays: the caller works on them on the host."""
-    return _analyze_any(design, radius, options, dtype, short_runs=True, host=True)
+def analyze_for_seeds(design: Design, radius, *, options: SolverOptions | None = None, dtype=None) -> StudyCandidates:
+    """The candidates of :func:`analyze` (``analyze(...).equilibria``) of concrete inputs, only the
+    fields the complete model seeds from, as numpy arrays (the caller works on them on the host):
+    the complete model's study search.
+
+    Its own kernel (:func:`_seeds_kernel`), whose batches of up to SHORT_RUN_POINTS compile for
+    short runs (:func:`gripdesign._xla.short_run_options`: LLVM at -O0 outside the test suite):
+    it runs once per batch, and its compile was the largest part of that model's first call. The
+    same candidates up to rounding."""
+    return _analyze_any(design, radius, options, dtype, short_runs=True, host=True, seeds_only=True)
 
 
-def _analyze_any(design: Design, radius, options: SolverOptions | None, dtype, short_runs: bool, host: bool = False) -> Analysis:
+def _analyze_any(design: Design, radius, options: SolverOptions | None, dtype, short_runs: bool, host: bool = False,
+                 seeds_only: bool = False) -> Analysis:
     options = SolverOptions() if options is None else options
     validate(design, radius)
     if not options.asymmetric and not is_symmetric(design):
@@ -339,7 +379,9 @@ def _analyze_any(design: Design, radius, options: SolverOptions | None, dtype, s
     if dtype is None and hasattr(radius, "dtype") and jnp.issubdtype(radius.dtype, jnp.floating):
         dtype = radius.dtype
     if is_concrete(design, radius):
-        return _analyze_concrete(design, radius, options, dtype, short_runs, host)
+        return _analyze_concrete(design, radius, options, dtype, short_runs, host, seeds_only)
+    if seeds_only:
+        raise TypeError("analyze_for_seeds takes concrete inputs (outside jit/grad: use gripdesign.analyze)")
     d, r, shape = broadcast_inputs(design, radius, dtype)
     options = specialize(options, d.stop_left, d.stop_right)
     n = int(np.prod(shape))
@@ -347,13 +389,15 @@ def _analyze_any(design: Design, radius, options: SolverOptions | None, dtype, s
     return jax.tree_util.tree_map(lambda a: a.reshape(shape + a.shape[1:]), flat)
 
 
-def _analyze_concrete(design: Design, radius, options: SolverOptions, dtype, short_runs: bool = False, host: bool = False) -> Analysis:
+def _analyze_concrete(design: Design, radius, options: SolverOptions, dtype, short_runs: bool = False, host: bool = False,
+                      seeds_only: bool = False) -> Analysis:
     """:func:`analyze` of concrete inputs: padded, bucketed batches through :func:`analyze_flat`.
 
     Batches beyond MAX_BATCH run in chunks of MAX_BATCH (bounded memory, one compilation, at most
     one partly padded chunk). Broadcasting, padding and cutting are done in numpy: a jnp op on
     the host side costs a (cached) XLA program of its own, ~15 ms each, which is most of a
-    warm single-point call otherwise. ``host``: numpy leaves, else JAX arrays.
+    warm single-point call otherwise. ``host``: numpy leaves, else JAX arrays. ``seeds_only``: the
+    :class:`StudyCandidates` of :func:`analyze_for_seeds` instead.
     """
     d = jax.tree_util.tree_map(np.asarray, normalize(design, dtype))
     r = np.asarray(radius, dtype=d.base.dtype)
@@ -362,6 +406,7 @@ def _analyze_concrete(design: Design, radius, options: SolverOptions, dtype, sho
     n = int(np.prod(shape))
     flat_d = Design(*(np.broadcast_to(f, shape).reshape(n) if n else np.ones(1, f.dtype) for f in d))
     flat_r = np.broadcast_to(r, shape).reshape(n) if n else np.ones(1, r.dtype)  # an empty batch: one dummy row, cut below
-    flat = chunked_map(lambda d_, r_: analyze_flat(d_, r_, options, True, short_runs), n, bucket_size(n, cap=MAX_BATCH), flat_d, flat_r)
+    kernel = seeds_flat if seeds_only else functools.partial(analyze_flat, compact=True)
+    flat = chunked_map(lambda d_, r_: kernel(d_, r_, options, short_runs=short_runs), n, bucket_size(n, cap=MAX_BATCH), flat_d, flat_r)
     out = jax.tree_util.tree_map(lambda a: np.asarray(a)[:n].reshape(shape + a.shape[1:]), flat)
     return out if host else to_device(out)

@@ -1476,7 +1476,8 @@ class CompleteAnalysis(NamedTuple):
 
 
 def study_seeds(eq, options: CompleteOptions = CompleteOptions()):
-    """The study model's candidates ``eq`` (:class:`gripdesign.Equilibria` of one configuration) as
+    """The study model's candidates ``eq`` (:class:`gripdesign.Equilibria`, or the
+    :class:`gripdesign._analyze.StudyCandidates` of ``analyze_for_seeds``, of one configuration) as
     seeds of the complete model: (q (k, 6), lam (k, m), active (k, m), present (k,)).
 
     Each starts with all four links in contact plus the study's active palm/stops; the
@@ -2093,7 +2094,7 @@ def analyze_host(flat_d0, flat_r0, flat_s0, options) -> CompleteAnalysis:
     prepare_kernels(flat_d0, flat_r0, flat_s0, options)
     # the study's equilibria seed the search; up to 1024 points its search compiles at -O0
     # (``analyze_for_seeds``): a third of the CPU time, for a run of a few tens of milliseconds
-    study = analyze_for_seeds(flat_d0, flat_r0, options=options.study, dtype=flat_r0.dtype).equilibria
+    study = analyze_for_seeds(flat_d0, flat_r0, options=options.study, dtype=flat_r0.dtype)
     # ``analyze`` compiles fewer candidate slots for designs without stops: pad to a fixed
     # count (empty slots), so that every kind of design shares one compilation here
     k = study.position.shape[1]

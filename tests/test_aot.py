@@ -112,8 +112,8 @@ def test_the_smallest_bucket_compiles_with_its_options(monkeypatch):
 
 
 def test_the_complete_models_study_search_compiles_for_short_runs_up_to_1024_points(monkeypatch):
-    """analyze_for_seeds (the complete model's study search) asks for -O0 in batches of 17 to 1024
-    points as well, analyze only in the smallest bucket; the suite compiles everything at -O0
+    """analyze_for_seeds (the complete model's study search, a program of its own) asks for -O0 in
+    batches of 17 to 1024 points as well, analyze only in the smallest bucket; the suite compiles everything at -O0
     already (XLA_FLAGS), where the option is left out rather than split the cache."""
     from gripdesign import _analyze
     from gripdesign._xla import SMALL_BATCH_OPTIONS, short_run_options
@@ -134,8 +134,14 @@ def test_the_complete_models_study_search_compiles_for_short_runs_up_to_1024_poi
     rng = np.random.default_rng(3)
     design, radius = gd.Design(base=rng.uniform(2, 14, 17), rho=rng.uniform(0.5, 2, 17)), rng.uniform(4, 12, 17)
     seeds, plain = _analyze.analyze_for_seeds(design, radius), gd.analyze(design, radius)
-    assert seen == [("analyze_flat", 128, o0), ("analyze_flat", 128, None)]
-    jax.tree_util.tree_map(np.testing.assert_array_equal, seeds, plain)
+    assert seen == [("analyze_seeds", 128, o0), ("analyze_flat", 128, None)]
+    # the seeds' own program (only the fields the complete model reads leave it) finds the same
+    # candidates; its fusions (and its compile options) may round the values differently in the last bits
+    assert isinstance(seeds, _analyze.StudyCandidates) and all(isinstance(a, np.ndarray) for a in seeds)
+    for name in ("active_set", "status"):
+        np.testing.assert_array_equal(getattr(seeds, name), np.asarray(getattr(plain.equilibria, name)), err_msg=name)
+    for name in ("position", "theta", "contact_forces", "palm_force", "stop_torques"):
+        np.testing.assert_allclose(getattr(seeds, name), np.asarray(getattr(plain.equilibria, name)), rtol=1e-12, atol=1e-14, err_msg=name)
 
 
 @pytest.fixture
