@@ -1837,11 +1837,12 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
             cur.status[wait] = chunked_map(check, wait.size, CHECK_LANES, _take(cur, wait), _take(design, wait), radius[wait])
 
     stages = [(_closing_burst_kernel(options, int(burst), i), outside) for i, (_, outside) in enumerate(_stages(options))]
+    stops = _any_stop(design)
     cur = init
     while (cur.status == RUNNING).any():
         for i, (kernel, outside) in enumerate(stages):
             if ((cur.status == RUNNING) & ~outside(cur)).any():
-                pool, spread = _stage_lanes(lanes, i, len(stages), int(radius.shape[0]))
+                pool, spread = _stage_lanes(lanes, i, len(stages), int(radius.shape[0]), stops)
                 queue = (_closing_queue_kernel(options, i, pool[0]), int(burst)) if pool[0] >= QUEUE_MIN_LANES else None
                 last = i == len(stages) - 1
                 cur = run_pool(kernel, cur, design, radius, lambda st, outside=outside: (st.status != RUNNING) | outside(st), pool,
@@ -1853,24 +1854,30 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
 HOLD_SPREAD = 8
 
 
-def _stage_lanes(lanes, stage: int, stages: int, batch: int) -> tuple[tuple[int, ...], int]:
-    """(pool sizes, spread) of a closing stage (:func:`run_pool`) in a batch of ``batch`` closings:
-    ``lanes``, but
+def _stage_lanes(lanes, stage: int, stages: int, batch: int, stops: bool) -> tuple[tuple[int, ...], int]:
+    """(pool sizes, spread) of a closing stage (:func:`run_pool`) in a batch of ``batch`` closings,
+    ``stops`` whether any of its fingers has a stop: ``lanes``, but
 
     - for the hold stage of two (the first) no middle size, one program less to compile, and a
       pool that holds an eighth of the waiting closings (HOLD_SPREAD): up to 64 run in 8 lanes.
       Its steps are cheap, and on the study grid its 64-lane pool ran one burst;
-    - for a later stage of a batch larger than the middle size, no smallest size: there the
-      middle pool drains the stage, and the smallest took one burst of half the study grid
-      (0.001 s; stops 0.40/0.35: 17 bursts, 0.035 s) for a program of 3.7-4.5 s of export and
-      compile. One design (the CLI's) keeps its 8 lanes."""
+    - for a later stage of a batch larger than the middle size and without stops, no smallest
+      size: there the middle pool drains the stage, and on half the study grid the smallest took
+      one burst (0.001 s) for a program of 3.7-4.5 s of export and compile. With stops
+      0.40/0.35 it took 17 bursts (0.036 s), which cost 0.13-0.15 s more in the middle pool, so
+      a batch with stops keeps it, as does a batch of one design (the CLI's)."""
     if len(lanes) < 3:
         return tuple(lanes), 1
     if stages == 2 and stage == 0:
         return (lanes[0], lanes[-1]), HOLD_SPREAD
-    if batch > lanes[-2]:
+    if batch > lanes[-2] and not stops:
         return tuple(lanes[:-1]), 1
     return tuple(lanes), 1
+
+
+def _any_stop(design: Design) -> bool:
+    """Whether a finger of the (numpy) batch ``design`` has a stop (:func:`_stage_lanes`)."""
+    return bool(np.any(np.isfinite(design.stop_left)) or np.any(np.isfinite(design.stop_right)))
 
 
 def solves(design: Design, radius, init: SolveState, options: CompleteOptions, lanes=None, burst: int = SOLVE_BURST) -> SolveState:
@@ -2025,10 +2032,10 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     def lanes(k, *trees):
         return jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct((k,) + a.shape[1:], a.dtype), trees)
 
-    stages, held, tasks = len(_stages(options)), [], n
+    stages, held, tasks, stops = len(_stages(options)), [], n, _any_stop(design)
     if stages == 2:  # the hold stage first, to its tail; then a quarter of the closings sure to go
         # on past phase 0 (on the study grid 61%, with stops more)
-        hold_lanes, spread = _stage_lanes(POOL_LANES, 0, stages, n)
+        hold_lanes, spread = _stage_lanes(POOL_LANES, 0, stages, n, stops)
         held = [k for k in hold_lanes if k <= _pool_size(n, hold_lanes, spread)]
         tasks = max(1, n // 4)
 
@@ -2043,7 +2050,7 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     def closing_pool(k, stage):
         return program(k, state, _closing_burst_kernel(options, BURST, stage), lambda k: _closing_queue_kernel(options, stage, k))
 
-    free_lanes = _stage_lanes(POOL_LANES, stages - 1, stages, n)[0]
+    free_lanes = _stage_lanes(POOL_LANES, stages - 1, stages, n, stops)[0]
     sizes = [k for k in free_lanes if k <= _pool_size(tasks, free_lanes)]
     jobs = [closing_pool(k, 0) for k in held] + [closing_pool(sizes[0], stages - 1)]
     jobs += [(_rest_check_kernel(options), lanes(CHECK_LANES, state, batch[0], batch[1]))] + [closing_pool(k, stages - 1) for k in sizes[1:]]
