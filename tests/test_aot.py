@@ -185,26 +185,38 @@ def test_a_prepared_kernel_compiles_in_the_background_and_the_call_runs_it(cache
     assert _aot.prepared() == {key: ("test.kernel", True)}
 
 
-def test_a_job_not_yet_started_is_taken_over_by_the_caller(cache, background):
-    """While the thread is busy, a call of a kernel still queued withdraws it and compiles it itself:
-    the thread never starts it, and a queued kernel that is never called is reported as such."""
-    import threading
-    import time
-
-    gate = threading.Event()
+def _gated(gate):
+    """A jitted kernel whose trace waits for ``gate``: it holds the thread that traces it."""
 
     def slow(d, r):
-        gate.wait(60)  # holds the thread while it traces this kernel
+        gate.wait(60)
         return _kernel(d, r)
 
-    d, r = _args()
-    first, second = _aot.Kernel("test.slow", "s", jax.jit(slow)), _aot.Kernel("test.kernel", "t", FN)
+    return jax.jit(slow)
+
+
+def _queue_behind_the_first(first, second, d, r):
+    """Queue both kernels; their keys, once the thread has started on ``first``."""
+    import time
+
     assert _aot.prepare(first, d, r) and _aot.prepare(second, d, r)
     k1, k2 = (_aot._key(k.name, k.static, (d, r)) for k in (first, second))
     deadline = time.monotonic() + 30
     while not _aot._PENDING[k1].started:
         assert time.monotonic() < deadline
         time.sleep(0.01)
+    return k1, k2
+
+
+def test_a_job_not_yet_started_is_taken_over_by_the_caller(cache, background):
+    """While the thread is busy, a call of a kernel still queued withdraws it and compiles it itself:
+    the thread never starts it, and a queued kernel that is never called is reported as such."""
+    import threading
+
+    gate = threading.Event()
+    d, r = _args()
+    first, second = _aot.Kernel("test.slow", "s", _gated(gate)), _aot.Kernel("test.kernel", "t", FN)
+    k1, k2 = _queue_behind_the_first(first, second, d, r)
     try:
         got = second(d, r)
     finally:
@@ -220,13 +232,8 @@ def test_a_caller_waiting_for_a_started_job_does_the_next_queued_one_itself(cach
     job that has not started (a core would idle otherwise); the thread then skips that job, which is
     traced once, and its later call runs the executable the caller made."""
     import threading
-    import time
 
     gate, traced_in = threading.Event(), []
-
-    def slow(d, r):
-        gate.wait(60)  # holds the thread while it traces this kernel
-        return _kernel(d, r)
 
     def opening(d, r):
         traced_in.append(threading.current_thread().name)
@@ -234,13 +241,8 @@ def test_a_caller_waiting_for_a_started_job_does_the_next_queued_one_itself(cach
         return _kernel(d, r)
 
     d, r = _args()
-    first, second = _aot.Kernel("test.slow", "w", jax.jit(slow)), _aot.Kernel("test.opening", "w", jax.jit(opening))
-    assert _aot.prepare(first, d, r) and _aot.prepare(second, d, r)
-    k1, k2 = (_aot._key(k.name, k.static, (d, r)) for k in (first, second))
-    deadline = time.monotonic() + 30
-    while not _aot._PENDING[k1].started:
-        assert time.monotonic() < deadline
-        time.sleep(0.01)
+    first, second = _aot.Kernel("test.slow", "w", _gated(gate)), _aot.Kernel("test.opening", "w", jax.jit(opening))
+    k1, k2 = _queue_behind_the_first(first, second, d, r)
     got = first(d, r)  # waits for the thread's job, doing the second meanwhile
     assert traced_in == [threading.current_thread().name]
     assert k2 in _aot._READY and k2 not in _aot._PENDING
