@@ -370,7 +370,7 @@ def analyze_for_seeds(design: Design, radius, *, options: SolverOptions | None =
 
 
 def _analyze_any(design: Design, radius, options: SolverOptions | None, dtype, short_runs: bool, host: bool = False,
-                 seeds_only: bool = False) -> Analysis:
+                 seeds_only: bool = False) -> Analysis | StudyCandidates:
     options = SolverOptions() if options is None else options
     validate(design, radius)
     if not options.asymmetric and not is_symmetric(design):
@@ -390,7 +390,7 @@ def _analyze_any(design: Design, radius, options: SolverOptions | None, dtype, s
 
 
 def _analyze_concrete(design: Design, radius, options: SolverOptions, dtype, short_runs: bool = False, host: bool = False,
-                      seeds_only: bool = False) -> Analysis:
+                      seeds_only: bool = False) -> Analysis | StudyCandidates:
     """:func:`analyze` of concrete inputs: padded, bucketed batches through :func:`analyze_flat`.
 
     Batches beyond MAX_BATCH run in chunks of MAX_BATCH (bounded memory, one compilation, at most

@@ -142,6 +142,8 @@ def test_the_complete_models_study_search_compiles_for_short_runs_up_to_1024_poi
         np.testing.assert_array_equal(getattr(seeds, name), np.asarray(getattr(plain.equilibria, name)), err_msg=name)
     for name in ("position", "theta", "contact_forces", "palm_force", "stop_torques"):
         np.testing.assert_allclose(getattr(seeds, name), np.asarray(getattr(plain.equilibria, name)), rtol=1e-12, atol=1e-14, err_msg=name)
+    with pytest.raises(TypeError, match="concrete inputs"):  # it runs on the host: no traced path
+        jax.jit(lambda r: _analyze.analyze_for_seeds(design, r))(radius)
 
 
 @pytest.fixture
