@@ -91,8 +91,11 @@ def shard_batch(*trees):
 
 
 def to_device(tree):
-    """The JAX arrays of a pytree of host (numpy) arrays, copied by ``jax.device_put``: the same
-    values and dtypes as ``jnp.asarray``, which instead runs a compiled program (``lax.stage``) of
-    its own for every shape and dtype it meets. On a cold cache each costs 10-40 ms to compile,
-    and a full-grid ``analyze_complete`` met 29 of them (0.9 s)."""
-    return jax.tree_util.tree_map(jax.device_put, tree)
+    """The JAX arrays of a pytree of host (numpy) arrays, copied by ``jax.device_put`` and ready:
+    the same values and dtypes as ``jnp.asarray``, which instead runs a compiled program
+    (``lax.stage``) of its own for every shape and dtype it meets. On a cold cache each costs
+    10-40 ms to compile, and a full-grid ``analyze_complete`` met 29 of them (0.9 s).
+
+    Waited for: a transfer left pending was finished during the caller's next call, which it
+    slowed by about 0.1 s (the full grid's answer, 42 MB, shared by two processes)."""
+    return jax.block_until_ready(jax.device_put(tree))
