@@ -11,7 +11,7 @@ import numpy as np
 
 from . import _aot
 from ._batching import MAX_BATCH, MIN_BUCKET, bucket_size, chunked_map, shard_batch, to_device
-from ._design import Design, is_symmetric, normalize, validate
+from ._design import Design, any_stop, is_symmetric, normalize, validate
 from ._geometry import link_lengths
 from ._equilibrium import Equilibria, SolverOptions, seeds, equilibria, evaluate, mark_unique, needs_polish, polish
 from ._xla import short_run_options, small_batch_options
@@ -273,18 +273,17 @@ def search_compile_options(n: int, short_runs: bool) -> dict | None:
     return short_run_options() if short_runs and n <= SHORT_RUN_POINTS else None
 
 
-def analyze_flat(design: Design, radius, options: SolverOptions, compact: bool, short_runs: bool = False):
+def analyze_flat(design: Design, radius, options: SolverOptions, compact: bool):
     """:func:`analyze_point` over a flat batch (fields of shape (n,)); the one entry of ``analyze`` and ``sweep``.
 
     Concrete inputs on one device go through an exported kernel (:func:`gripdesign._aot.call`:
     a warm process skips tracing; a batch of at most ``MIN_BUCKET`` points compiles with
-    :func:`gripdesign._xla.small_batch_options`, and with ``short_runs`` one of at most
-    SHORT_RUN_POINTS with :func:`gripdesign._xla.short_run_options`); traced inputs or several
-    devices use the jitted function directly.
+    :func:`gripdesign._xla.small_batch_options`); traced inputs or several devices use the jitted
+    function directly.
     """
     if compact and jax.device_count() == 1:
         return _aot.call("analyze_flat", _flat_kernel(options, True), (options, True), design, radius,
-                         compile_options=search_compile_options(np.shape(radius)[0], short_runs))
+                         compile_options=search_compile_options(np.shape(radius)[0], False))
     return _analyze_flat(*shard_batch(design, radius), options, compact)
 
 
@@ -302,12 +301,12 @@ def _seeds_kernel(options: SolverOptions):
     return jax.jit(seeds_of)
 
 
-def seeds_flat(design: Design, radius, options: SolverOptions, short_runs: bool = True):
-    """:func:`_seeds_kernel` over a flat batch, exported as :func:`analyze_flat`'s kernel (with its
-    compile options)."""
+def seeds_flat(design: Design, radius, options: SolverOptions):
+    """:func:`_seeds_kernel` over a flat batch, exported as :func:`analyze_flat`'s kernel, with the
+    compile options of short runs up to SHORT_RUN_POINTS (:func:`search_compile_options`)."""
     if jax.device_count() == 1:
         return _aot.call("analyze_seeds", _seeds_kernel(options), (options,), design, radius,
-                         compile_options=search_compile_options(np.shape(radius)[0], short_runs))
+                         compile_options=search_compile_options(np.shape(radius)[0], True))
     return _seeds_kernel(options)(*shard_batch(design, radius))
 
 
@@ -332,13 +331,8 @@ def specialize(options: SolverOptions, stop_left, stop_right) -> SolverOptions:
     Designs without stops then compile to fewer candidate slots and skip the stopped-link
     scans; traced stops (inside ``jit``/``grad``) keep the full search.
     """
-    if not options.stop_search:
+    if not options.stop_search or any_stop(stop_left, stop_right):
         return options
-    for s in (stop_left, stop_right):
-        if s is None:
-            continue
-        if isinstance(s, jax.core.Tracer) or np.any(np.isfinite(np.asarray(s, dtype=float))):
-            return options
     return options._replace(stop_search=False)
 
 
@@ -354,7 +348,7 @@ def analyze(design: Design, radius, *, options: SolverOptions | None = None, dty
     A design whose right-finger fields differ from the left (or are traced) is solved with
     ``SolverOptions(asymmetric=True)`` (off-axis free equilibria) automatically.
     """
-    return _analyze_any(design, radius, options, dtype, short_runs=False)
+    return _analyze_any(design, radius, options, dtype, seeds_only=False)
 
 
 def analyze_for_seeds(design: Design, radius, *, options: SolverOptions | None = None, dtype=None) -> StudyCandidates:
@@ -366,11 +360,10 @@ def analyze_for_seeds(design: Design, radius, *, options: SolverOptions | None =
     short runs (:func:`gripdesign._xla.short_run_options`: LLVM at -O0 outside the test suite):
     it runs once per batch, and its compile was the largest part of that model's first call. The
     same candidates up to rounding."""
-    return _analyze_any(design, radius, options, dtype, short_runs=True, host=True, seeds_only=True)
+    return _analyze_any(design, radius, options, dtype, seeds_only=True)
 
 
-def _analyze_any(design: Design, radius, options: SolverOptions | None, dtype, short_runs: bool, host: bool = False,
-                 seeds_only: bool = False) -> Analysis | StudyCandidates:
+def _analyze_any(design: Design, radius, options: SolverOptions | None, dtype, seeds_only: bool) -> Analysis | StudyCandidates:
     options = SolverOptions() if options is None else options
     validate(design, radius)
     if not options.asymmetric and not is_symmetric(design):
@@ -379,7 +372,7 @@ def _analyze_any(design: Design, radius, options: SolverOptions | None, dtype, s
     if dtype is None and hasattr(radius, "dtype") and jnp.issubdtype(radius.dtype, jnp.floating):
         dtype = radius.dtype
     if is_concrete(design, radius):
-        return _analyze_concrete(design, radius, options, dtype, short_runs, host, seeds_only)
+        return _analyze_concrete(design, radius, options, dtype, seeds_only)
     if seeds_only:
         raise TypeError("analyze_for_seeds takes concrete inputs (outside jit/grad: use gripdesign.analyze)")
     d, r, shape = broadcast_inputs(design, radius, dtype)
@@ -389,15 +382,14 @@ def _analyze_any(design: Design, radius, options: SolverOptions | None, dtype, s
     return jax.tree_util.tree_map(lambda a: a.reshape(shape + a.shape[1:]), flat)
 
 
-def _analyze_concrete(design: Design, radius, options: SolverOptions, dtype, short_runs: bool = False, host: bool = False,
-                      seeds_only: bool = False) -> Analysis | StudyCandidates:
+def _analyze_concrete(design: Design, radius, options: SolverOptions, dtype, seeds_only: bool = False) -> Analysis | StudyCandidates:
     """:func:`analyze` of concrete inputs: padded, bucketed batches through :func:`analyze_flat`.
 
     Batches beyond MAX_BATCH run in chunks of MAX_BATCH (bounded memory, one compilation, at most
     one partly padded chunk). Broadcasting, padding and cutting are done in numpy: a jnp op on
     the host side costs a (cached) XLA program of its own, ~15 ms each, which is most of a
-    warm single-point call otherwise. ``host``: numpy leaves, else JAX arrays. ``seeds_only``: the
-    :class:`StudyCandidates` of :func:`analyze_for_seeds` instead.
+    warm single-point call otherwise. ``seeds_only``: the :class:`StudyCandidates` of
+    :func:`analyze_for_seeds` instead, as numpy arrays (else JAX arrays).
     """
     d = jax.tree_util.tree_map(np.asarray, normalize(design, dtype))
     r = np.asarray(radius, dtype=d.base.dtype)
@@ -407,6 +399,6 @@ def _analyze_concrete(design: Design, radius, options: SolverOptions, dtype, sho
     flat_d = Design(*(np.broadcast_to(f, shape).reshape(n) if n else np.ones(1, f.dtype) for f in d))
     flat_r = np.broadcast_to(r, shape).reshape(n) if n else np.ones(1, r.dtype)  # an empty batch: one dummy row, cut below
     kernel = seeds_flat if seeds_only else functools.partial(analyze_flat, compact=True)
-    flat = chunked_map(lambda d_, r_: kernel(d_, r_, options, short_runs=short_runs), n, bucket_size(n, cap=MAX_BATCH), flat_d, flat_r)
+    flat = chunked_map(lambda d_, r_: kernel(d_, r_, options), n, bucket_size(n, cap=MAX_BATCH), flat_d, flat_r)
     out = jax.tree_util.tree_map(lambda a: np.asarray(a)[:n].reshape(shape + a.shape[1:]), flat)
-    return out if host else to_device(out)
+    return out if seeds_only else to_device(out)

@@ -85,7 +85,7 @@ import numpy as np
 from . import _aot
 from ._analyze import analyze_for_seeds, broadcast_inputs
 from ._batching import MAX_BATCH, bucket_size, chunk_sizes, chunked_map, shard_batch, sure_chunk_sizes, to_device
-from ._design import Design, finger, has_stop, normalize, safe_stop, validate
+from ._design import Design, any_stop, finger, has_stop, normalize, safe_stop, validate
 from ._equilibrium import Equilibria, SolverOptions, tolerances, equilibria, slot_count
 from .codes import ACTIVE_CONSTRAINTS, CandidateStatus, ClosingStatus, ContactEnd, Outcome, Status
 from ._geometry import segment_distance
@@ -1837,7 +1837,7 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
             cur.status[wait] = chunked_map(check, wait.size, CHECK_LANES, _take(cur, wait), _take(design, wait), radius[wait])
 
     stages = [(_closing_burst_kernel(options, int(burst), i), outside) for i, (_, outside) in enumerate(_stages(options))]
-    stops = _any_stop(design)
+    stops = any_stop(design.stop_left, design.stop_right)
     cur = init
     while (cur.status == RUNNING).any():
         for i, (kernel, outside) in enumerate(stages):
@@ -1875,11 +1875,6 @@ def _stage_lanes(lanes, stage: int, stages: int, batch: int, stops: bool) -> tup
     return tuple(lanes), 1
 
 
-def _any_stop(design: Design) -> bool:
-    """Whether a finger of the (numpy) batch ``design`` has a stop (:func:`_stage_lanes`)."""
-    return bool(np.any(np.isfinite(design.stop_left)) or np.any(np.isfinite(design.stop_right)))
-
-
 def solves(design: Design, radius, init: SolveState, options: CompleteOptions, lanes=None, burst: int = SOLVE_BURST) -> SolveState:
     """Every active-set Newton solve of a batch of slots run to its end by :func:`run_pool`: the same
     end points as :func:`active_set_solve`, at the cost of the Newton steps each one takes.
@@ -1912,7 +1907,7 @@ def _analyze_flat(design: Design, radius, start, study, options: CompleteOptions
     point, slot = np.nonzero(present)
     if point.size == 0:  # nothing to solve: one dummy slot gives the shapes (every slot reads as blank)
         point, slot = np.zeros(1, int), np.zeros(1, int)
-    for rows in sorted(set(chunk_sizes(point.size, bucket_size(point.size, cap=MAX_BATCH), tail=True)), reverse=True) if _aot.preparing() else ():
+    for rows in _chunk_plan(point.size) if _aot.preparing() else ():
         _prepare_evaluation(design, radius, rows, options)  # now sure: compiled during the solves
     d_t, r_t = _take(design, point), radius[point]
     st = solves(d_t, r_t, solve_init(q[point, slot], lam[point, slot], active[point, slot]), options)
@@ -2022,17 +2017,13 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     if not _aot.preparing():
         return
     n = int(radius.shape[0])
-    for rows in sorted(set(chunk_sizes(n, bucket_size(n, cap=MAX_BATCH), tail=True)), reverse=True):
+    for rows in _chunk_plan(n):
         first = np.zeros(rows, int)
         _aot.prepare(_closing_init_kernel(options), _take(design, first), radius[first], start[first])
     chunk = np.zeros(bucket_size(n, cap=MAX_BATCH), int)
     batch = _take(design, chunk), radius[chunk], start[chunk]
     state = _closing_state_shape(options, np.dtype(radius.dtype))
-
-    def lanes(k, *trees):
-        return jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct((k,) + a.shape[1:], a.dtype), trees)
-
-    stages, held, tasks, stops = len(_stages(options)), [], n, _any_stop(design)
+    stages, held, tasks, stops = len(_stages(options)), [], n, any_stop(design.stop_left, design.stop_right)
     if stages == 2:  # the hold stage first, to its tail; then a quarter of the closings sure to go
         # on past phase 0 (on the study grid 61%, with stops more)
         hold_lanes, spread = _stage_lanes(POOL_LANES, 0, stages, n, stops)
@@ -2043,9 +2034,9 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
         """(kernel, input shapes) of :func:`run_pool`'s program for a pool of k lanes: from
         QUEUE_MIN_LANES lanes on, ``queue_kernel(k)`` on a block of QUEUE_BLOCK x k tasks."""
         if k < QUEUE_MIN_LANES:
-            return burst_kernel, lanes(k, state, batch[0], batch[1])
+            return burst_kernel, _lanes(k, state, batch[0], batch[1])
         scalars = tuple(jax.ShapeDtypeStruct((), t) for t in (np.int32, np.bool_, np.int32))
-        return queue_kernel(k), lanes(QUEUE_BLOCK * k, state, batch[0], batch[1]) + scalars
+        return queue_kernel(k), _lanes(QUEUE_BLOCK * k, state, batch[0], batch[1]) + scalars
 
     def closing_pool(k, stage):
         return program(k, state, _closing_burst_kernel(options, BURST, stage), lambda k: _closing_queue_kernel(options, stage, k))
@@ -2053,7 +2044,7 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     free_lanes = _stage_lanes(POOL_LANES, stages - 1, stages, n, stops)[0]
     sizes = [k for k in free_lanes if k <= _pool_size(tasks, free_lanes)]
     jobs = [closing_pool(k, 0) for k in held] + [closing_pool(sizes[0], stages - 1)]
-    jobs += [(_rest_check_kernel(options), lanes(CHECK_LANES, state, batch[0], batch[1]))] + [closing_pool(k, stages - 1) for k in sizes[1:]]
+    jobs += [(_rest_check_kernel(options), _lanes(CHECK_LANES, state, batch[0], batch[1]))] + [closing_pool(k, stages - 1) for k in sizes[1:]]
     m = _n_constraints(options)
     k = solve_lanes(2 * n)[0]  # the seeded slots (study candidates, closings at rest): 2.2 per point on the study grid
     seeds = solve_init(np.zeros((1, 6), radius.dtype), np.zeros((1, m), radius.dtype), np.zeros((1, m), bool))
@@ -2074,16 +2065,22 @@ def _prepare_evaluation(design: Design, radius, chunk: int, options: CompleteOpt
 def _prepare_seeds(design: Design, radius, study, options: CompleteOptions) -> None:
     """:func:`gripdesign._aot.prepare` the seeds (:func:`slot_seeds`) of n points in their chunks,
     once the study's search has given its candidates' shapes: they compile during the closings."""
-    n = int(radius.shape[0])
     state = _closing_state_shape(options, np.dtype(radius.dtype))
-
-    for rows in sorted(set(chunk_sizes(n, bucket_size(n, cap=MAX_BATCH), tail=True)), reverse=True):
+    for rows in _chunk_plan(int(radius.shape[0])):
         # shapes, not rows: taking the study's rows cost 14 ms a call once the kernels are compiled
-        def lanes(tree):
-            return jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct((rows,) + a.shape[1:], a.dtype), tree)
+        ended = _lanes(rows, state.q, state.lam, state.k) + (jax.ShapeDtypeStruct((rows,), np.int32),)
+        _aot.prepare(_seed_kernel(options), *_lanes(rows, design, radius), ended, *_lanes(rows, study))
 
-        ended = lanes((state.q, state.lam, state.k)) + (jax.ShapeDtypeStruct((rows,), np.int32),)
-        _aot.prepare(_seed_kernel(options), lanes(design), lanes(radius), ended, lanes(study))
+
+def _chunk_plan(n: int) -> list[int]:
+    """The distinct chunk sizes, largest first, that ``chunked_map(..., tail=True)`` cuts n rows
+    into at :func:`_analyze_flat`'s chunk (``bucket_size(n, cap=MAX_BATCH)``): what to prepare."""
+    return sorted(set(chunk_sizes(n, bucket_size(n, cap=MAX_BATCH), tail=True)), reverse=True)
+
+
+def _lanes(k: int, *trees):
+    """``trees`` as shapes with a leading axis of k (the inputs of a kernel of k lanes or rows)."""
+    return jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct((k,) + a.shape[1:], a.dtype), trees)
 
 
 def _evaluation_chunks(n: int, study) -> set[int]:

@@ -229,6 +229,17 @@ def has_stop(stop):
     return jnp.isfinite(stop)
 
 
+def any_stop(*stops) -> bool:
+    """Whether a batch's stop angles ``stops`` (arrays, scalars or None) set any stop, on the host
+    (no jnp op: each would compile a program); a traced one counts as set."""
+    for s in stops:
+        if s is None:
+            continue
+        if isinstance(s, jax.core.Tracer) or np.any(np.isfinite(np.asarray(s, dtype=float))):
+            return True
+    return False
+
+
 def safe_stop(stop):
     """The stop angle where set, 0 elsewhere (keeps arithmetic and gradients finite)."""
     return jnp.where(has_stop(stop), stop, 0.0)
