@@ -8,6 +8,9 @@ with its last row, and each chunk placed across the visible devices.
 
 from __future__ import annotations
 
+import math
+from typing import Any, NamedTuple
+
 import jax
 import numpy as np
 
@@ -74,7 +77,9 @@ def chunked_map(fn, n: int, size: int, *trees, tail: bool = False):
         out = fn(*(jax.tree_util.tree_map(lambda a, t=take: a[t], tree) for tree in trees))
         pieces.append(jax.tree_util.tree_map(lambda a, k=min(rows, n - start): np.asarray(a)[:k], jax.device_get(out)))
         start += rows
-    return pieces[0] if len(pieces) == 1 else jax.tree_util.tree_map(lambda *a: np.concatenate(a), *pieces)
+    if len(pieces) == 1:
+        return pieces[0]
+    return jax.tree_util.tree_map(lambda *a: np.concatenate(a, out=aligned_empty((n,) + a[0].shape[1:], a[0].dtype)), *pieces)
 
 
 def shard_batch(*trees):
@@ -91,11 +96,62 @@ def shard_batch(*trees):
 
 
 def to_device(tree):
-    """The JAX arrays of a pytree of host (numpy) arrays, copied by ``jax.device_put`` and ready:
-    the same values and dtypes as ``jnp.asarray``, which instead runs a compiled program
-    (``lax.stage``) of its own for every shape and dtype it meets. On a cold cache each costs
-    10-40 ms to compile, and a full-grid ``analyze_complete`` met 29 of them (0.9 s).
+    """The JAX arrays of a pytree of host (numpy) arrays, by ``jax.device_put``, and ready: the same
+    values and dtypes as ``jnp.asarray``, which instead runs a compiled program (``lax.stage``) of
+    its own for every shape and dtype it meets. On a cold cache each costs 10-40 ms to compile, and
+    a full-grid ``analyze_complete`` met 29 of them (0.9 s).
+
+    On the CPU an array that starts at a multiple of :data:`ALIGN` bytes is not copied: the JAX
+    array is a view of it (:func:`aligned_empty`), so the caller hands the arrays over and must not
+    write into them afterwards. Copying the full grid's answer (84 MB) took 0.02-0.06 s.
 
     Waited for: a transfer left pending was finished during the caller's next call, which it
     slowed by about 0.1 s (the full grid's answer, 42 MB, shared by two processes)."""
     return jax.block_until_ready(jax.device_put(tree))
+
+
+#: A host array that starts at a multiple of this many bytes becomes a JAX array on the CPU without
+#: a copy (``jax.device_put`` then aliases it; 16-byte aligned ones, numpy's default, are copied).
+ALIGN = 64
+
+
+def aligned_empty(shape, dtype) -> np.ndarray:
+    """An uninitialised C-ordered array whose data (if any) starts at a multiple of :data:`ALIGN` bytes."""
+    dtype = np.dtype(dtype)
+    nbytes = math.prod(shape) * dtype.itemsize
+    raw = np.empty(nbytes + ALIGN, np.uint8)
+    start = -raw.ctypes.data % ALIGN
+    return raw[start:start + nbytes].view(dtype).reshape(shape)
+
+
+class RowLayout(NamedTuple):
+    """The form of a pytree of host arrays that share a leading axis of rows: the tree, and each
+    leaf's trailing shape and dtype (``.str``). :meth:`arrays` lays such a tree out for any number
+    of rows, every leaf in a buffer of its own (one that outlives the others holds only itself)."""
+
+    treedef: Any
+    leaves: tuple
+
+    @classmethod
+    def of(cls, tree) -> RowLayout:
+        leaves, treedef = jax.tree_util.tree_flatten(tree)
+        return cls(treedef, tuple((tuple(np.shape(a)[1:]), np.asarray(a).dtype.str) for a in leaves))
+
+    def nbytes(self, rows: int) -> list[int]:
+        """Each leaf's size in bytes with ``rows`` rows."""
+        return [rows * math.prod(shape) * np.dtype(dtype).itemsize for shape, dtype in self.leaves]
+
+    def fits(self, tree, rows: int) -> bool:
+        """Whether ``tree`` is of this form, with ``rows`` rows."""
+        leaves, treedef = jax.tree_util.tree_flatten(tree)
+        return treedef == self.treedef and len(leaves) == len(self.leaves) and all(
+            np.shape(a) == (rows,) + shape and np.asarray(a).dtype.str == dtype for a, (shape, dtype) in zip(leaves, self.leaves))
+
+    def arrays(self, rows: int, buffers=None):
+        """The tree of ``rows`` rows: leaf i a view of ``buffers[i]`` (writable buffers of at least
+        :meth:`nbytes` bytes each, e.g. page-aligned mappings) or, without them, :func:`aligned_empty`."""
+        if buffers is None:
+            leaves = [aligned_empty((rows,) + shape, dtype) for shape, dtype in self.leaves]
+        else:
+            leaves = [np.frombuffer(b, dtype, rows * math.prod(shape)).reshape((rows,) + shape) for b, (shape, dtype) in zip(buffers, self.leaves)]
+        return jax.tree_util.tree_unflatten(self.treedef, leaves)

@@ -84,14 +84,14 @@ import numpy as np
 
 from . import _aot
 from ._analyze import analyze_for_seeds, broadcast_inputs
-from ._batching import MAX_BATCH, bucket_size, chunk_sizes, chunked_map, shard_batch, sure_chunk_sizes, to_device
-from ._design import Design, any_stop, finger, has_stop, normalize, safe_stop, validate
+from ._batching import MAX_BATCH, RowLayout, bucket_size, chunk_sizes, chunked_map, shard_batch, sure_chunk_sizes, to_device
+from ._design import Design, finger, has_stop, normalize, safe_stop, validate
 from ._equilibrium import Equilibria, SolverOptions, tolerances, equilibria, slot_count
 from .codes import ACTIVE_CONSTRAINTS, CandidateStatus, ClosingStatus, ContactEnd, Outcome, Status
 from ._geometry import segment_distance
 from ._numerics import det2, implicit_root, safe_norm, solve_dense, value_and_jacfwd
 from ._statics import potential_of_angles
-from ._workers import check_processes, default_processes, pinned, run_shared
+from ._workers import can_share_buffers, check_processes, default_processes, pinned, populate, run_shared, shared_buffers
 
 #: Constraint names, in the order of the multipliers.
 CONSTRAINT_NAMES = ("link1", "link2", "link3", "link4", "palm", "stop_left", "stop_right", "fingers_1_3", "fingers_1_4", "fingers_2_3", "fingers_2_4")
@@ -1837,12 +1837,11 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
             cur.status[wait] = chunked_map(check, wait.size, CHECK_LANES, _take(cur, wait), _take(design, wait), radius[wait])
 
     stages = [(_closing_burst_kernel(options, int(burst), i), outside) for i, (_, outside) in enumerate(_stages(options))]
-    stops = any_stop(design.stop_left, design.stop_right)
     cur = init
     while (cur.status == RUNNING).any():
         for i, (kernel, outside) in enumerate(stages):
             if ((cur.status == RUNNING) & ~outside(cur)).any():
-                pool, spread = _stage_lanes(lanes, i, len(stages), int(radius.shape[0]), stops)
+                pool, spread = _stage_lanes(lanes, i, len(stages))
                 queue = (_closing_queue_kernel(options, i, pool[0]), int(burst)) if pool[0] >= QUEUE_MIN_LANES else None
                 last = i == len(stages) - 1
                 cur = run_pool(kernel, cur, design, radius, lambda st, outside=outside: (st.status != RUNNING) | outside(st), pool,
@@ -1854,24 +1853,20 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
 HOLD_SPREAD = 8
 
 
-def _stage_lanes(lanes, stage: int, stages: int, batch: int, stops: bool) -> tuple[tuple[int, ...], int]:
-    """(pool sizes, spread) of a closing stage (:func:`run_pool`) in a batch of ``batch`` closings,
-    ``stops`` whether any of its fingers has a stop: ``lanes``, but
+def _stage_lanes(lanes, stage: int, stages: int) -> tuple[tuple[int, ...], int]:
+    """(pool sizes, spread) of a closing stage (:func:`run_pool`): ``lanes``, but for the hold stage
+    of two (the first) no middle size, one program less to compile, and a pool that holds an eighth
+    of the waiting closings (HOLD_SPREAD): up to 64 run in 8 lanes. Its steps are cheap, and on the
+    study grid its 64-lane pool ran one burst.
 
-    - for the hold stage of two (the first) no middle size, one program less to compile, and a
-      pool that holds an eighth of the waiting closings (HOLD_SPREAD): up to 64 run in 8 lanes.
-      Its steps are cheap, and on the study grid its 64-lane pool ran one burst;
-    - for a later stage of a batch larger than the middle size and without stops, no smallest
-      size: there the middle pool drains the stage, and on half the study grid the smallest took
-      one burst (0.001 s) for a program of 3.7-4.5 s of export and compile. With stops
-      0.40/0.35 it took 17 bursts (0.036 s), which cost 0.13-0.15 s more in the middle pool, so
-      a batch with stops keeps it, as does a batch of one design (the CLI's)."""
-    if len(lanes) < 3:
-        return tuple(lanes), 1
-    if stages == 2 and stage == 0:
+    The free stage keeps its smallest pool in every batch. Stop 43 (3302f5a) left it out of
+    batches of more than 64 closings without stops (on the even half of the study grid it ran one
+    burst, for a program of 3.7-4.5 s of export and compile), but on the odd half a slow closing or
+    two then drained in 22 bursts of the 64-lane pool (5.2 ms each), and that half is the one a
+    shared full grid waits for: with the 8 lanes it took 1.59-1.65 s instead of 1.76-1.78 s (one
+    pinned process), the even half unchanged, the same bits."""
+    if len(lanes) >= 3 and stages == 2 and stage == 0:
         return (lanes[0], lanes[-1]), HOLD_SPREAD
-    if batch > lanes[-2] and not stops:
-        return tuple(lanes[:-1]), 1
     return tuple(lanes), 1
 
 
@@ -1974,21 +1969,55 @@ def analyze_complete(design: Design, radius, start=None, *, options: CompleteOpt
     return to_device(jax.tree_util.tree_map(lambda a: a.reshape(shape + a.shape[1:]), flat))
 
 
+#: The form of a shared batch's answer per (options, dtype), from the last one: a later batch's
+#: parts write their rows straight into the whole answer (:func:`analyze_host_into`).
+_ANSWER_LAYOUTS: dict = {}
+
+
 def _analyze_shared(flat_d0, flat_r0, flat_s0, options, processes):
     """:func:`analyze_host` of n points shared by ``processes`` processes: part p takes points p,
     p + processes, ... (neighbours in a grid cost alike). Up to one process per CPU every part runs
     in a helper pinned to a CPU of its own, this one waiting (:func:`gripdesign._workers.pinned`);
-    beyond, this process takes part 0."""
+    beyond, this process takes part 0.
+
+    Once the answer's form is known (from an earlier batch of the same options and dtype), each
+    part writes its rows into files that all the processes map (:func:`analyze_host_into`), and
+    those mappings are the answer: gathering the two halves of the full grid's answer (84 MB) here
+    after the helpers had ended, and copying it to the device, took 0.08-0.17 s of a 1.9-2.1 s call."""
+    n = flat_r0.shape[0]
     parts = [(Design(*(f[p::processes] for f in flat_d0)), flat_r0[p::processes], flat_s0[p::processes], options) for p in range(processes)]
-    results = run_shared(analyze_host, parts, local=None if pinned(processes) else 0)
+    local = None if pinned(processes) else 0
+    key = (options, flat_r0.dtype.str)
+    layout = _ANSWER_LAYOUTS.get(key)
+    if layout is not None and can_share_buffers(len(layout.leaves)):
+        buffers = shared_buffers(layout.nbytes(n))
+        try:
+            results = run_shared(analyze_host_into, [(layout, p, processes, n) + part for p, part in enumerate(parts)], local, buffers)
+        finally:
+            buffers.close()
+        if all(r is None for r in results):
+            return layout.arrays(n, buffers.maps)
+        _ANSWER_LAYOUTS.pop(key)  # a part did not fit the form (never seen): the batch again, as below
+    results = run_shared(analyze_host, parts, local)
+    layout = _ANSWER_LAYOUTS[key] = RowLayout.of(results[0])
+    out = layout.arrays(n)
+    for p, part in enumerate(results):
+        for full, leaf in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(part)):
+            full[p::processes] = leaf
+    return out
 
-    def gather(*leaves):
-        out = np.empty((flat_r0.shape[0],) + leaves[0].shape[1:], leaves[0].dtype)
-        for p, leaf in enumerate(leaves):
-            out[p::processes] = leaf
-        return out
 
-    return jax.tree_util.tree_map(gather, *results)
+def analyze_host_into(out, layout: RowLayout, part: int, parts: int, n: int, *args) -> CompleteAnalysis | None:
+    """:func:`analyze_host` (of ``args``) of part ``part`` of a shared batch of n points (its points
+    ``part``, ``part + parts``, ...), written into ``out``: the buffers of ``layout``'s arrays of all n
+    points. None, or the answer itself where it does not have that form."""
+    answer = analyze_host(*args)
+    if not layout.fits(answer, len(range(part, n, parts))):
+        return answer
+    populate(out)
+    for full, leaf in zip(jax.tree_util.tree_leaves(layout.arrays(n, out)), jax.tree_util.tree_leaves(answer)):
+        full[part::parts] = leaf
+    return None
 
 
 @functools.lru_cache(maxsize=None)
@@ -2023,10 +2052,10 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     chunk = np.zeros(bucket_size(n, cap=MAX_BATCH), int)
     batch = _take(design, chunk), radius[chunk], start[chunk]
     state = _closing_state_shape(options, np.dtype(radius.dtype))
-    stages, held, tasks, stops = len(_stages(options)), [], n, any_stop(design.stop_left, design.stop_right)
+    stages, held, tasks = len(_stages(options)), [], n
     if stages == 2:  # the hold stage first, to its tail; then a quarter of the closings sure to go
         # on past phase 0 (on the study grid 61%, with stops more)
-        hold_lanes, spread = _stage_lanes(POOL_LANES, 0, stages, n, stops)
+        hold_lanes, spread = _stage_lanes(POOL_LANES, 0, stages)
         held = [k for k in hold_lanes if k <= _pool_size(n, hold_lanes, spread)]
         tasks = max(1, n // 4)
 
@@ -2041,7 +2070,7 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     def closing_pool(k, stage):
         return program(k, state, _closing_burst_kernel(options, BURST, stage), lambda k: _closing_queue_kernel(options, stage, k))
 
-    free_lanes = _stage_lanes(POOL_LANES, stages - 1, stages, n, stops)[0]
+    free_lanes = _stage_lanes(POOL_LANES, stages - 1, stages)[0]
     sizes = [k for k in free_lanes if k <= _pool_size(tasks, free_lanes)]
     jobs = [closing_pool(k, 0) for k in held] + [closing_pool(sizes[0], stages - 1)]
     jobs += [(_rest_check_kernel(options), _lanes(CHECK_LANES, state, batch[0], batch[1]))] + [closing_pool(k, stages - 1) for k in sizes[1:]]

@@ -30,6 +30,11 @@ copy-on-write, and the unpickled arrays are views of the mapping (writable, no c
 them). No file name exists to be left behind. Small answers, and platforms without descriptor
 passing, go through the pipe as before.
 
+**Answers written in place.** Better still, the caller can give every part the same anonymous
+files (:func:`shared_buffers`, passed over the socket pair with the task): each helper maps them
+shared and writes its rows of the whole answer there, and this process's own mappings of them are
+the answer, with nothing to receive, gather or copy (``gripdesign._complete``'s shared batches).
+
 ``GRIPDESIGN_PROCESSES`` (an integer >= 1) sets the default number of processes a batch is shared
 by, this one included; unset, it is 1 (no helpers).
 """
@@ -171,6 +176,59 @@ def _send_answer(stream, obj, share: socket.socket | None) -> None:
     _send(stream, SharedAnswer(data, tuple(spans), size))
 
 
+#: The most descriptors one message of the socket pair carries (Linux's SCM_MAX_FD).
+MAX_BUFFERS = 253
+
+
+class SharedBuffers(NamedTuple):
+    """Anonymous files (``fds``) and this process's writable shared mappings of them (``maps``):
+    what a helper writes into its own mapping of one (:func:`run_shared`'s ``buffers``) is seen here."""
+
+    fds: tuple
+    maps: tuple
+
+    def close(self) -> None:
+        """Close the descriptors (the mappings stay, and with them the files)."""
+        for fd in self.fds:
+            os.close(fd)
+
+
+def can_share_buffers(count: int) -> bool:
+    """Whether :func:`run_shared` can give its helpers ``count`` shared buffers on this platform."""
+    return hasattr(socket, "send_fds") and hasattr(socket, "AF_UNIX") and 0 < count <= MAX_BUFFERS
+
+
+def shared_buffers(sizes) -> SharedBuffers:
+    """A new zero-filled anonymous file of each size in bytes (at least 1), mapped here shared and
+    writable; each mapping starts on a page."""
+    fds, maps = [], []
+    try:
+        for size in sizes:
+            fds.append(_answer_file(max(int(size), 1)))
+            maps.append(mmap.mmap(fds[-1], 0))
+    except BaseException:
+        SharedBuffers(tuple(fds), ()).close()
+        raise
+    return SharedBuffers(tuple(fds), tuple(maps))
+
+
+#: ``madvise``'s MADV_POPULATE_WRITE (Linux 5.14+; Python's ``mmap`` does not name it before 3.13).
+_POPULATE_WRITE = getattr(mmap, "MADV_POPULATE_WRITE", 23 if sys.platform.startswith("linux") else None)
+
+
+def populate(maps) -> None:
+    """Map every page of these shared mappings for writing at once, before a write that fills
+    them (where the platform can; otherwise nothing). A helper writing its half of the full grid's
+    answer met 20,000 page faults one by one, about 40 ms; a populate of pages that exist is a few ms."""
+    if _POPULATE_WRITE is None:
+        return
+    for m in maps:
+        try:
+            m.madvise(_POPULATE_WRITE)
+        except (OSError, ValueError):  # an older kernel: the faults come one by one
+            return
+
+
 def cpus() -> list[int]:
     """The CPUs this process may run on, in order ([] where the platform cannot pin a process)."""
     if not hasattr(os, "sched_setaffinity"):
@@ -247,28 +305,35 @@ def helpers(count: int) -> list[subprocess.Popen]:
         return _helpers[:count]
 
 
-def run_shared(func, parts: list, local: int | None = 0):
+def run_shared(func, parts: list, local: int | None = 0, buffers: SharedBuffers | None = None):
     """``[func(*args) for args in parts]``: part ``local`` here, the others in helper processes at
     once (``local`` None: every part in a helper, part i in helper i, this process waiting).
 
     ``func`` must be a module-level function (it is found by module and name in the helper). An
     exception raised by ``func`` in a helper is raised here again; a helper that dies raises
     :class:`WorkerError`, and the next call starts a new one in its place.
+
+    ``buffers`` (:func:`shared_buffers`, where :func:`can_share_buffers`): each call is
+    ``func(maps, *args)``, ``maps`` the files' mappings (this process's own for the local part, a
+    helper's for the others), so that what the parts write there is seen in ``buffers.maps``.
     """
     remote = [i for i in range(len(parts)) if i != local]
     procs = helpers(len(remote))
     task = (func.__module__, func.__qualname__)
+    count = 0 if buffers is None else len(buffers.fds)
     for p, i in zip(procs, remote):
         try:
-            _send(p.stdin, task + (parts[i],))
-        except (BrokenPipeError, OSError) as exc:
+            _send(p.stdin, task + (parts[i], count))
+            if count:  # after the task: the helper takes the files once it has read it
+                socket.send_fds(p.share, [b"b"], list(buffers.fds))
+        except (BrokenPipeError, OSError, AttributeError) as exc:  # (AttributeError: no socket pair to send them on)
             p.kill()
             raise WorkerError(f"a helper process could not take its task ({exc})") from None
     results = [None] * len(parts)
     failure = None
     try:
         if local is not None:
-            results[local] = func(*parts[local])
+            results[local] = func(*((buffers.maps,) if count else ()), *parts[local])
     except Exception as exc:  # noqa: BLE001 -- raised below, once every helper's answer is read
         failure = exc  # (an unread answer would be taken for the next call's)
     for p, i in zip(procs, remote):
@@ -285,6 +350,20 @@ def run_shared(func, parts: list, local: int | None = 0):
     if failure is not None:
         raise failure
     return results
+
+
+def _buffers(share: socket.socket | None, count: int):
+    """The task's ``count`` shared files from the socket pair, mapped shared and writable."""
+    if share is None:
+        raise WorkerError("shared buffers without a socket to take them from")
+    _, fds, _, _ = socket.recv_fds(share, 1, count)
+    try:
+        if len(fds) != count:
+            raise WorkerError(f"{len(fds)} of a task's {count} shared buffers came")
+        return tuple(mmap.mmap(fd, 0) for fd in fds)
+    finally:
+        for fd in fds:
+            os.close(fd)
 
 
 def serve() -> None:
@@ -304,14 +383,14 @@ def serve() -> None:
 
     while True:
         try:
-            module, name, args = _receive(src)
+            module, name, args, count = _receive(src)
         except EOFError:
             return
         try:
             func = importlib.import_module(module)
             for part in name.split("."):
                 func = getattr(func, part)
-            answer = (True, func(*args))
+            answer = (True, func(_buffers(share, count), *args) if count else func(*args))
         except Exception as exc:  # noqa: BLE001 -- every task error goes back to the caller
             try:
                 pickle.dumps(exc)

@@ -139,3 +139,50 @@ def test_shared_batch_equals_one_process(monkeypatch):
     pick = lambda a, leaf: np.asarray(leaf)[rows, np.maximum(np.asarray(a.best), 0)]  # noqa: E731
     for name in ("potential", "position"):
         np.testing.assert_allclose(pick(two, getattr(two.equilibria, name)), pick(one, getattr(one.equilibria, name)), rtol=1e-9, atol=1e-9, err_msg=name)
+    # a later shared batch of the same options: every part writes its rows into files that this
+    # process maps, and those are the answer (analyze_host_into): the same bits as the first
+    ran = []
+    run_shared = C.run_shared
+    monkeypatch.setattr(C, "run_shared", lambda func, *a: ran.append(func.__name__) or run_shared(func, *a))
+    again = C.analyze_complete(design, radius, processes=2)
+    _same_bits(again, two)
+    assert ran == ["analyze_host_into" if W.can_share_buffers(1) else "analyze_host"]
+    # a form that the parts' answers do not have (a dtype): the batch again in the plain way, the same bits
+    key = next(iter(C._ANSWER_LAYOUTS))
+    good = C._ANSWER_LAYOUTS[key]
+    monkeypatch.setitem(C._ANSWER_LAYOUTS, key, good._replace(leaves=((good.leaves[0][0], "<f4"),) + good.leaves[1:]))
+    ran.clear()
+    _same_bits(C.analyze_complete(design, radius, processes=2), two)
+    assert ran == (["analyze_host_into"] if W.can_share_buffers(1) else []) + ["analyze_host"] and C._ANSWER_LAYOUTS[key] == good
+
+
+def _same_bits(a, b):
+    import jax
+
+    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b), strict=True):
+        x, y = np.asarray(x), np.asarray(y)
+        assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes()
+
+
+@pytest.mark.skipif(not W.can_share_buffers(1), reason="needs descriptor passing (SCM_RIGHTS)")
+@pytest.mark.parametrize("local", [None, 0])
+def test_what_the_parts_write_into_shared_buffers_is_seen_here(tmp_path, monkeypatch, local):
+    # a task module that the helpers can import: new helpers, started with it on their path
+    (tmp_path / "gd_fill_task.py").write_text(
+        "import os\n\ndef fill(maps, i, value):\n    maps[i][:] = bytes([value]) * len(maps[i])\n    return len(maps), os.getpid()\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(tmp_path)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
+    import gd_fill_task
+
+    W._stop_all()
+    buffers = W.shared_buffers([100, 3 * mmap.PAGESIZE + 1, 0])
+    try:
+        assert [len(m) for m in buffers.maps] == [100, 3 * mmap.PAGESIZE + 1, 1] and not any(bytes(m).strip(b"\0") for m in buffers.maps)
+        answers = W.run_shared(gd_fill_task.fill, [(0, 7), (1, 9)], local=local, buffers=buffers)
+    finally:
+        buffers.close()
+        W._stop_all()  # (the next test's helpers start without the task module)
+    assert [a[0] for a in answers] == [3, 3]
+    assert (answers[0][1] == os.getpid()) == (local == 0) and answers[1][1] != os.getpid()
+    assert bytes(buffers.maps[0]) == b"\7" * 100 and bytes(buffers.maps[1]) == b"\t" * (3 * mmap.PAGESIZE + 1)
+    assert bytes(buffers.maps[2]) == b"\0"  # an empty file is given one byte, untouched here
