@@ -15,7 +15,8 @@ its own compile cache, alternating with this tree's runs, and compares the outco
 shares the baseline's calls so (default 1). ``--rounds R`` runs each tree R times, alternating
 (baseline first; R = 2, the default: baseline, this tree, this tree, baseline), each run a new
 process; a machine whose speed drifts within minutes needs more rounds. Each row gives the
-fastest steady call (its analyses/s) and the median of the steady calls.
+fastest steady call (its analyses/s), the median of the steady calls, and the first steady call
+(the one ``sweep_throughput.py`` times: the call after the one that loads the kernels).
 """
 
 from __future__ import annotations
@@ -91,7 +92,8 @@ def summary(name, row):
     best = min(steady, key=lambda r: r["wall_s"])
     first = row["runs"][0]["wall_s"]
     median = float(np.median([r["wall_s"] for r in steady]))
-    return (f"{name:10s} stops={str(row['stops']):12s} first {first:6.2f} s | steady {best['wall_s']:6.2f} s, median {median:5.2f} s "
+    return (f"{name:10s} stops={str(row['stops']):12s} first {first:6.2f} s | steady {best['wall_s']:6.2f} s, median {median:5.2f} s, "
+            f"first steady {steady[0]['wall_s']:5.2f} s "
             f"({row['points'] / best['wall_s']:5.0f}/s; closings {best['closings_s']:.2f}, solves {best['solves_s']:.2f}, "
             f"rest {best['wall_s'] - best['closings_s'] - best['solves_s']:.2f}) | steps mean {row['steps_mean']:.1f} "
             f"median {row['steps_median']:.0f} max {row['steps_max']}"
