@@ -1865,9 +1865,9 @@ def _stage_lanes(lanes, stage: int, stages: int) -> tuple[tuple[int, ...], int]:
     two then drained in 22 bursts of the 64-lane pool (5.2 ms each), and that half is the one a
     shared full grid waits for: with the 8 lanes it took 1.59-1.65 s instead of 1.76-1.78 s (one
     pinned process), the even half unchanged, the same bits."""
-    if len(lanes) >= 3 and stages == 2 and stage == 0:
-        return (lanes[0], lanes[-1]), HOLD_SPREAD
-    return tuple(lanes), 1
+    if stages == 1 or stage > 0 or len(lanes) < 3:
+        return tuple(lanes), 1
+    return (lanes[0], lanes[-1]), HOLD_SPREAD
 
 
 def solves(design: Design, radius, init: SolveState, options: CompleteOptions, lanes=None, burst: int = SOLVE_BURST) -> SolveState:
@@ -1982,8 +1982,9 @@ def _analyze_shared(flat_d0, flat_r0, flat_s0, options, processes):
 
     Once the answer's form is known (from an earlier batch of the same options and dtype), each
     part writes its rows into files that all the processes map (:func:`analyze_host_into`), and
-    those mappings are the answer: gathering the two halves of the full grid's answer (84 MB) here
-    after the helpers had ended, and copying it to the device, took 0.08-0.17 s of a 1.9-2.1 s call."""
+    those mappings are the answer: receiving and gathering the two halves of the full grid's answer
+    (84 MB) here after the helpers had ended, and copying it to the device, took 0.08-0.19 s of a
+    1.93-2.20 s call."""
     n = flat_r0.shape[0]
     parts = [(Design(*(f[p::processes] for f in flat_d0)), flat_r0[p::processes], flat_s0[p::processes], options) for p in range(processes)]
     local = None if pinned(processes) else 0
@@ -2001,10 +2002,15 @@ def _analyze_shared(flat_d0, flat_r0, flat_s0, options, processes):
     results = run_shared(analyze_host, parts, local)
     layout = _ANSWER_LAYOUTS[key] = RowLayout.of(results[0])
     out = layout.arrays(n)
-    for p, part in enumerate(results):
-        for full, leaf in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(part)):
-            full[p::processes] = leaf
+    for p, answer in enumerate(results):
+        _put_part(out, answer, p, processes)
     return out
+
+
+def _put_part(out, answer, part: int, parts: int) -> None:
+    """Write part ``part`` of ``parts`` (the rows ``part``, ``part + parts``, ...) into ``out``, leaf by leaf."""
+    for full, leaf in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(answer)):
+        full[part::parts] = leaf
 
 
 def analyze_host_into(out, layout: RowLayout, part: int, parts: int, n: int, *args) -> CompleteAnalysis | None:
@@ -2015,8 +2021,7 @@ def analyze_host_into(out, layout: RowLayout, part: int, parts: int, n: int, *ar
     if not layout.fits(answer, len(range(part, n, parts))):
         return answer
     populate(out)
-    for full, leaf in zip(jax.tree_util.tree_leaves(layout.arrays(n, out)), jax.tree_util.tree_leaves(answer)):
-        full[part::parts] = leaf
+    _put_part(layout.arrays(n, out), answer, part, parts)
     return None
 
 
@@ -2070,8 +2075,7 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     def closing_pool(k, stage):
         return program(k, state, _closing_burst_kernel(options, BURST, stage), lambda k: _closing_queue_kernel(options, stage, k))
 
-    free_lanes = _stage_lanes(POOL_LANES, stages - 1, stages)[0]
-    sizes = [k for k in free_lanes if k <= _pool_size(tasks, free_lanes)]
+    sizes = [k for k in POOL_LANES if k <= _pool_size(tasks)]
     jobs = [closing_pool(k, 0) for k in held] + [closing_pool(sizes[0], stages - 1)]
     jobs += [(_rest_check_kernel(options), _lanes(CHECK_LANES, state, batch[0], batch[1]))] + [closing_pool(k, stages - 1) for k in sizes[1:]]
     m = _n_constraints(options)
