@@ -167,6 +167,7 @@ def _stack(designs):
     return gd.Design(*[jnp.stack([getattr(d, f) for d in ds]) for f in gd.Design._fields])
 
 
+@pytest.mark.deep
 def test_mirror_symmetry_of_asymmetric_hands():
     radii = np.array([m[0] for m in MIRROR])
     a = gd.analyze(_stack([m[1] for m in MIRROR]), radii)

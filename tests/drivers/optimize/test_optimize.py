@@ -92,6 +92,7 @@ def test_max_radius_is_the_top_of_the_range_held_from_r_min(include_fragile):
     assert float(v_any[0]) > float(v[0]) + 1.0  # the island is above a gap of more than one r1
 
 
+@pytest.mark.deep
 def test_point_objective_gradients_match_finite_differences():
     stiff = opt.Objective(terms=(("stiffness", 1.0),), radii=(8.0,))
     _fd_check(stiff, [gd.Design(base=9.0, rho=0.9), gd.Design(base=9.0, rho=0.6), gd.Design(base=6.0, rho=1.0, k_a=0.01)], ("base", "rho", "l2"), h=1e-5)

@@ -2,6 +2,7 @@
 
 import jax
 import numpy as np
+import pytest
 
 import gripdesign as gd
 from gripdesign.models.complete import analysis as C
@@ -14,6 +15,7 @@ from gripdesign.models.complete.options import CompleteOptions
 from complete_cases import batch, flat  # noqa: F401  (batch: a fixture)
 
 
+@pytest.mark.deep
 def test_background_compiles_are_the_kernels_called_and_change_no_value(monkeypatch):
     """prepare_kernels compiles, in a background thread, kernels of shapes the batch then calls
     (none wasted on these 12 random points), and the answers equal those of the ordinary path bit
