@@ -10,19 +10,14 @@ from gripdesign.codes import END_NAMES, LINK_NAMES, contact_mode, study_contact_
 from gripdesign.codes import ACTIVE_SET_NAMES, COMPLETE_OUTCOMES, HOLDING_DIRECTIONS, OUTCOMES, STATUSES, ContactEnd, Outcome
 
 
-def _record(outcome, position, theta, contact_forces, contact_lengths, stop_torques, palm_force, stiffness, q_k, holding):
-    immobilized = int(outcome) == Outcome.IMMOBILIZED
+def _record(r, i=()) -> dict:
+    """The shared keys of one study-model grasp: ``r`` an :class:`Analysis` (``i=()``) or its
+    ``equilibria`` (``i`` the equilibrium's index)."""
+    immobilized = int(r.outcome[i]) == Outcome.IMMOBILIZED
     return {
-        "outcome": OUTCOMES[int(outcome)],
-        "position": jsonable(position),
-        "theta": jsonable(theta),
-        "contact_forces": jsonable(contact_forces),
-        "contact_lengths": jsonable(contact_lengths),
-        "stop_torques": jsonable(stop_torques),
-        "palm_force": jsonable(palm_force),
-        "stiffness": jsonable(stiffness),
-        "Q_k": jsonable(q_k),
-        "holding_force": {k: jsonable(v) for k, v in zip(HOLDING_DIRECTIONS, np.asarray(holding))} if immobilized else None,
+        "outcome": OUTCOMES[int(r.outcome[i])],
+        **{k: jsonable(getattr(r, k)[i]) for k in ("position", "theta", "contact_forces", "contact_lengths", "stop_torques", "palm_force", "stiffness", "Q_k")},
+        "holding_force": {k: jsonable(v) for k, v in zip(HOLDING_DIRECTIONS, np.asarray(r.holding_force[i]))} if immobilized else None,
     }
 
 
@@ -40,46 +35,23 @@ def to_dict(result: "gripdesign.Analysis") -> dict:
     """
     if np.ndim(result.outcome) != 0:
         raise ValueError("to_dict takes one (design, radius) result; index a batched result first")
-    out = _record(
-        result.outcome,
-        result.position,
-        result.theta,
-        result.contact_forces,
-        result.contact_lengths,
-        result.stop_torques,
-        result.palm_force,
-        result.stiffness,
-        result.Q_k,
-        result.holding_force,
-    )
+    out = _record(result)
     eq = result.equilibria
     listed = []
     for i in np.flatnonzero(np.asarray(eq.unique)):
-        rec = _record(
-            eq.outcome[i],
-            eq.position[i],
-            eq.theta[i],
-            eq.contact_forces[i],
-            eq.contact_lengths[i],
-            eq.stop_torques[i],
-            eq.palm_force[i],
-            eq.stiffness[i],
-            eq.Q_k[i],
-            eq.holding_force[i],
-        )
+        rec = _record(eq, int(i))
         rec["converged"] = True
         rec["active_set"] = ACTIVE_SET_NAMES[int(eq.active_set[i])]
         rec["potential"] = jsonable(eq.potential[i])
         rec["fingers_collide"] = bool(eq.fingers_collide[i])
         rec["selected"] = bool(i == int(result.selected))
+        rec["contact_mode"] = study_contact_mode(int(eq.active_set[i]))
+        rec["link_forces"] = _link_forces(eq.contact_forces[i])
         listed.append(rec)
     out["equilibria"] = listed
     out["model"] = "study"
     out["contact_mode"] = None if int(result.selected) < 0 else study_contact_mode(int(eq.active_set[int(result.selected)]))
     out["link_forces"] = _link_forces(result.contact_forces)
-    for rec, i in zip(listed, np.flatnonzero(np.asarray(eq.unique))):
-        rec["contact_mode"] = study_contact_mode(int(eq.active_set[i]))
-        rec["link_forces"] = _link_forces(eq.contact_forces[i])
     out["converged"] = bool(result.converged)
     out["status"] = STATUSES[int(result.status)]
     out["potential"] = jsonable(result.potential)

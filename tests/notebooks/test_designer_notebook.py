@@ -1,12 +1,9 @@
 """notebooks/designer.ipynb end to end (a design file in mm and N, a sweep, a map, a drawing, a MuJoCo
 check), and the one-line title cell of every notebook."""
 
-from pathlib import Path
-
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-NOTEBOOKS = ROOT / "notebooks"
+from notebook_run import NOTEBOOKS, output_text, run_notebook
 
 
 def test_every_notebook_opens_with_a_one_line_title():
@@ -21,17 +18,8 @@ def test_every_notebook_opens_with_a_one_line_title():
 
 @pytest.mark.deep  # the notebook in a kernel process of its own (its sweep reuses the chunk-16 program of the reproduce tests)
 def test_designer_notebook_runs(monkeypatch):
-    import os
-
-    nbformat = pytest.importorskip("nbformat")
-    nbclient = pytest.importorskip("nbclient")
-    # the kernel imports the gripdesign of this checkout, not whichever one is installed
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p))
-    nb = nbformat.read(NOTEBOOKS / "designer.ipynb", as_version=4)
-    nbclient.NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS)}}).execute()
-    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
-    assert not [o for o in outputs if o.get("output_type") == "error"]
-    text = "".join(o.get("text", "") for o in outputs)
+    outputs = run_notebook("designer.ipynb", monkeypatch)
+    text = output_text(outputs)
     assert "r1 = 8 mm, T = 5 N" in text and "b_r = 6" in text
     assert "grasps analysed" in text and "picked: palm" in text and "contact forces f1..f4 [N]" in text
     assert sum("image/png" in o.get("data", {}) for o in outputs) == 2  # the map and the drawing

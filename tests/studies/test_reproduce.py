@@ -1,7 +1,5 @@
 """Figures, the reproduce/draw/sweep commands and the exploration notebook (small grids)."""
 
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 import pytest
@@ -10,6 +8,7 @@ from gripdesign.studies.reproduce import reproduce
 from gripdesign.cli import main
 from figcheck import assert_clean, saved_overlaps
 from small_grids import SMALL
+from notebook_run import run_notebook
 
 
 
@@ -77,18 +76,7 @@ def test_sweep_command(tmp_path, capsys):
 
 @pytest.mark.deep  # the explorer notebook end to end, in a kernel process of its own
 def test_explore_notebook_runs(monkeypatch):
-    import os
-
-    nbformat = pytest.importorskip("nbformat")
-    nbclient = pytest.importorskip("nbclient")
-    root = Path(__file__).resolve().parents[2]
-    path = root / "notebooks" / "explore.ipynb"
-    # the kernel imports the gripdesign of this checkout, not whichever one is installed
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(p for p in (str(root), os.environ.get("PYTHONPATH")) if p))
-    nb = nbformat.read(path, as_version=4)
-    nbclient.NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}).execute()
-    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.get("output_type") == "error"]
-    assert not errors
+    run_notebook("explore.ipynb", monkeypatch)
 
 
 @pytest.fixture(scope="module")

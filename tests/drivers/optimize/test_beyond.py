@@ -7,8 +7,6 @@ designs) is reused, so ``grasp-range`` shares its compilations; the notebook rep
 
 import json
 import math
-import os
-import pathlib
 
 import jax.numpy as jnp
 import numpy as np
@@ -18,9 +16,9 @@ import gripdesign as gd
 from gripdesign.drivers import optimize as opt
 from gripdesign.design import normalize
 from cli_run import run
+from notebook_run import output_text, run_notebook
 from radius_bisect import bisect_end as _bisect_end, grasped as _grasped
 
-ROOT = pathlib.Path(__file__).resolve().parents[3]
 # the search of tests/drivers/optimize/test_optimize.py: radius step 0.5 on [2, 17], 5 refinement rounds
 SEARCH = opt.RadiusSearch(r_min=2.0, r_max=17.0, n_scan=31, rounds=5)
 FAILED = gd.OUTCOMES.index("failed")
@@ -157,12 +155,6 @@ def test_cli_optimize_grasp_range_json():
 
 @pytest.mark.slow
 @pytest.mark.deep  # the notebook end to end, in a kernel process of its own (its programs come from this file's tests)
-def test_notebook_executes():
-    nbformat = pytest.importorskip("nbformat")
-    nbclient = pytest.importorskip("nbclient")
-    nb = nbformat.read(ROOT / "notebooks" / "beyond.ipynb", as_version=4)
-    os.environ["GRIPDESIGN_NOTEBOOK_SMALL"] = "1"
-    client = nbclient.NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "notebooks")}})
-    client.execute()
-    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+def test_notebook_executes(monkeypatch):
+    text = output_text(run_notebook("beyond.ipynb", monkeypatch, small=True))
     assert "gain of the profile" in text and "p_success" in text

@@ -7,8 +7,6 @@ these compilations through the persistent cache that conftest.py sets up.
 """
 
 import json
-import os
-import pathlib
 
 import jax.numpy as jnp
 import numpy as np
@@ -18,8 +16,8 @@ import gripdesign as gd
 from gripdesign.drivers import optimize as opt
 from gripdesign.design import normalize
 from cli_run import run
+from notebook_run import output_text, run_notebook
 
-ROOT = pathlib.Path(__file__).resolve().parents[3]
 # radius scan step 0.5 on [4, 17], then 5 refinement rounds: r* to ~1.5e-8
 SEARCH = opt.RadiusSearch(r_min=4.0, r_max=17.0, n_scan=27, rounds=5)
 FAILED = gd.OUTCOMES.index("failed")
@@ -212,13 +210,6 @@ def test_cli_json():
 
 
 @pytest.mark.deep  # the notebook end to end, in a kernel process of its own (its programs come from this file's tests)
-def test_notebook_executes():
-    nbformat = pytest.importorskip("nbformat")
-    nbclient = pytest.importorskip("nbclient")
-    nb = nbformat.read(ROOT / "notebooks" / "optimize.ipynb", as_version=4)
-    # the small problem: the kernel inherits GRIPDESIGN_CACHE_DIR (compiled and exported kernels shared with this process)
-    os.environ["GRIPDESIGN_NOTEBOOK_SMALL"] = "1"
-    client = nbclient.NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "notebooks")}})
-    client.execute()
-    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+def test_notebook_executes(monkeypatch):
+    text = output_text(run_notebook("optimize.ipynb", monkeypatch, timeout=300, small=True))
     assert "optimizer best" in text and "brute force best" in text
