@@ -17,19 +17,32 @@ from gripdesign.io.ranges import parse_range
 from gripdesign.plots import OKABE_ITO, _capsule, pyplot
 
 
-def safe_map(radii, bases, rhos, stops=None, **kwargs):
-    """A DataFrame of :func:`gripdesign.safe_closing` over radius x base x rho (``stops``: (left, right) or None):
-    columns radius, base, rho, status (name), factor, unsafe_factor, margin, complete_outcome. ``kwargs``: safe_closing's."""
+def safe_points(radius, base, rho, stops=None, **kwargs):
+    """A DataFrame of :func:`gripdesign.safe_closing` at the points (``radius``, ``base``, ``rho``) (equal-length
+    arrays; ``stops``: (left, right) or None): columns radius, base, rho, status (name), factor, unsafe_factor,
+    margin, complete_outcome. ``kwargs``: safe_closing's."""
     import pandas as pd
 
     from gripdesign.dynamics.safe import SAFE_STATUSES, safe_closing
 
-    r, b, p = np.meshgrid(np.asarray(radii, float), np.asarray(bases, float), np.asarray(rhos, float), indexing="ij")
+    r, b, p = (np.asarray(a, float).ravel() for a in (radius, base, rho))
     kw = {} if stops is None else dict(stop_left=np.full(r.size, NO_STOP if stops[0] is None else float(stops[0])),
                                        stop_right=np.full(r.size, NO_STOP if stops[1] is None else float(stops[1])))
-    res = safe_closing(Design(base=b.ravel(), rho=p.ravel(), **kw), r.ravel(), **kwargs)
-    return pd.DataFrame(dict(radius=r.ravel(), base=b.ravel(), rho=p.ravel(), status=[SAFE_STATUSES[int(s)] for s in res.status],
-                             factor=res.factor, unsafe_factor=res.unsafe_factor, margin=res.margin, complete_outcome=res.complete_outcome))
+    res = safe_closing(Design(base=b, rho=p, **kw), r, **kwargs)
+    return pd.DataFrame(dict(radius=r, base=b, rho=p, status=[SAFE_STATUSES[int(s)] for s in np.ravel(res.status)],
+                             factor=np.ravel(res.factor), unsafe_factor=np.ravel(res.unsafe_factor), margin=np.ravel(res.margin),
+                             complete_outcome=np.ravel(res.complete_outcome)))
+
+
+def grid_points(radii, bases, rhos):
+    """(radius, base, rho) flat arrays of the Cartesian grid radius x base x rho (rho fastest)."""
+    r, b, p = np.meshgrid(np.asarray(radii, float), np.asarray(bases, float), np.asarray(rhos, float), indexing="ij")
+    return r.ravel(), b.ravel(), p.ravel()
+
+
+def safe_map(radii, bases, rhos, stops=None, **kwargs):
+    """:func:`safe_points` over the grid radius x base x rho (one batch); ``kwargs``: safe_closing's."""
+    return safe_points(*grid_points(radii, bases, rhos), stops=stops, **kwargs)
 
 
 def _panel(ax, df, radius, bases, rhos, vmax):
@@ -58,21 +71,28 @@ def _panel(ax, df, radius, bases, rhos, vmax):
     return im
 
 
-def study7(out: Path, grids=None, progress=None, lo: float = 0.01, hi: float = 1.0, iterations: int = 4):
-    """Study 7: the safe closing speed, log10(hi / f_safe) over (rho, b_r) at the radii ``grids.qk_radii``
-    (no stops), with the designs that no speed in [lo, hi] saves; writes study7_safe_closing.png/.csv
-    and study7_no_speed_saves.csv. Returns (paths, the DataFrame)."""
+#: Study 7's search: the damping factors searched (a factor on ``QUASI_STATIC``'s damping) and the bisections of log f.
+STUDY7_SEARCH = dict(lo=0.01, hi=1.0, iterations=4)
+
+
+def study7_grid(grids=None):
+    """(radii, bases, rhos) of study 7: the radii ``grids.qk_radii`` over the grid's b_r and rho (default :class:`Grids`)."""
     from gripdesign.studies.reproduce import Grids
 
     grids = Grids() if grids is None else grids
     bases, rhos = (np.asarray(parse_range(s, n), float) for s, n in ((grids.bases, "bases"), (grids.rhos, "rhos")))
-    radii = [float(r) for r in grids.qk_radii]
-    df = safe_map(radii, bases, rhos, lo=lo, hi=hi, iterations=iterations)
+    return [float(r) for r in grids.qk_radii], bases, rhos
+
+
+def draw_map(path, df, radii, bases, rhos, lo: float, hi: float):
+    """The margin log10(hi / f_safe) over (rho, b_r), one panel per radius of ``radii``, from a :func:`safe_points`
+    DataFrame: crosses where no speed in [lo, hi] saves the grasp, open dots where every tested speed is safe, blank
+    where the complete model holds no disc. Writes ``path`` and returns it."""
+    bases, rhos = np.asarray(bases, float), np.asarray(rhos, float)
     plt = pyplot()
     fig, axes = plt.subplots(1, len(radii), figsize=(3.2 * len(radii) + 1.2, 3.6), dpi=130, squeeze=False)
-    vmax = float(np.log10(hi / lo))
     for ax, r in zip(axes[0], radii):
-        im = _panel(ax, df, r, bases, rhos, vmax)
+        im = _panel(ax, df, r, bases, rhos, float(np.log10(hi / lo)))
     fig.colorbar(im, ax=list(axes[0]), label=r"$\log_{10}(f_{hi} / f_{safe})$: decades of speed-up")
     legend = {}
     for ax in axes[0]:
@@ -82,9 +102,20 @@ def study7(out: Path, grids=None, progress=None, lo: float = 0.01, hi: float = 1
         fig.legend(list(legend.values()), list(legend), loc="lower center", ncol=len(legend), fontsize=8, bbox_to_anchor=(0.5, -0.08))
     fig.suptitle(f"Study 7: the lightest damping that keeps the quasi-static grasp\n(a factor on the validation hand's, searched in {lo:g} .. {hi:g}; "
                  "blank: no quasi-static grasp)", fontsize=9, y=1.1)
-    out = Path(out)
-    fig.savefig(out / "study7_safe_closing.png", bbox_inches="tight")
+    fig.savefig(path, bbox_inches="tight")
     plt.close(fig)
+    return path
+
+
+def study7(out: Path, grids=None, progress=None, lo: float = STUDY7_SEARCH["lo"], hi: float = STUDY7_SEARCH["hi"],
+           iterations: int = STUDY7_SEARCH["iterations"], threads: int | None = None):
+    """Study 7: the safe closing speed, log10(hi / f_safe) over (rho, b_r) at the radii ``grids.qk_radii``
+    (no stops), with the designs that no speed in [lo, hi] saves; writes study7_safe_closing.png/.csv
+    and study7_no_speed_saves.csv. The same grid and search as ``benchmarks/safe_map.py``. Returns (paths, the DataFrame)."""
+    radii, bases, rhos = study7_grid(grids)
+    df = safe_map(radii, bases, rhos, lo=lo, hi=hi, iterations=iterations, threads=threads)
+    out = Path(out)
+    draw_map(out / "study7_safe_closing.png", df, radii, bases, rhos, lo, hi)
     df.to_csv(out / "study7_safe_closing.csv", index=False)
     df[df.status == "no_speed_saves"].to_csv(out / "study7_no_speed_saves.csv", index=False)
     return [out / "study7_safe_closing.png", out / "study7_safe_closing.csv", out / "study7_no_speed_saves.csv"], df
