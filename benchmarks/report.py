@@ -4,7 +4,7 @@
     python benchmarks/report.py --check    # exit 1, naming each block that differs from the JSON
 
 A block is the text between ``<!-- results:NAME -->`` and ``<!-- /results:NAME -->`` in
-``benchmarks/README.md``, ``docs/performance.md``, ``docs/processes.md``, ``docs/dynamics.md``, ``docs/friction.md`` or ``README.md``; only that text is rewritten.
+``benchmarks/README.md``, ``docs/performance.md``, ``docs/processes.md``, ``docs/dynamics.md``, ``docs/friction.md``, ``docs/safe_closing.md`` or ``README.md``; only that text is rewritten.
 A file without a given block is left alone. ``NAME`` is one of :data:`BLOCKS`. A block whose
 results file is missing renders a line saying which command writes it.
 """
@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import record  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCUMENTS = ("benchmarks/README.md", "docs/performance.md", "README.md", "docs/processes.md", "docs/dynamics.md", "docs/friction.md")
+DOCUMENTS = ("benchmarks/README.md", "docs/performance.md", "README.md", "docs/processes.md", "docs/dynamics.md", "docs/friction.md", "docs/safe_closing.md")
 GRIDS = {"no_stops": "no stops", "stops_0.40_0.35": "stops 0.40/0.35"}
 MARKER = re.compile(r"(<!-- results:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /results:(?P=name) -->)", re.S)
 
@@ -287,11 +287,50 @@ def dynamic_classes(res: Results) -> str:
     return table(["run", "dynamic end : grasp vs the complete model", "count", "example (O_r, b_r, rho): contacts"], rows)
 
 
+#: The bins of the lightest safe damping factor in the safe-map block: (upper end, label).
+SAFE_BINS = ((0.03, "f_safe <= 0.03"), (0.1, "0.03 < f_safe <= 0.1"), (0.3, "0.1 < f_safe <= 0.3"), (float("inf"), "f_safe > 0.3"))
+
+
+def safe_map(res: Results) -> str:
+    """Study 7's map per radius: the designs by status, those found binned by their lightest safe damping factor."""
+    d = res.get("safe_map", "full")
+    if d is None:
+        return missing("python benchmarks/safe_map.py")
+    a = d["answers"]
+    rows = []
+    for r in d["grid"]["radii"] + [None]:
+        idx = [i for i, x in enumerate(a["radius"]) if r is None or x == r]
+        st = [a["status"][i] for i in idx]
+        found = [a["factor"][i] for i in idx if a["status"][i] == "found"]
+        bins, lo = [], 0.0
+        for hi, _ in SAFE_BINS:
+            bins.append(sum(1 for f in found if lo < f <= hi))
+            lo = hi
+        rows.append(("all" if r is None else f"{r:g}", len(idx), st.count("no_grasp"), st.count("every_speed_safe"), *bins, st.count("no_speed_saves")))
+    head = ["O_r", "designs", "no quasi-static grasp", f"safe at every tested speed (f = {d['lo']:g})"] + [b for _, b in SAFE_BINS] + [f"no speed saves (not even f = {d['hi']:g})"]
+    return table(head, rows) + (f"\n\nb_r {d['grid']['bases'][0]:g}..{d['grid']['bases'][-1]:g} x rho {d['grid']['rhos'][0]:g}..{d['grid']['rhos'][-1]:g}, no stops; "
+                                f"f searched in {d['lo']:g} .. {d['hi']:g}, {d['iterations']} bisections of log f; {secs(d['seconds_map'])} for the map "
+                                f"({d['threads'] or d['machine']['cpu_count']} rollout thread(s)). " + machine_line(d))
+
+
+def safe_lost(res: Results) -> str:
+    """The designs that no speed saves, with the dynamic closing's end at the slowest factor, and one row per class drawn."""
+    d = res.get("safe_map", "full")
+    if d is None:
+        return missing("python benchmarks/safe_map.py")
+    rows = [(f"({e['radius']:g}, {e['base']:g}, {e['rho']:g})", e["complete_outcome"], f"{e['damping_factor']:.3g}", f"{e['outcome']}: {e['grasp']}", e["contact_mode"] or "-")
+            for e in d["examples"] if e["why"].startswith("no_speed_saves")]
+    if not rows:
+        rows = [("none", "", "", "", "")]
+    return table(["(O_r, b_r, rho)", "complete model", "damping factor f", "dynamic end: grasp", "contacts"], rows)
+
+
 #: block name -> renderer of the results folder
 BLOCKS: dict[str, Callable[[Results], str]] = {
     "headline": headline, "throughput": throughput, "throughput-quick": throughput_quick, "float32": float32,
     "scaling": scaling, "complete": complete, "latency": latency, "dask": dask,
     "second-run": second_run, "dynamic-speed": dynamic_speed, "dynamic-grid": dynamic_grid, "friction-identity": friction_identity, "dynamic-classes": dynamic_classes,
+    "safe-map": safe_map, "safe-lost": safe_lost,
 }
 
 

@@ -180,8 +180,8 @@ def _reach(designs, radii) -> np.ndarray:
     return np.array(out)
 
 
-def _chunk(loop: _Loop, idx, traj, lay: _Layout, reach, dyn, limits: RestCriteria) -> _Loop:
-    """Fold one chunk's trajectory of the running cases ``idx`` into the loop state."""
+def _chunk(loop: _Loop, idx, traj, lay: _Layout, reach, rise, limits: RestCriteria) -> _Loop:
+    """Fold one chunk's trajectory of the running cases ``idx`` (``rise``: every case's rise time) into the loop state."""
     speed = np.linalg.norm(traj.qvel[:, :, lay.d_disc], axis=2)
     moving = np.max(np.abs(traj.qvel[:, :, lay.d_moving]), axis=2) >= limits.rest_speed
     ends = traj.time[:, -1]
@@ -191,7 +191,7 @@ def _chunk(loop: _Loop, idx, traj, lay: _Layout, reach, dyn, limits: RestCriteri
     lost = (np.linalg.norm(q[:, lay.q_disc], axis=1) > reach[idx]) | ~np.all(np.isfinite(q), axis=1)
     wrapped = np.max(np.abs(q[:, lay.q_theta]), axis=1) > limits.wrap_angle
     phase = loop.phase[idx]
-    rest = ~moving.any(axis=1) & (ends >= dyn.rise_time) & (phase != 1)
+    rest = ~moving.any(axis=1) & (ends >= rise[idx]) & (phase != 1)
     first = rest & (phase == 0) & (limits.nudge > 0)
     new = {k: getattr(loop, k).copy() for k in _Loop._fields}
     code = np.where(rest & ~first, int(ClosingOutcome.HELD), -1)
@@ -213,9 +213,12 @@ def _pushes(loop: _Loop, idx, times, lay: _Layout, nv: int, limits: RestCriteria
     return qfrc
 
 
-def run_closings(models, qpos0, dyn, limits: RestCriteria, engine, reach) -> _Loop:
-    """Step every case from rest at ``qpos0`` (n, nq) until it rests, loses its disc or reaches ``t_max``."""
+def run_closings(models, qpos0, dyn, limits: RestCriteria, engine, reach, rise_times=None) -> _Loop:
+    """Step every case from rest at ``qpos0`` (n, nq) until it rests, loses its disc or reaches ``t_max``;
+    ``rise_times`` (n,): each case's tension ramp (default ``dyn.rise_time`` for every case)."""
     n, nv = len(models), models[0].nv
+    rise = np.full(n, float(dyn.rise_time)) if rise_times is None else np.asarray(rise_times, float)
+    shared = bool(np.all(rise == rise[0]))
     lay = _layout(models[0])
     z = np.zeros(n)
     loop = _Loop(z, np.array(qpos0, float), np.zeros((n, nv)), np.full(n, -1), z, z, np.zeros(n, int), z, np.full(n, np.nan), np.zeros((n, 2)))
@@ -227,10 +230,10 @@ def run_closings(models, qpos0, dyn, limits: RestCriteria, engine, reach) -> _Lo
         t0 = loop.time[idx[0]]
         nstep = int(min(limits.chunk_steps, max(1, math.ceil((limits.t_max - t0) / dt - 1e-9))))
         times = t0 + dt * np.arange(nstep)
-        control = tension_ramp(times, dyn.rise_time)[:, None]
+        control = tension_ramp(times, rise[0])[:, None] if shared else np.stack([tension_ramp(times, r)[:, None] for r in rise[idx]])
         qfrc = _pushes(loop, idx, times, lay, nv, limits) if np.any(loop.phase[idx] == 1) else None
         traj = engine.run(models, idx, loop.time[idx], loop.qpos[idx], loop.qvel[idx], control, qfrc)
-        loop = _chunk(loop, idx, traj, lay, reach, dyn, limits)
+        loop = _chunk(loop, idx, traj, lay, reach, rise, limits)
     status = np.where(loop.status < 0, int(ClosingOutcome.NOT_AT_REST), loop.status)
     return loop._replace(status=status)
 
@@ -331,8 +334,9 @@ def check_factors(factor, shape: tuple) -> np.ndarray:
     return f
 
 
-def close_cases(designs, radii, starts, dynamics, factors, open_angle, limits, engine, threads) -> Ends:
-    """Step the closings of the flat cases (each with ``dynamics.scaled_damping(factors[i])``) and classify their ends."""
+def close_cases(designs, radii, starts, dynamics, factors, open_angle, limits, engine, threads, rise_times=None) -> Ends:
+    """Step the closings of the flat cases (each with ``dynamics.scaled_damping(factors[i])``, and the tension ramp of
+    ``rise_times[i]``, default ``dynamics.rise_time``) and classify their ends."""
     from gripdesign.validation.mjcf import load_model, to_mjcf
 
     xmls = [to_mjcf(d, r, dynamics=dynamics if f == 1 else dynamics.scaled_damping(float(f))) for d, r, f in zip(designs, radii, factors)]
@@ -344,7 +348,7 @@ def close_cases(designs, radii, starts, dynamics, factors, open_angle, limits, e
         qpos0[i, lay.q_disc] = starts[i]
         qpos0[i, lay.q_theta] = open_angles(d, open_angle)
     try:
-        loop = run_closings(models, qpos0, dynamics, limits, eng, _reach(designs, radii))
+        loop = run_closings(models, qpos0, dynamics, limits, eng, _reach(designs, radii), rise_times)
     finally:
         eng.close()
     modes, grasps = classify_ends(designs, radii, xmls, loop, lay)

@@ -42,7 +42,7 @@ class RolloutEngine:
     def run(self, models, idx, time, qpos, qvel, control, qfrc=None) -> Trajectory:
         """``nstep = len(control)`` steps of the cases ``idx`` (n of them) of ``models`` from
         (time (n,), qpos (n, nq), qvel (n, nv)); ``control`` (nstep, nu) the motor's, the same for
-        every case; ``qfrc`` (n, nstep, nv) applied generalized forces, or None."""
+        every case, or (n, nstep, nu) one per case; ``qfrc`` (n, nstep, nv) applied generalized forces, or None."""
         import mujoco
         from mujoco import rollout
 
@@ -54,7 +54,8 @@ class RolloutEngine:
             self._pool, self._pool_threads = rollout.Rollout(nthread=threads), threads
             self._datas = [mujoco.MjData(models[0]) for _ in range(threads)]
         state0 = np.concatenate([np.asarray(time, float)[:, None], qpos, qvel], axis=1)
-        ctrl = np.asarray(control, float)[None, :, :]
+        ctrl = np.asarray(control, float)
+        ctrl = ctrl[None, :, :] if ctrl.ndim == 2 else ctrl
         spec = int(mujoco.mjtState.mjSTATE_CTRL)
         if qfrc is not None:
             ctrl = np.concatenate([np.broadcast_to(ctrl, (n,) + ctrl.shape[1:]), qfrc], axis=2)
@@ -81,6 +82,7 @@ class MjxEngine:
         self._fn = None
         self._batched = None
         self._data0 = None
+        self._tree = self._axes = None
 
     def _prepare(self, models):
         import jax
@@ -101,7 +103,7 @@ class MjxEngine:
             axes.append(None if same else 0)
         self._batched = jax.tree_util.tree_unflatten(tree, stacked)
         self._data0 = mjx.make_data(ms[0])
-        self._fn = _mjx_program(tree, tuple(axes))
+        self._tree, self._axes = tree, tuple(axes)
         self._key = key
 
     def run(self, models, idx, time, qpos, qvel, control, qfrc=None) -> Trajectory:
@@ -112,9 +114,12 @@ class MjxEngine:
         n = len(models)
         rows = np.zeros(n, int)  # every case of the batch steps the state of a running one
         rows[idx] = np.arange(len(idx))
-        qf = np.zeros((len(idx), len(control), qvel.shape[1])) if qfrc is None else qfrc
-        t, q, v = self._fn(self._batched, self._data0, jnp.asarray(time[rows]), jnp.asarray(qpos[rows]), jnp.asarray(qvel[rows]), jnp.asarray(control),
-                           jnp.asarray(qf[rows]))
+        control = np.asarray(control, float)
+        per_case = control.ndim == 3
+        self._fn = _mjx_program(self._tree, self._axes, per_case)
+        qf = np.zeros((len(idx), control.shape[-2], qvel.shape[1])) if qfrc is None else qfrc
+        t, q, v = self._fn(self._batched, self._data0, jnp.asarray(time[rows]), jnp.asarray(qpos[rows]), jnp.asarray(qvel[rows]),
+                           jnp.asarray(control[rows] if per_case else control), jnp.asarray(qf[rows]))
         return Trajectory(np.asarray(t)[idx], np.asarray(q)[idx], np.asarray(v)[idx])
 
     def close(self):
@@ -124,12 +129,13 @@ class MjxEngine:
 _MJX_PROGRAMS: dict = {}
 
 
-def _mjx_program(tree, axes: tuple):
-    """The jitted batched chunk of MJX steps for models of this structure (cached: one per structure and batch axes)."""
+def _mjx_program(tree, axes: tuple, per_case: bool = False):
+    """The jitted batched chunk of MJX steps for models of this structure (cached: one per structure, batch axes and
+    control layout: ``per_case`` controls (n, nstep, nu), else one (nstep, nu) for every case)."""
     import jax
     from mujoco import mjx
 
-    key = (tree, axes)
+    key = (tree, axes, per_case)
     if key not in _MJX_PROGRAMS:
         in_axes = jax.tree_util.tree_unflatten(tree, list(axes))
 
@@ -142,7 +148,7 @@ def _mjx_program(tree, axes: tuple):
             d = data0.replace(time=t, qpos=q, qvel=v)
             return jax.lax.scan(step, d, (ctrl, qfrc))[1]
 
-        _MJX_PROGRAMS[key] = jax.jit(jax.vmap(one, in_axes=(in_axes, None, 0, 0, 0, None, 0)))
+        _MJX_PROGRAMS[key] = jax.jit(jax.vmap(one, in_axes=(in_axes, None, 0, 0, 0, 0 if per_case else None, 0)))
     return _MJX_PROGRAMS[key]
 
 

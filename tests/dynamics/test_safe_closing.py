@@ -9,7 +9,7 @@ pytest.importorskip("mujoco")
 
 import gripdesign as gd  # noqa: E402
 from cli_run import run  # noqa: E402
-from gripdesign.dynamics import SafeStatus, safe_closing, simulate_closing  # noqa: E402
+from gripdesign.dynamics import QUASI_STATIC, SafeStatus, safe_closing, simulate_closing  # noqa: E402
 
 # (O_r, b_r, rho): the issue's designs thrown out by light damping, and a design the complete model does not hold
 CASES = np.array([(8.4, 12.0, 1.2), (5.6, 9.0, 1.9), (12.0, 3.0, 1.8)])
@@ -122,3 +122,42 @@ def test_study7_on_a_small_grid(tmp_path):
     table = pd.read_csv(tmp_path / "study7_safe_closing.csv")
     direct = safe_closing(gd.Design(base=6.0, rho=1.0), 10.0, lo=0.5, hi=1.0, iterations=1)
     assert table.status[0] == gd.SAFE_STATUSES[int(direct.status)] and table.factor[0] == pytest.approx(float(direct.factor))
+
+
+@pytest.mark.parametrize("knob", ["rise-time", "speed", None, 1])
+def test_bad_knob_raises(knob):
+    with pytest.raises(ValueError, match="invalid knob: must be one of damping, rise_time"):
+        safe_closing(gd.Design(base=6.0, rho=1.0), 10.0, knob=knob)
+
+
+def test_bad_rise_time_range_names_the_rise_time():
+    with pytest.raises(ValueError, match="invalid lo: must be a finite rise time > 0"):
+        safe_closing(gd.Design(base=6.0, rho=1.0), 10.0, knob="rise_time", lo=0.0)
+
+
+def test_a_ramp_per_case_is_the_ramp_of_each_case_alone():
+    """close_cases with rise times (10, 30) in one batch ends bit for bit where two closings with a shared ramp end."""
+    from gripdesign.dynamics.closing import close_cases, default_starts
+
+    d = gd.Design(base=10.0, rho=1.8)
+    dyn = QUASI_STATIC.scaled_damping(0.1)
+    starts = default_starts([d, d], np.r_[4.4, 4.4], 0.05)
+    lim = gd.RestCriteria(t_max=120.0)
+    both = close_cases([d, d], np.r_[4.4, 4.4], starts, dyn, np.ones(2), 0.05, lim, "rollout", 1, np.r_[10.0, 30.0])
+    for i, rt in enumerate((10.0, 30.0)):
+        alone = simulate_closing(d, 4.4, dynamics=dyn._replace(rise_time=rt), limits=lim, threads=1, compare=False)
+        assert int(both.status[i]) == int(alone.outcome) and np.array_equal(both.position[i], alone.position) and np.array_equal(both.theta[i], alone.theta)
+
+
+@pytest.mark.deep
+def test_rise_time_bracket_holds_when_closed_again():
+    """At a tenth of the validation's damping the step wraps (4.4, 10, 1.8); the shortest safe ramp found in 3 .. 10 t0
+    keeps the complete model's grasp when closed again, and the unsafe ramp below it does not."""
+    d, dyn = gd.Design(base=10.0, rho=1.8), QUASI_STATIC.scaled_damping(0.1)
+    res = safe_closing(d, 4.4, dynamics=dyn, knob="rise_time", lo=3.0, hi=10.0, iterations=1, threads=1)
+    assert res.status == SafeStatus.FOUND and res.complete_outcome == "five_point"
+    f, u = float(res.factor), float(res.unsafe_factor)
+    assert 3.0 <= u < f <= 10.0 and f / u == pytest.approx(math.sqrt(10.0 / 3.0), rel=1e-12)
+    for rt, keeps in ((f, True), (u, False)):
+        again = simulate_closing(d, 4.4, dynamics=dyn._replace(rise_time=rt), limits=gd.RestCriteria(t_max=200.0 + rt), threads=1)
+        assert bool(again.matches_complete and again.outcome == gd.ClosingOutcome.HELD) == keeps, (rt, again.outcome, again.contact_mode)
