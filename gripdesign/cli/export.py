@@ -211,7 +211,12 @@ def run_safe_optimize(args, design) -> int:
 
     check_positive_int("starts", args.starts, maximum=MAX_STARTS)
     check_positive_int("seed", args.seed, 0)
-    lo, hi = args.factor_range if args.factor_range is not None else (0.01, 1.0)
+    from gripdesign.dynamics.safe import KNOB_RANGES
+
+    knob = {"damping": "damping", "rise-time": "rise_time", None: "damping"}.get(args.knob)
+    if knob is None:
+        raise ValueError(f"invalid --knob: must be damping or rise-time (got {args.knob!r})")
+    lo, hi = args.factor_range if args.factor_range is not None else KNOB_RANGES[knob]
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
         raise ValueError(f"invalid --factor-range: need 0 < LO < HI, finite (got {lo:g} {hi:g})")
     try:
@@ -220,13 +225,15 @@ def run_safe_optimize(args, design) -> int:
         raise ValueError("invalid --objective: safe-closing needs the optional extra: pip install 'gripdesign[validate]'") from None
     progress = lambda k, m, n: print(f"step {k:3d}/{args.steps}  best margin {m:.4g}  ({n} designs closed)", file=sys.stderr, flush=True)  # noqa: E731
     res = optimize_safe_closing(float(args.radius[0]), args.vary, args.bounds, design=design, starts=args.starts, steps=args.steps, seed=args.seed,
-                                lo=float(lo), hi=float(hi), progress=progress)
+                                knob=knob, lo=float(lo), hi=float(hi), progress=progress)
     out = dict(objective="safe-closing", radius=float(args.radius[0]), design=jsonable(res.design._asdict()), margin=res.margin, factor=res.factor,
-               status=res.status, evaluations=res.evaluations, start_margins=res.start_margins, factor_range=[lo, hi])
+               status=res.status, evaluations=res.evaluations, start_margins=res.start_margins, factor_range=[lo, hi], knob=knob)
     if args.json:
         print(dumps(out))
     else:
         fields = ", ".join(f"{k} {v:.4g}" for k, v in res.design._asdict().items() if k in args.vary.split(","))
-        print(f"objective    safe-closing at O_r = {args.radius[0]:g} (lightest safe damping factor of the validation hand)\n"
-              f"design       {fields}\nmargin       {res.margin:.4g} decades (factor {res.factor:.4g}, {res.status})\nclosed       {res.evaluations} designs")
+        what = "lightest safe damping factor of the validation hand" if knob == "damping" else "shortest safe rise time (t0) at the validation hand's damping"
+        print(f"objective    safe-closing at O_r = {args.radius[0]:g} ({what})\n"
+              f"design       {fields}\nmargin       {res.margin:.4g} decades ({'factor' if knob == 'damping' else 'rise time'} {res.factor:.4g}, {res.status})\n"
+              f"closed       {res.evaluations} designs")
     return 0

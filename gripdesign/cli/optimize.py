@@ -22,7 +22,8 @@ def register(subparsers) -> None:
     p.add_argument("--objective", required=True, help=f"one of {', '.join(OBJECTIVES)}, or a weighted sum NAME:W,NAME:W; or safe-closing "
                    "(the fastest safe dynamic closing at one --radius, a derivative-free search: docs/dynamics.md)")
     p.add_argument("--factor-range", type=float, nargs=2, default=None, metavar=("LO", "HI"),
-                   help="safe-closing: the damping factors searched, on the validation hand's damping (default 0.01 1)")
+                   help="safe-closing: the knob's range: damping factors on the validation hand's damping (default 0.01 1), or rise times in t0 (default 0.1 100)")
+    p.add_argument("--knob", default=None, help="safe-closing: damping (default: the lightest safe damping) or rise-time (the shortest safe tension ramp)")
     p.add_argument("--vary", required=True, help=f"comma-separated variables from {', '.join(VARIABLES)}")
     p.add_argument("--bounds", nargs="*", default=[], metavar="NAME=LO:HI", help="box bounds (defaults: the study's box)")
     p.add_argument("--starts", type=int, default=16, help="number of starts (default 16)")
@@ -82,6 +83,8 @@ def run(args) -> int:
     model = getattr(args, "model", "study")
     if args.objective != "safe-closing" and args.factor_range is not None:
         raise ValueError("invalid --factor-range: only with --objective safe-closing")
+    if args.objective != "safe-closing" and args.knob is not None:
+        raise ValueError("invalid --knob: only with --objective safe-closing")
     left, right = args.stops if args.stops else (None, None)
     design = Design(
         base=args.base,

@@ -21,12 +21,12 @@ import numpy as np
 
 from gripdesign.dynamics.closing import RestCriteria
 from gripdesign.dynamics.params import QUASI_STATIC
-from gripdesign.dynamics.safe import SAFE_STATUSES, check_range, safe_closing
+from gripdesign.dynamics.safe import KNOB_RANGES, SAFE_STATUSES, check_knob, check_range, safe_closing
 
 
 class SafeSearch(NamedTuple):
     """The best design of :func:`optimize_safe_closing`: its ``design`` (a Design of floats), ``margin``
-    (decades of speed-up over ``hi``), the lightest safe ``factor`` and the search's ``status``
+    (decades of speed-up over ``hi``), the knob's fastest safe value ``factor`` (a damping factor or a rise time) and the search's ``status``
     name, the number of designs closed (``evaluations``), and every start's best margin (``start_margins``)."""
 
     design: object
@@ -43,13 +43,14 @@ def _score(margin):
 
 
 def optimize_safe_closing(radius: float, vary=("base", "rho"), bounds=None, *, design=None, starts: int = 4, steps: int = 6, step: float = 0.25,
-                          min_step: float = 0.03, seed: int = 0, dynamics=QUASI_STATIC, lo: float = 0.01, hi: float = 1.0, iterations: int = 4,
-                          limits: RestCriteria = RestCriteria(), progress=None) -> SafeSearch:
+                          min_step: float = 0.03, seed: int = 0, dynamics=QUASI_STATIC, knob: str = "damping", lo: float | None = None,
+                          hi: float | None = None, iterations: int = 4, limits: RestCriteria = RestCriteria(), progress=None) -> SafeSearch:
     """Maximize the safe-closing margin at ``radius`` over ``vary`` in the box ``bounds`` (module docstring).
 
     ``vary``, ``bounds`` and ``design`` as in :func:`gripdesign.drivers.optimize.optimize` (the
     study's box by default; the fixed fields from ``design``); ``dynamics``, ``lo``, ``hi``,
-    ``iterations``, ``limits``: those of :func:`~gripdesign.dynamics.safe.safe_closing`.
+    ``knob``, ``lo``, ``hi`` (default the knob's range), ``iterations``, ``limits``: those of
+    :func:`~gripdesign.dynamics.safe.safe_closing`.
     ``progress(step, best_margin, evaluations)`` after every step. ``ValueError`` naming a bad argument.
     """
     from gripdesign.design import Design, validate
@@ -66,7 +67,9 @@ def optimize_safe_closing(radius: float, vary=("base", "rho"), bounds=None, *, d
             raise ValueError(f"invalid {name}: must be a number in (0, 1] (box-normalized units) (got {v!r})")
     if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not (math.isfinite(radius) and radius > 0):
         raise ValueError(f"invalid radius: must be a finite number > 0 (got {radius!r})")
-    check_range(lo, hi, iterations)
+    check_knob(knob)
+    lo, hi = (KNOB_RANGES[knob][k] if v is None else v for k, v in ((0, lo), (1, hi)))
+    check_range(lo, hi, iterations, "damping factor" if knob == "damping" else "rise time")
     design = Design() if design is None else design
     validate(design)
     a = np.array([box[n][0] for n in vary], float)
@@ -81,7 +84,8 @@ def optimize_safe_closing(radius: float, vary=("base", "rho"), bounds=None, *, d
             x = a + np.array(new) * (b - a)
             fields = {k: np.full(len(new), float(v)) for k, v in design._asdict().items() if v is not None}
             fields.update({n: x[:, i] for i, n in enumerate(vary)})
-            res = safe_closing(Design(**fields), float(radius), dynamics=dynamics, lo=lo, hi=hi, iterations=iterations, limits=limits)
+            res = safe_closing(Design(**fields), float(radius), dynamics=dynamics, knob=knob, lo=lo, hi=hi, iterations=iterations,
+                               limits=limits)
             for j, k in enumerate(new):
                 cache[k] = (float(res.margin[j]), float(res.factor[j]), SAFE_STATUSES[int(res.status[j])])
         return np.array([cache[k][0] for k in keys])

@@ -75,6 +75,8 @@ def test_bad_damping_factor_raises():
         (["--vary", "base,nope"], "invalid vary"),
         (["--starts", "0"], "invalid starts"),
         (["--model", "complete"], "invalid model"),
+        (["--knob", "speed"], "invalid --knob: must be damping or rise-time"),
+        (["--knob", "rise-time", "--factor-range", "10", "1"], "invalid --factor-range"),
     ],
 )
 def test_optimize_bad_input_exits_2_with_one_line(extra, message):
@@ -85,6 +87,8 @@ def test_optimize_bad_input_exits_2_with_one_line(extra, message):
 def test_factor_range_only_with_safe_closing():
     rc, out, err = run(["optimize", "--objective", "max-radius", "--vary", "base", "--factor-range", "0.1", "1"])
     assert rc == 2 and err.count("\n") == 1 and "invalid --factor-range: only with --objective safe-closing" in err, err
+    rc, out, err = run(["optimize", "--objective", "max-radius", "--vary", "base", "--knob", "rise-time"])
+    assert rc == 2 and err.count("\n") == 1 and "invalid --knob: only with --objective safe-closing" in err, err
 
 
 @pytest.mark.deep
@@ -161,3 +165,17 @@ def test_rise_time_bracket_holds_when_closed_again():
     for rt, keeps in ((f, True), (u, False)):
         again = simulate_closing(d, 4.4, dynamics=dyn._replace(rise_time=rt), limits=gd.RestCriteria(t_max=200.0 + rt), threads=1)
         assert bool(again.matches_complete and again.outcome == gd.ClosingOutcome.HELD) == keeps, (rt, again.outcome, again.contact_mode)
+
+
+@pytest.mark.deep
+def test_optimize_cli_rise_time_knob_json():
+    """--knob rise-time searches rise times: its answer is safe_closing's with knob="rise_time" at the design it reports."""
+    import json
+
+    rc, out, err = run(["optimize", "--objective", "safe-closing", "--knob", "rise-time", "--vary", "rho", "--bounds", "rho=1.7:1.9", "--base", "10",
+                        "--radius", "4.4", "--starts", "1", "--steps", "0", "--factor-range", "3", "10", "--json"])
+    assert rc == 0, err
+    d = json.loads(out)
+    assert d["knob"] == "rise_time" and d["factor_range"] == [3.0, 10.0] and d["evaluations"] == 1
+    again = safe_closing(gd.Design(base=10.0, rho=d["design"]["rho"]), 4.4, knob="rise_time", lo=3.0, hi=10.0, iterations=4)
+    assert gd.SAFE_STATUSES[int(again.status)] == d["status"] and float(again.margin) == pytest.approx(d["margin"])
