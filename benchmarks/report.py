@@ -300,6 +300,9 @@ def safe_map(res: Results) -> str:
     rows = []
     for r in d["grid"]["radii"] + [None]:
         idx = [i for i, x in enumerate(a["radius"]) if r is None or x == r]
+        if not idx:
+            rows.append((f"{r:g}", "not run yet") + ("",) * (len(SAFE_BINS) + 3))
+            continue
         st = [a["status"][i] for i in idx]
         found = [a["factor"][i] for i in idx if a["status"][i] == "found"]
         bins, lo = [], 0.0
@@ -308,7 +311,9 @@ def safe_map(res: Results) -> str:
             lo = hi
         rows.append(("all" if r is None else f"{r:g}", len(idx), st.count("no_grasp"), st.count("every_speed_safe"), *bins, st.count("no_speed_saves")))
     head = ["O_r", "designs", "no quasi-static grasp", f"safe at every tested speed (f = {d['lo']:g})"] + [b for _, b in SAFE_BINS] + [f"no speed saves (not even f = {d['hi']:g})"]
-    return table(head, rows) + (f"\n\nb_r {d['grid']['bases'][0]:g}..{d['grid']['bases'][-1]:g} x rho {d['grid']['rhos'][0]:g}..{d['grid']['rhos'][-1]:g}, no stops; "
+    g = d["grid"]
+    part = "" if g.get("complete_run", True) else f"Partial: {d['designs']} of {g['points_total']} designs (the grid's order, whole radii first). "
+    return table(head, rows) + (f"\n\n{part}b_r {d['grid']['bases'][0]:g}..{d['grid']['bases'][-1]:g} x rho {d['grid']['rhos'][0]:g}..{d['grid']['rhos'][-1]:g}, no stops; "
                                 f"f searched in {d['lo']:g} .. {d['hi']:g}, {d['iterations']} bisections of log f; {secs(d['seconds_map'])} for the map "
                                 f"({d['threads'] or d['machine']['cpu_count']} rollout thread(s)). " + machine_line(d))
 

@@ -39,9 +39,10 @@ QUICK = dict(radii=[8.0], bases=[4.0, 10.0], rhos=[0.8, 1.2, 1.6], lo=0.1, hi=1.
 COLUMNS = ("radius", "base", "rho", "status", "factor", "unsafe_factor", "margin", "complete_outcome")
 
 
-def run_chunks(radius, base, rho, part_dir, chunk, log=print, **kwargs) -> list:
+def run_chunks(radius, base, rho, part_dir, chunk, log=print, only_done: bool = False, **kwargs) -> list:
     """(the per-design rows (dicts) of :func:`safe_points` over the points, the seconds of every chunk summed), ``chunk``
-    designs at a time, each chunk written to ``part_dir`` as it finishes (with its seconds) and read back on a rerun."""
+    designs at a time, each chunk written to ``part_dir`` as it finishes (with its seconds) and read back on a rerun
+    (``only_done``: the chunks written so far, nothing searched)."""
     rows, t_run, t_all = [], 0.0, 0.0
     for k, lo in enumerate(range(0, len(radius), chunk)):
         f = part_dir / f"{k:04d}.json"
@@ -49,6 +50,8 @@ def run_chunks(radius, base, rho, part_dir, chunk, log=print, **kwargs) -> list:
             done = json.loads(f.read_text())
             rows += done["rows"]
             t_all += done["seconds"]
+            continue
+        if only_done:
             continue
         sl = slice(lo, lo + chunk)
         t0 = time.perf_counter()
@@ -123,6 +126,7 @@ def main(argv=None) -> int:
     ap.add_argument("--iterations", type=int, default=None)
     ap.add_argument("--out", default=None, help="the JSON file (default benchmarks/results/safe_map_<mode>.json)")
     ap.add_argument("--no-figures", action="store_true")
+    ap.add_argument("--summary-only", action="store_true", help="summarize the chunks written so far (whole radii first: the grid's order)")
     args = ap.parse_args(argv)
     mode = "quick" if args.quick else "full"
     grid = (QUICK["radii"], QUICK["bases"], QUICK["rhos"]) if args.quick else study7_grid()
@@ -133,12 +137,13 @@ def main(argv=None) -> int:
     part_dir.mkdir(parents=True, exist_ok=True)
     (part_dir.parent / ".gitignore").write_text("*\n")
     t0 = time.perf_counter()
-    rows, t_chunks = run_chunks(radius, base, rho, part_dir, args.chunk, lo=lo, hi=hi, iterations=iterations, threads=args.threads)
+    rows, t_chunks = run_chunks(radius, base, rho, part_dir, args.chunk, only_done=args.summary_only, lo=lo, hi=hi, iterations=iterations, threads=args.threads)
     t_map = time.perf_counter() - t0
     t1 = time.perf_counter()
     ex = examples(rows, lo, hi)
     t_ex = time.perf_counter() - t1
-    out = dict(grid=dict(radii=[float(r) for r in grid[0]], bases=[float(b) for b in grid[1]], rhos=[float(p) for p in grid[2]], stops=None),
+    out = dict(grid=dict(radii=[float(r) for r in grid[0]], bases=[float(b) for b in grid[1]], rhos=[float(p) for p in grid[2]], stops=None,
+                         points_total=len(radius), complete_run=len(rows) == len(radius)),
                lo=lo, hi=hi, iterations=iterations, dynamics=QUASI_STATIC._asdict(), designs=len(rows), counts=counts(rows, grid[0]),
                seconds_map=t_chunks, seconds_this_run=t_map, seconds_examples=t_ex, threads=args.threads, answers={c: [x[c] for x in rows] for c in COLUMNS}, examples=ex)
     path = record.write("safe_map", mode, out, out=args.out)

@@ -81,10 +81,9 @@ def run(args) -> int:
     from gripdesign.drivers import optimize as _optimize
 
     model = getattr(args, "model", "study")
-    if args.objective != "safe-closing" and args.factor_range is not None:
-        raise ValueError("invalid --factor-range: only with --objective safe-closing")
-    if args.objective != "safe-closing" and args.knob is not None:
-        raise ValueError("invalid --knob: only with --objective safe-closing")
+    for flag, value in (("--factor-range", args.factor_range), ("--knob", args.knob)):
+        if args.objective != "safe-closing" and value is not None:
+            raise ValueError(f"invalid {flag}: only with --objective safe-closing")
     left, right = args.stops if args.stops else (None, None)
     design = Design(
         base=args.base,
