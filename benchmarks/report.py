@@ -287,8 +287,9 @@ def dynamic_classes(res: Results) -> str:
     return table(["run", "dynamic end : grasp vs the complete model", "count", "example (O_r, b_r, rho): contacts"], rows)
 
 
-#: The bins of the lightest safe damping factor in the safe-map block: (upper end, label).
-SAFE_BINS = ((0.03, "f_safe <= 0.03"), (0.1, "0.03 < f_safe <= 0.1"), (0.3, "0.1 < f_safe <= 0.3"), (float("inf"), "f_safe > 0.3"))
+#: The bins of the lightest safe damping factor in the safe-map block: (upper end, label). The search's factors are
+#: 10^(k/8) (0.01 .. 1, 4 bisections), so each upper end lies between two of them: 10^-1.5, 10^-1, 10^-0.5 and above.
+SAFE_BINS = ((0.035, "f_safe <= 0.032"), (0.11, "0.032 < f_safe <= 0.1"), (0.35, "0.1 < f_safe <= 0.32"), (float("inf"), "f_safe > 0.32"))
 
 
 def safe_map(res: Results) -> str:

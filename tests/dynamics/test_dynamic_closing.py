@@ -104,3 +104,17 @@ def test_mjx_engine_agrees_with_rollout():
     b = simulate_closing(design, radius, limits=limits, compare=False, engine="mjx")
     np.testing.assert_allclose(b.position, a.position, atol=1e-6)
     np.testing.assert_allclose(b.theta, a.theta, atol=1e-6)
+
+
+@pytest.mark.deep
+def test_mjx_engine_takes_a_ramp_per_case():
+    """Both engines with a tension ramp per case (rise times 0.5 and 1 in one batch) end within 1e-6 of each other."""
+    pytest.importorskip("mujoco.mjx")
+    from gripdesign.dynamics.closing import close_cases, default_starts
+
+    designs, radii = [gd.Design(base=6.0, rho=1.0), gd.Design(base=9.0, rho=1.9)], np.array([10.0, 5.6])
+    starts = default_starts(designs, radii, 0.05)
+    limits = RestCriteria(t_max=1.0, chunk_steps=250)
+    ends = [close_cases(designs, radii, starts, QUASI_STATIC, np.ones(2), 0.05, limits, engine, None, np.r_[0.5, 1.0]) for engine in ("rollout", "mjx")]
+    np.testing.assert_allclose(ends[1].position, ends[0].position, atol=1e-6)
+    np.testing.assert_allclose(ends[1].theta, ends[0].theta, atol=1e-6)
