@@ -331,12 +331,22 @@ def safe_lost(res: Results) -> str:
     return table(["(O_r, b_r, rho)", "complete model", "damping factor f", "dynamic end: grasp", "contacts"], rows)
 
 
+
+def safe_below(res: Results) -> str:
+    """How the designs with a safe factor end when closed at the unsafe factor just below it, by class."""
+    d = res.get("safe_map", "full")
+    if d is None or "unsafe_ends" not in d:
+        return missing("python benchmarks/safe_map.py")
+    rows = [(key, c["count"], f"({c['example']['radius']:g}, {c['example']['base']:g}, {c['example']['rho']:g}) at f = {c['example']['damping_factor']:.3g}: "
+             f"{c['example']['contact_mode'] or '-'}") for key, c in d["unsafe_ends"].items()]
+    return table(["dynamic end just below f_safe: grasp", "designs", "first example (O_r, b_r, rho): contacts"], rows)
+
 #: block name -> renderer of the results folder
 BLOCKS: dict[str, Callable[[Results], str]] = {
     "headline": headline, "throughput": throughput, "throughput-quick": throughput_quick, "float32": float32,
     "scaling": scaling, "complete": complete, "latency": latency, "dask": dask,
     "second-run": second_run, "dynamic-speed": dynamic_speed, "dynamic-grid": dynamic_grid, "friction-identity": friction_identity, "dynamic-classes": dynamic_classes,
-    "safe-map": safe_map, "safe-lost": safe_lost,
+    "safe-map": safe_map, "safe-lost": safe_lost, "safe-below": safe_below,
 }
 
 

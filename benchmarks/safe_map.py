@@ -10,7 +10,8 @@ of study 7's grid: the radii ``Grids.qk_radii`` (4, 6, 8, 10, 12) x b_r 2..14 st
 Chunks of ``--chunk`` designs are written as they finish to ``benchmarks/results/partial/`` (a
 rerun resumes). Then one closing per example is run again: the first design of each status (at
 f_safe, and for ``found`` also at the unsafe factor below it), and every design that no speed
-saves at f = hi (why it is lost: its dynamic outcome and grasp). Writes
+saves at f = hi (why it is lost: its dynamic outcome and grasp), and every ``found`` design at its unsafe factor
+(how it is lost just below f_safe, counted by class). Writes
 ``benchmarks/results/safe_map_<mode>.json`` (the per-design answers, the counts per status per
 radius, the wall time, the machine) and, in full mode, ``docs/figures/safe_map_r<R>.png`` (the map
 per radius) and ``docs/figures/safe_examples.png`` (one end state per class).
@@ -99,6 +100,24 @@ def examples(rows, lo, hi) -> list:
             for i, (why, x, f) in enumerate(picks)]
 
 
+def unsafe_ends(rows) -> dict:
+    """How the ``found`` designs end just below f_safe: each closed again at its unsafe factor (one batch), counted by
+    the dynamic end (outcome:grasp, and whether it is the complete model's grasp name), with the first example."""
+    found = [x for x in rows if x["status"] == "found"]
+    if not found:
+        return {}
+    res = simulate_closing(gd.Design(base=np.array([x["base"] for x in found]), rho=np.array([x["rho"] for x in found])),
+                           np.array([x["radius"] for x in found]), damping_factor=np.array([x["unsafe_factor"] for x in found]))
+    out: dict = {}
+    for i, x in enumerate(found):
+        grasp = str(res.grasp[i])
+        key = f"{gd.CLOSING_OUTCOMES[int(res.outcome[i])]}:{grasp}" + (" (the complete model's grasp name)" if grasp == x["complete_outcome"] else "")
+        c = out.setdefault(key, dict(count=0, example=dict(radius=x["radius"], base=x["base"], rho=x["rho"], damping_factor=x["unsafe_factor"],
+                                                             complete_outcome=x["complete_outcome"], contact_mode=str(res.contact_mode[i]))))
+        c["count"] += 1
+    return dict(sorted(out.items(), key=lambda kv: -kv[1]["count"]))
+
+
 def draw(out, rows, grid, lo, hi, ex):
     """The map per radius and one end state per class, into docs/figures/."""
     import pandas as pd
@@ -141,11 +160,13 @@ def main(argv=None) -> int:
     t_map = time.perf_counter() - t0
     t1 = time.perf_counter()
     ex = examples(rows, lo, hi)
+    lost_below = unsafe_ends(rows)
     t_ex = time.perf_counter() - t1
     out = dict(grid=dict(radii=[float(r) for r in grid[0]], bases=[float(b) for b in grid[1]], rhos=[float(p) for p in grid[2]], stops=None,
                          points_total=len(radius), complete_run=len(rows) == len(radius)),
                lo=lo, hi=hi, iterations=iterations, dynamics=QUASI_STATIC._asdict(), designs=len(rows), counts=counts(rows, grid[0]),
-               seconds_map=t_chunks, seconds_this_run=t_map, seconds_examples=t_ex, threads=args.threads, answers={c: [x[c] for x in rows] for c in COLUMNS}, examples=ex)
+               seconds_map=t_chunks, seconds_this_run=t_map, seconds_examples=t_ex, threads=args.threads, answers={c: [x[c] for x in rows] for c in COLUMNS}, examples=ex,
+               unsafe_ends=lost_below)
     path = record.write("safe_map", mode, out, out=args.out)
     print(f"safe_map: {len(rows)} designs in {t_chunks:.0f} s of chunks ({t_map:.0f} s this run) (+{t_ex:.0f} s of examples); wrote {path}")
     for r, c in out["counts"].items():
