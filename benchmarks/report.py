@@ -312,11 +312,11 @@ def safe_map(res: Results) -> str:
             lo = hi
         rows.append(("all" if r is None else f"{r:g}", len(idx), st.count("no_grasp"), st.count("every_speed_safe"), *bins, st.count("no_speed_saves")))
     head = ["O_r", "designs", "no quasi-static grasp", f"safe at every tested speed (f = {d['lo']:g})"] + [b for _, b in SAFE_BINS] + [f"no speed saves (not even f = {d['hi']:g})"]
-    g = d["grid"]
+    g, threads = d["grid"], d["threads"] or d["machine"]["cpu_count"]
     part = "" if g.get("complete_run", True) else f"Partial: {d['designs']} of {g['points_total']} designs (the grid's order, whole radii first). "
     return table(head, rows) + (f"\n\n{part}b_r {d['grid']['bases'][0]:g}..{d['grid']['bases'][-1]:g} x rho {d['grid']['rhos'][0]:g}..{d['grid']['rhos'][-1]:g}, no stops; "
                                 f"f searched in {d['lo']:g} .. {d['hi']:g}, {d['iterations']} bisections of log f; {secs(d['seconds_map'])} for the map "
-                                f"({d['threads'] or d['machine']['cpu_count']} rollout thread(s)). " + machine_line(d))
+                                f"({threads} rollout thread{'s' if threads > 1 else ''}). " + machine_line(d))
 
 
 def safe_lost(res: Results) -> str:
@@ -339,7 +339,10 @@ def safe_below(res: Results) -> str:
         return missing("python benchmarks/safe_map.py")
     rows = [(key, c["count"], f"({c['example']['radius']:g}, {c['example']['base']:g}, {c['example']['rho']:g}) at f = {c['example']['damping_factor']:.3g}: "
              f"{c['example']['contact_mode'] or '-'}") for key, c in d["unsafe_ends"].items()]
-    return table(["dynamic end just below f_safe: grasp", "designs", "first example (O_r, b_r, rho): contacts"], rows)
+    st = d.get("unsafe_settled") or {}
+    more = "" if not st.get("designs") else (f"\n\nThe {st['designs']} still moving at t_max, closed again at the same factor with t_max = {st['t_max']:g}: "
+                                            f"{st['matches_complete']} end in the complete model's grasp (" + ", ".join(f"{k} {v}" for k, v in st["outcomes"].items()) + ").")
+    return table(["dynamic end just below f_safe: grasp", "designs", "first example (O_r, b_r, rho): contacts"], rows) + more
 
 #: block name -> renderer of the results folder
 BLOCKS: dict[str, Callable[[Results], str]] = {

@@ -11,7 +11,8 @@ Chunks of ``--chunk`` designs are written as they finish to ``benchmarks/results
 rerun resumes). Then one closing per example is run again: the first design of each status (at
 f_safe, and for ``found`` also at the unsafe factor below it), and every design that no speed
 saves at f = hi (why it is lost: its dynamic outcome and grasp), and every ``found`` design at its unsafe factor
-(how it is lost just below f_safe, counted by class). Writes
+(how it is lost just below f_safe, counted by class; those still moving at t_max closed once more with t_max =
+1000). Writes
 ``benchmarks/results/safe_map_<mode>.json`` (the per-design answers, the counts per status per
 radius, the wall time, the machine) and, in full mode, ``docs/figures/safe_map_r<R>.png`` (the map
 per radius) and ``docs/figures/safe_examples.png`` (one end state per class).
@@ -32,7 +33,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import record  # noqa: E402
 
 import gripdesign as gd  # noqa: E402
-from gripdesign.dynamics import QUASI_STATIC, SAFE_STATUSES, simulate_closing  # noqa: E402
+from gripdesign.dynamics import QUASI_STATIC, SAFE_STATUSES, ClosingOutcome, RestCriteria, simulate_closing  # noqa: E402
 from gripdesign.studies.dynamic import STUDY7_SEARCH, grid_points, safe_points, study7_grid  # noqa: E402
 
 FIGURES = record.RESULTS.parents[1] / "docs" / "figures"
@@ -100,14 +101,37 @@ def examples(rows, lo, hi) -> list:
             for i, (why, x, f) in enumerate(picks)]
 
 
-def unsafe_ends(rows) -> dict:
+#: The longer ``t_max`` with which the designs still moving at the unsafe factor are closed again.
+LONG_T_MAX = 1000.0
+
+
+def close_again(found, t_max=None):
+    """The closings of the ``found`` rows at their unsafe factors (one batch; ``t_max``: RestCriteria's default if None)."""
+    kw = {} if t_max is None else dict(limits=RestCriteria(t_max=t_max))
+    return simulate_closing(gd.Design(base=np.array([x["base"] for x in found]), rho=np.array([x["rho"] for x in found])),
+                            np.array([x["radius"] for x in found]), damping_factor=np.array([x["unsafe_factor"] for x in found]), **kw)
+
+
+def settle(found, res) -> dict:
+    """The designs of ``found`` still moving at t_max in ``res``, closed again at the same factor with t_max = LONG_T_MAX:
+    how many end in the complete model's grasp then (their limit was the time to settle, not a lost grasp)."""
+    idx = np.flatnonzero(np.asarray(res.outcome) == ClosingOutcome.NOT_AT_REST)
+    if idx.size == 0:
+        return dict(t_max=LONG_T_MAX, designs=0, matches_complete=0, outcomes={})
+    again = close_again([found[i] for i in idx], LONG_T_MAX)
+    names = [gd.CLOSING_OUTCOMES[int(o)] for o in again.outcome]
+    return dict(t_max=LONG_T_MAX, designs=int(idx.size), matches_complete=int(np.sum(again.matches_complete & (again.outcome == ClosingOutcome.HELD))),
+                outcomes={k: names.count(k) for k in sorted(set(names))})
+
+
+def unsafe_ends(rows) -> tuple:
     """How the ``found`` designs end just below f_safe: each closed again at its unsafe factor (one batch), counted by
-    the dynamic end (outcome:grasp, and whether it is the complete model's grasp name), with the first example."""
+    the dynamic end (outcome:grasp, and whether it is the complete model's grasp name), with the first example; and
+    :func:`settle` of those still moving. Returns (the classes, the settle dict)."""
     found = [x for x in rows if x["status"] == "found"]
     if not found:
-        return {}
-    res = simulate_closing(gd.Design(base=np.array([x["base"] for x in found]), rho=np.array([x["rho"] for x in found])),
-                           np.array([x["radius"] for x in found]), damping_factor=np.array([x["unsafe_factor"] for x in found]))
+        return {}, {}
+    res = close_again(found)
     out: dict = {}
     for i, x in enumerate(found):
         grasp = str(res.grasp[i])
@@ -115,7 +139,7 @@ def unsafe_ends(rows) -> dict:
         c = out.setdefault(key, dict(count=0, example=dict(radius=x["radius"], base=x["base"], rho=x["rho"], damping_factor=x["unsafe_factor"],
                                                              complete_outcome=x["complete_outcome"], contact_mode=str(res.contact_mode[i]))))
         c["count"] += 1
-    return dict(sorted(out.items(), key=lambda kv: -kv[1]["count"]))
+    return dict(sorted(out.items(), key=lambda kv: -kv[1]["count"])), settle(found, res)
 
 
 def draw(out, rows, grid, lo, hi, ex):
@@ -160,13 +184,13 @@ def main(argv=None) -> int:
     t_map = time.perf_counter() - t0
     t1 = time.perf_counter()
     ex = examples(rows, lo, hi)
-    lost_below = unsafe_ends(rows)
+    lost_below, settled = unsafe_ends(rows)
     t_ex = time.perf_counter() - t1
     out = dict(grid=dict(radii=[float(r) for r in grid[0]], bases=[float(b) for b in grid[1]], rhos=[float(p) for p in grid[2]], stops=None,
                          points_total=len(radius), complete_run=len(rows) == len(radius)),
                lo=lo, hi=hi, iterations=iterations, dynamics=QUASI_STATIC._asdict(), designs=len(rows), counts=counts(rows, grid[0]),
                seconds_map=t_chunks, seconds_this_run=t_map, seconds_examples=t_ex, threads=args.threads, answers={c: [x[c] for x in rows] for c in COLUMNS}, examples=ex,
-               unsafe_ends=lost_below)
+               unsafe_ends=lost_below, unsafe_settled=settled)
     path = record.write("safe_map", mode, out, out=args.out)
     print(f"safe_map: {len(rows)} designs in {t_chunks:.0f} s of chunks ({t_map:.0f} s this run) (+{t_ex:.0f} s of examples); wrote {path}")
     for r, c in out["counts"].items():

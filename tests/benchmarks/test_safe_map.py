@@ -55,6 +55,8 @@ def test_examples_closed_again_keep_or_lose_the_grasp(mapped):
     assert not ex["found: at the unsafe factor below it"]["matches_complete"]
     assert ex["found: at the unsafe factor below it"]["damping_factor"] == LO and ex["found: at f_safe"]["damping_factor"] == rows[2]["factor"]
     assert ex["no_grasp: at f = 1"]["complete_outcome"] == "failed"
+    classes, settled = safe_map.unsafe_ends(rows)  # the found design at its unsafe factor 0.3: it wraps (docs/dynamics.md)
+    assert [c["count"] for c in classes.values()] == [1] and next(iter(classes)).startswith("wrapped:") and settled["designs"] == 0
 
 
 def test_a_rerun_reads_the_chunks_and_counts_them(mapped, monkeypatch):
