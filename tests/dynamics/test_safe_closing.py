@@ -153,7 +153,6 @@ def test_a_ramp_per_case_is_the_ramp_of_each_case_alone():
         assert int(both.status[i]) == int(alone.outcome) and np.array_equal(both.position[i], alone.position) and np.array_equal(both.theta[i], alone.theta)
 
 
-@pytest.mark.deep
 def test_rise_time_bracket_holds_when_closed_again():
     """At a tenth of the validation's damping the step wraps (4.4, 10, 1.8); the shortest safe ramp found in 3 .. 10 t0
     keeps the complete model's grasp when closed again, and the unsafe ramp below it does not."""
