@@ -19,6 +19,7 @@ from gripdesign.models.complete.options import CompleteOptions
 from gripdesign.models.complete.pipeline import analysis_from_closing
 from gripdesign.models.friction.closing import friction_closing
 from gripdesign.models.friction.contacts import contact_friction
+from gripdesign.models.friction.gradients import with_rest_gradients
 from gripdesign.models.friction.holding import friction_holding
 from gripdesign.models.friction.result import FrictionAnalysis, combine
 from gripdesign.models.friction.rest import rest_grasp
@@ -42,4 +43,5 @@ def analyze_friction_point(design: Design, radius, start, options: CompleteOptio
     grasp = combine(polished, rest, frictionless, contact_friction(d0), r0)
     held = grasp.outcome != Outcome.FAILED
     at = jnp.where(held, sg(jnp.concatenate([grasp.theta, grasp.position])), q)
-    return grasp._replace(friction_holding=friction_holding(at, grasp.active, held, d0, r0, options))
+    grasp = grasp._replace(friction_holding=friction_holding(at, grasp.active, held, d0, r0, options))
+    return with_rest_gradients(grasp, design, radius, options)  # implicit tangents of the rest state (mu > 0)

@@ -8,10 +8,12 @@ import jax.numpy as jnp
 
 from gripdesign.codes import Outcome
 from gripdesign.models.complete.assemble import CompleteAnalysis
+from gripdesign.models.friction.gradients import RestGradient
 from gripdesign.models.friction.rest import ContactState, RestGrasp
 
 #: The fields friction adds after the complete model's (:class:`CompleteAnalysis`).
-FRICTION_RESULT_FIELDS = ("rotation", "normal_forces", "tangential_forces", "contact_states", "friction", "frictionless_grasp", "friction_holding")
+FRICTION_RESULT_FIELDS = ("rotation", "normal_forces", "tangential_forces", "contact_states", "friction", "frictionless_grasp", "friction_holding",
+                          "gradient_status")
 
 
 #: The named tuple of :class:`FrictionAnalysis`: the complete model's fields, then friction's own.
@@ -32,6 +34,8 @@ class FrictionAnalysis(FrictionFields):
     friction_holding   (6,) holding forces with friction, H(+x), H(-x), H(+y), H(-y), their minimum over
                        32 directions (T) and the torque resisted (T r1): the LP upper bound of
                        :func:`~gripdesign.models.friction.holding.friction_holding`; 0 where not held
+    gradient_status    :class:`~gripdesign.models.friction.gradients.RestGradient` code: what the implicit
+                       derivative of the rest state covers (undefined, configuration, full)
     """
 
     __slots__ = ()
@@ -76,5 +80,7 @@ def combine(polished: CompleteAnalysis, rest: RestGrasp, frictionless, mu, radiu
         tangential_forces=pick(rest_or_nan(rest.tangential, held), jnp.where(held_f, 0.0, nan) * normal_f),
         contact_states=pick(jnp.where(held, rest.state, ContactState.OFF), states_f).astype(jnp.int32),
         friction=mu, frictionless_grasp=pick(same, held_f), friction_holding=jnp.zeros(6, mu.dtype),
+        # the complete model's KKT derivatives at mu = 0; for mu > 0 set by gradients.with_rest_gradients
+        gradient_status=pick(RestGradient.UNDEFINED, jnp.where(held_f, RestGradient.FULL, RestGradient.UNDEFINED)).astype(jnp.int32),
     )
     return FrictionAnalysis(**out)

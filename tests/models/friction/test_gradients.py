@@ -1,0 +1,154 @@
+"""Implicit derivatives of frictional rest states (docs/friction.md, "Gradients"): against central
+differences of the study model's grasp where friction carries no load, against central differences of the re-solved
+rest state where every contact slides or one sticks, and zero with the flag where a contact
+sticks inside a region of rest states."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.optimize import least_squares
+
+import gripdesign as gd
+from gripdesign.design import normalize
+from gripdesign.models.friction.gradients import RestGradient, implicit_rest, rest_residual
+
+#: The fields differentiated (the last entry is the radius).
+FIELDS = ("base", "rho", "l1", "thickness", "stop_left", "mu", "radius")
+
+# Rest states of the frictional closing (gd.analyze_friction from the default start), z = (theta,
+# position, normal forces, tangential forces, stop torques) with their contact modes: inputs here,
+# re-solved exactly below before any comparison.
+ALL_SLIDING = (dict(base=5.1848084366072715, rho=1.1090872929732458, stop_left=0.404686945478984, stop_right=0.3169340548918044, mu=0.3),
+               5.6850508820940595,
+               [0.6305605881449855, 2.0929282175437147, 0.6305605819811834, 2.092928217086048, 2.183275537640309e-08, 5.765249621275244,
+                0.1320630195686362, 0.10517959780494991, 0.1320630197628961, 0.10517959799466566, 0.0,
+                -0.03961890587059086, 0.03155387934148497, 0.03961890592886883, -0.031553879398399695, 0.0, 0.0, 0.0],
+               [1, 1, 1, 1, 0, 0, 0], [-1, 1, 1, -1, 1])
+ONE_STICKING = (dict(base=2.0826381776426457, rho=1.5594791773545484, stop_left=0.41427912009115486, stop_right=0.33536365772064025, mu=0.3),
+                8.047497761952974,
+                [0.41427912009183826, 1.6852522773161975, 0.33536365772576127, 1.7175087812569887, 0.18987911629403248, 8.795984429741988,
+                 0.09371361683922635, 0.1637017234641912, 0.0, 0.15925193840575325, 0.0,
+                 0.028114085051767906, 0.019661496469925276, 0.0, -0.04777558152172597, 0.0, 0.7816546574974754, 0.8472609426807451],
+                [1, 1, 0, 1, 0, 1, 1], [1, 0, 1, -1, 1])
+
+
+def _design(fields):
+    return jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float64), normalize(gd.Design(**fields)))
+
+
+def _moved(design, radius, t):
+    """The design and radius moved by t (len(FIELDS),) along FIELDS."""
+    d = design._replace(**{f: getattr(design, f) + t[i] for i, f in enumerate(FIELDS[:-1])})
+    return d, radius + t[-1]
+
+
+@jax.jit
+def _implicit(z0, active, sign, design, radius):
+    """(z, status, dz/dfields (18, len(FIELDS))) of the implicit rest state."""
+    def f(t):
+        d, r = _moved(design, radius, t)
+        return implicit_rest(z0, active, sign, True, d, r)[0]
+
+    t0 = jnp.zeros(len(FIELDS))
+    return f(t0), implicit_rest(z0, active, sign, True, design, radius)[1], jax.jacfwd(f)(t0)
+
+
+@jax.jit
+def _rows(z, active, sign, design, radius, t):
+    d, r = _moved(design, radius, t)
+    return rest_residual(z, active, sign, d, r)
+
+
+_rows_jac = jax.jit(jax.jacfwd(_rows))
+
+
+def _resolve(z0, active, sign, design, radius, t):
+    """The rest state of the same contact mode at the design moved by t: the 19 rows solved to round-off
+    (Levenberg-Marquardt from z0, SciPy)."""
+    fun = lambda z: np.asarray(_rows(z, active, sign, design, radius, t))  # noqa: E731
+    jac = lambda z: np.asarray(_rows_jac(z, active, sign, design, radius, t))  # noqa: E731
+    sol = least_squares(fun, np.asarray(z0), jac=jac, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    assert np.max(np.abs(sol.fun)) < 1e-12
+    return sol.x
+
+
+def _central(z0, active, sign, design, radius, h=1e-5):
+    cols = []
+    for i in range(len(FIELDS)):
+        e = np.zeros(len(FIELDS))
+        e[i] = h
+        cols.append((_resolve(z0, active, sign, design, radius, e) - _resolve(z0, active, sign, design, radius, -e)) / (2 * h))
+    return np.stack(cols, axis=1)
+
+
+@pytest.mark.parametrize("case", [ALL_SLIDING, ONE_STICKING], ids=["all-sliding", "one-sticking"])
+def test_sliding_rest_state_gradients_match_central_differences(case):
+    """mu = 0.3. Every contact on its cone's edge (a mirror-symmetric grasp: the disc's moment balance
+    holds by symmetry), and three contacts sliding against one sticking with both stops touched: the
+    configuration and every force are determined (FULL), and their derivatives in base, rho, l1,
+    t, the left stop, mu and O_r are central differences of the re-solved rest state, to 1e-6 of
+    each column's largest entry."""
+    fields, radius, z, active, sign = case
+    design = _design(fields)
+    active, sign = jnp.asarray(active, bool), jnp.asarray(sign, jnp.int32)
+    z0 = _resolve(np.asarray(z), active, sign, design, radius, np.zeros(len(FIELDS)))
+    value, status, dz = _implicit(z0, active, sign, design, radius)
+    assert int(status) == RestGradient.FULL
+    np.testing.assert_array_equal(np.asarray(value), z0)
+    fd = _central(z0, active, sign, design, radius)
+    scale = np.maximum(np.max(np.abs(fd), axis=0), 1e-3)
+    err = np.abs(np.asarray(dz) - fd) / scale
+    assert np.max(err) < 1e-6, (np.max(err, axis=0), FIELDS)
+    assert np.max(np.abs(fd[:, FIELDS.index("mu")])) > 1e-3  # the coefficient moves the grasp
+
+
+def _study(fields, radius, h=1e-5):
+    """The study model's grasp of ``fields`` at ``radius`` (its own equations, solved by its Newton
+    method) and central differences of it along FIELDS without mu: design, z (18,), dz (18, k) and
+    the columns of FIELDS they belong to. One batched call of 1 + 2k designs."""
+    names = [f for f in FIELDS if f != "mu"]
+    steps = np.concatenate([np.zeros((1, len(names))), h * np.eye(len(names)), -h * np.eye(len(names))])
+    base = normalize(gd.Design(**fields))
+    d = base._replace(**{f: np.asarray(getattr(base, f), float) + steps[:, i] for i, f in enumerate(names[:-1])})
+    a = gd.analyze(d, radius + steps[:, -1])
+    assert np.all(np.asarray(a.outcome) == int(a.outcome[0]))
+    z = np.concatenate([a.theta, a.position, a.contact_forces, np.zeros((len(steps), 6)), a.stop_torques], axis=1)
+    k = len(names)
+    return _design(fields), z[0], ((z[1:1 + k] - z[1 + k:]) / (2 * h)).T, [FIELDS.index(f) for f in names]
+
+
+def test_frictionless_rows_give_the_study_models_derivatives():
+    """A four-point grasp (b_r = 6, rho = 1, O_r = 10) at mu = 0, every contact on its (degenerate)
+    cone's edge: the rest rows' implicit derivatives are central differences of the study model's grasp (1e-6)."""
+    design, z, dz_study, cols = _study(dict(base=6.0, rho=1.0), 10.0)
+    active, sign = jnp.asarray([1, 1, 1, 1, 0, 0, 0], bool), jnp.ones(5, jnp.int32)
+    _, status, dz = _implicit(z, active, sign, design, 10.0)
+    assert int(status) == RestGradient.FULL
+    np.testing.assert_allclose(np.asarray(dz)[:, cols], dz_study, atol=1e-6 * np.max(np.abs(dz_study)))
+
+
+def test_sticking_vertex_has_the_geometric_configuration_gradient():
+    """The study's immobilized grasp (b_r = 4, rho = 1.6, stops 0.40/0.35, O_r = 7) is a rest state at
+    mu = 0.5 with every contact sticking: four links and two stops fix q, the forces are statically
+    indeterminate. CONFIGURATION: dq equals central differences of the study model's grasp (1e-6), the forces' tangents are 0."""
+    design, z, dz_study, cols = _study(dict(base=4.0, rho=1.6, stop_left=0.40, stop_right=0.35), 7.0)
+    design = design._replace(mu=jnp.asarray(0.5))
+    active, sign = jnp.asarray([1, 1, 1, 1, 0, 1, 1], bool), jnp.asarray([0, 0, 0, 0, 1], jnp.int32)
+    _, status, dz = _implicit(z, active, sign, design, 7.0)
+    assert int(status) == RestGradient.CONFIGURATION
+    dz = np.asarray(dz)
+    np.testing.assert_allclose(dz[:6][:, cols], dz_study[:6], atol=1e-6 * np.max(np.abs(dz_study[:6])))
+    assert np.max(np.abs(dz_study[:6, cols.index(FIELDS.index("stop_left"))])) > 0.5  # the stop moves the grasp
+    assert np.all(dz[6:] == 0)
+
+
+def test_sticking_region_has_no_gradient():
+    """The study's four-point grasp (b_r = 6, rho = 1, O_r = 10) at mu = 0.5 with its four contacts
+    sticking is one point of a region of rest states: UNDEFINED, every tangent exactly 0."""
+    design, z, _, _ = _study(dict(base=6.0, rho=1.0), 10.0)
+    design = design._replace(mu=jnp.asarray(0.5))
+    active, sign = jnp.asarray([1, 1, 1, 1, 0, 0, 0], bool), jnp.asarray([0, 0, 0, 0, 1], jnp.int32)
+    _, status, dz = _implicit(z, active, sign, design, 10.0)
+    assert int(status) == RestGradient.UNDEFINED
+    assert np.all(np.asarray(dz) == 0)
