@@ -24,6 +24,7 @@ from gripdesign.models import FRICTION as FRICTION  # noqa: E402
 from gripdesign.models import FrictionModel as FrictionModel  # noqa: E402
 from gripdesign.models.friction.analysis import analyze_friction as analyze_friction  # noqa: E402
 from gripdesign.models.friction.pipeline import analyze_friction_point as analyze_friction_point  # noqa: E402
+from gripdesign.models.friction.gradients import REST_GRADIENTS as REST_GRADIENTS, RestGradient as RestGradient  # noqa: E402
 from gripdesign.models import StudyModel as StudyModel  # noqa: E402
 from gripdesign.models.study.analysis import Analysis as Analysis  # noqa: E402
 from gripdesign.models.study.analysis import analyze as analyze  # noqa: E402

@@ -16,6 +16,7 @@ from gripdesign.models.complete.model import COMPLETE_COLUMNS, result_columns
 from gripdesign.models.complete.options import CompleteOptions
 from gripdesign.models.friction.analysis import analyze_friction, check_friction_options
 from gripdesign.models.friction.pipeline import analyze_friction_point
+from gripdesign.models.friction.gradients import REST_GRADIENTS
 from gripdesign.models.friction.holding import FRICTION_HOLDING_NAMES
 from gripdesign.models.friction.rest import CONTACT_STATES
 from gripdesign.models.protocol import register_model
@@ -111,7 +112,8 @@ def friction_records(a) -> list:
 def friction_to_dict(result) -> dict:
     """One unbatched friction result as JSON: the complete model's keys (``analyze --model complete
     --json``) with the rest state's values, then rotation, friction, normal_forces,
-    tangential_forces and contact_states per contact (link1..link4, palm), frictionless_grasp, and
+    tangential_forces and contact_states per contact (link1..link4, palm), frictionless_grasp,
+    gradient_status (:data:`~gripdesign.models.friction.gradients.REST_GRADIENTS`), and
     friction_holding {+x, -x, +y, -y, min, torque} (null when failed; a null value: unbounded)."""
     out = _report.complete_to_dict(result)
     held = int(result.outcome) != Outcome.FAILED
@@ -127,7 +129,7 @@ def friction_to_dict(result) -> dict:
     out.update(rotation=jsonable(float(result.rotation)), friction=per(result.friction), normal_forces=per(result.normal_forces),
                tangential_forces=per(result.tangential_forces),
                contact_states={c: CONTACT_STATES[int(s)] for c, s in zip(CONTACT_NAMES, np.asarray(result.contact_states))},
-               frictionless_grasp=bool(result.frictionless_grasp),
+               frictionless_grasp=bool(result.frictionless_grasp), gradient_status=REST_GRADIENTS[int(result.gradient_status)],
                friction_holding={k: jsonable(float(v)) for k, v in zip(FRICTION_HOLDING_NAMES, np.asarray(result.friction_holding))} if held else None)
     return out
 

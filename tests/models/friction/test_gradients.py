@@ -152,3 +152,65 @@ def test_sticking_region_has_no_gradient():
     _, status, dz = _implicit(z, active, sign, design, 10.0)
     assert int(status) == RestGradient.UNDEFINED
     assert np.all(np.asarray(dz) == 0)
+
+
+# The rest states above and two more from the closing, as designs: (fields, radius, gradient status).
+VERTEX_03 = (dict(base=2.2048676196809733, rho=1.0396608107777494, stop_left=0.49638853862534127, stop_right=0.42554666293395466, mu=0.3),
+             8.22367685647003, RestGradient.CONFIGURATION)
+VERTEX_08 = (dict(base=4.626771612378629, rho=1.5229548890043645, stop_left=0.3993143387597706, stop_right=0.3601762961293042, mu=0.8),
+             7.688672507584053, RestGradient.CONFIGURATION)
+CLOSINGS = [(ALL_SLIDING[0], ALL_SLIDING[1], RestGradient.FULL), (ONE_STICKING[0], ONE_STICKING[1], RestGradient.FULL), VERTEX_03, VERTEX_08]
+
+
+@pytest.fixture(scope="module")
+def closings():
+    """The friction model's rest states of CLOSINGS at their designs and at +-h along each field
+    (one batch of gd.analyze_friction), and the Jacobian of FRICTION.point's grasp along FIELDS at
+    the designs (forward mode through the kernel: the closing on stopped gradients, the rest state's
+    implicit tangent)."""
+    h = 1e-5
+    k = len(FIELDS)
+    steps = np.concatenate([np.zeros((1, k)), h * np.eye(k), -h * np.eye(k)])
+    designs = [normalize(gd.Design(**c[0])) for c in CLOSINGS]
+    rows = [(d, c[1], s) for d, c in zip(designs, CLOSINGS) for s in steps]
+    batch = gd.Design(*(np.array([float(getattr(d, f)) + (s[FIELDS.index(f)] if f in FIELDS else 0.0) for d, _, s in rows]) for f in gd.Design._fields))
+    a = gd.analyze_friction(batch, np.array([r + s[-1] for _, r, s in rows]))
+    a = jax.tree_util.tree_map(lambda x: np.asarray(x).reshape((len(CLOSINGS), len(steps)) + np.shape(x)[1:]), a)
+
+    def point(d, r, t):
+        dd, rr = _moved(d, r, t)
+        g = gd.FRICTION.point(dd, rr)
+        return jnp.concatenate([g.theta, g.position, g.normal_forces, g.tangential_forces, g.stop_torques])
+
+    stacked = jax.tree_util.tree_map(lambda *x: jnp.asarray(np.array([float(v) for v in x])), *designs)
+    jac = jax.jit(jax.vmap(lambda d, r: jax.jacfwd(lambda t: point(d, r, t))(jnp.zeros(k))))(stacked, jnp.asarray([c[1] for c in CLOSINGS]))
+    return dict(a=a, jac=np.asarray(jac), h=h, designs=designs)
+
+
+@pytest.mark.deep
+def test_closing_reruns_follow_the_implicit_derivatives(closings):
+    """At mu = 0.3 (all sliding, one sticking, a sticking vertex) and 0.8 (a vertex): the closing
+    rerun at +-1e-5 along each field ends in the same contact mode, its central difference matches
+    the kernel's forward-mode derivative to 1e-3 (the closing's own accuracy), and polishing those
+    reruns onto the rest rows gives central differences that match to 1e-5 (configuration; the
+    forces too where FULL)."""
+    a, jac, h = closings["a"], closings["jac"], closings["h"]
+    k = len(FIELDS)
+    for i, (fields, radius, status) in enumerate(CLOSINGS):
+        assert np.all(a.gradient_status[i] == status), (i, a.gradient_status[i])
+        np.testing.assert_array_equal(a.contact_states[i], np.broadcast_to(a.contact_states[i][0], a.contact_states[i].shape))
+        z = np.concatenate([a.theta[i], a.position[i], a.normal_forces[i], a.tangential_forces[i], a.stop_torques[i]], axis=1)
+        z = np.where(np.isfinite(z), z, 0.0)
+        n = 6 if status == RestGradient.CONFIGURATION else 18
+        raw = ((z[1:1 + k] - z[1 + k:]) / (2 * h)).T[:n]
+        scale = np.maximum(np.max(np.abs(raw), axis=0), 1e-2)
+        assert np.max(np.abs(jac[i][:n] - raw) / scale) < 1e-3, (i, np.max(np.abs(jac[i][:n] - raw) / scale, axis=0))
+        design = _design(fields)
+        active = jnp.asarray(a.active[i][0], bool)
+        sign = jnp.where(jnp.asarray(a.contact_states[i][0]) == 1, 0, jnp.where(jnp.asarray(a.tangential_forces[i][0]) < 0, -1, 1)).astype(jnp.int32)
+        polished = np.stack([_resolve(z[j], active, sign, design, radius, np.concatenate([np.zeros(1), h * np.eye(k), -h * np.eye(k)])[j]) for j in range(1 + 2 * k)])
+        fd = ((polished[1:1 + k] - polished[1 + k:]) / (2 * h)).T[:n]
+        err = np.abs(jac[i][:n] - fd) / np.maximum(np.max(np.abs(fd), axis=0), 1e-2)
+        assert np.max(err) < 1e-5, (i, np.max(err, axis=0))
+        if status == RestGradient.CONFIGURATION:
+            assert np.all(jac[i][6:] == 0)
