@@ -16,8 +16,9 @@ A sticking contact's row is empty (0 = 0): its tangential force is free inside t
 Jacobian $A = \partial F/\partial z$ (19 x 18) determines a component of $z$ (no null vector of
 $A$ has a component there), that component is a differentiable function of the design along the
 mode, with the tangent $\dot z = -A^+ \partial F/\partial\xi\,\dot\xi$: one least-squares solve
-(:func:`least_squares_solve`, an SVD) of the linearised rows in a ``custom_jvp``
-(:func:`gripdesign.numerics.implicit_root`). Components that $A$ leaves free (a sticking region's
+(:func:`least_squares_solve`, an SVD) of the linearised rows in a ``custom_jvp`` (:func:`rest_root`,
+as :func:`gripdesign.numerics.implicit_root` but taken at the rows' solution one Gauss-Newton step
+from the rest state). Components that $A$ leaves free (a sticking region's
 configuration, a vertex's statically indeterminate forces) get the tangent 0, and
 :class:`RestGradient` says which parts are determined. The disc's angle $\phi$ enters no row (it is
 the integral of the rotation along the closing's path) and carries no tangent; nor do the holding
@@ -26,6 +27,7 @@ forces with friction (an LP optimum at the rest state).
 
 from __future__ import annotations
 
+import functools
 from enum import IntEnum
 
 import jax
@@ -37,7 +39,7 @@ from gripdesign.models.complete.constraints import constraints, finger_lengths, 
 from gripdesign.models.complete.options import CompleteOptions
 from gripdesign.models.friction.contacts import FRICTION_CONTACTS, contact_friction, tangential_jacobian
 from gripdesign.models.friction.rest import ContactState
-from gripdesign.numerics import implicit_root, value_and_jacfwd
+from gripdesign.numerics import value_and_jacfwd
 
 
 class RestGradient(IntEnum):
@@ -141,6 +143,28 @@ def _contact_lengths(q, design: Design):
     return s * jnp.stack(finger_lengths(design))
 
 
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
+def rest_root(options, z, ok, active, sign, design, radius):
+    r"""``z``, a rest state of the mode (active, sign), differentiated implicitly in ``design`` and
+    ``radius``: $\dot z = -A^+ \partial F/\partial\xi\,\dot\xi$ by :func:`least_squares_solve`, 0 where
+    ``ok`` is False or the rows are inconsistent. A and $\partial F/\partial\xi$ are taken one
+    Gauss-Newton step from z onto the rows (z itself sits within the closing's accuracy of them,
+    about 1e-6 at a vertex), so the tangent is that of the rows' solution."""
+    return z
+
+
+@rest_root.defjvp
+def _rest_root_jvp(options, primals, tangents):
+    z, ok, active, sign, design, radius = primals
+    d_design, d_radius = tangents[4:]
+    rows = lambda w, d, r: rest_residual(w, active, sign, d, r, options)  # noqa: E731
+    step, _ = least_squares_solve(jax.jacfwd(rows)(z, design, radius), rows(z, design, radius))
+    z1 = z - jnp.where(jnp.all(jnp.isfinite(step)), step, 0.0)
+    _, b = jax.jvp(lambda d, r: rows(z1, d, r), (design, radius), (d_design, d_radius))
+    dz, solvable = least_squares_solve(jax.jacfwd(rows)(z1, design, radius), -b)
+    return z, jnp.where(ok & solvable, dz, 0.0)
+
+
 def implicit_rest(z0, active, sign, held, design: Design, radius, options: CompleteOptions = CompleteOptions()):
     """(z, status): the rest state z0 (18,) in the mode (active, sign), unchanged in value, with its
     implicit tangent in ``design`` and ``radius`` on the components that the rows determine (the
@@ -150,7 +174,7 @@ def implicit_rest(z0, active, sign, held, design: Design, radius, options: Compl
     z0 = sg(z0)
     status = gradient_status(z0, active, sign, held, jax.tree_util.tree_map(sg, design), sg(radius), options)
     defined = status != RestGradient.UNDEFINED
-    z = implicit_root(lambda w, a, s, d, r: rest_residual(w, a, s, d, r, options), least_squares_solve, z0, defined, active, sign, design, radius)
+    z = rest_root(options, z0, defined, active, sign, design, radius)
     forces = jnp.arange(Z_SIZE) >= 6
     z = jnp.where(forces & (status != RestGradient.FULL), z0, z)
     return z, status

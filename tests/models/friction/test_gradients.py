@@ -160,14 +160,20 @@ VERTEX_03 = (dict(base=2.2048676196809733, rho=1.0396608107777494, stop_left=0.4
 VERTEX_08 = (dict(base=4.626771612378629, rho=1.5229548890043645, stop_left=0.3993143387597706, stop_right=0.3601762961293042, mu=0.8),
              7.688672507584053, RestGradient.CONFIGURATION)
 CLOSINGS = [(ALL_SLIDING[0], ALL_SLIDING[1], RestGradient.FULL), (ONE_STICKING[0], ONE_STICKING[1], RestGradient.FULL), VERTEX_03, VERTEX_08]
+#: A four-point grasp at mu = 0, where the friction model is the complete model.
+FRICTIONLESS = (dict(base=6.0, rho=1.0, mu=0.0), 10.0)
+
+
+def _grasp_z(g):
+    return jnp.concatenate([g.theta, g.position, g.normal_forces, g.tangential_forces, g.stop_torques])
 
 
 @pytest.fixture(scope="module")
 def closings():
     """The friction model's rest states of CLOSINGS at their designs and at +-h along each field
     (one batch of gd.analyze_friction), and the Jacobian of FRICTION.point's grasp along FIELDS at
-    the designs (forward mode through the kernel: the closing on stopped gradients, the rest state's
-    implicit tangent)."""
+    the designs and at FRICTIONLESS (forward mode through the kernel: the closing on stopped
+    gradients, the rest state's implicit tangent)."""
     h = 1e-5
     k = len(FIELDS)
     steps = np.concatenate([np.zeros((1, k)), h * np.eye(k), -h * np.eye(k)])
@@ -178,39 +184,60 @@ def closings():
     a = jax.tree_util.tree_map(lambda x: np.asarray(x).reshape((len(CLOSINGS), len(steps)) + np.shape(x)[1:]), a)
 
     def point(d, r, t):
-        dd, rr = _moved(d, r, t)
-        g = gd.FRICTION.point(dd, rr)
-        return jnp.concatenate([g.theta, g.position, g.normal_forces, g.tangential_forces, g.stop_torques])
+        return _grasp_z(gd.FRICTION.point(*_moved(d, r, t)))
 
-    stacked = jax.tree_util.tree_map(lambda *x: jnp.asarray(np.array([float(v) for v in x])), *designs)
-    jac = jax.jit(jax.vmap(lambda d, r: jax.jacfwd(lambda t: point(d, r, t))(jnp.zeros(k))))(stacked, jnp.asarray([c[1] for c in CLOSINGS]))
+    every = designs + [normalize(gd.Design(**FRICTIONLESS[0]))]
+    stacked = jax.tree_util.tree_map(lambda *x: jnp.asarray(np.array([float(v) for v in x])), *every)
+    radii = jnp.asarray([c[1] for c in CLOSINGS] + [FRICTIONLESS[1]])
+    jac = jax.jit(jax.vmap(lambda d, r: jax.jacfwd(lambda t: point(d, r, t))(jnp.zeros(k))))(stacked, radii)
     return dict(a=a, jac=np.asarray(jac), h=h, designs=designs)
 
 
 @pytest.mark.deep
 def test_closing_reruns_follow_the_implicit_derivatives(closings):
-    """At mu = 0.3 (all sliding, one sticking, a sticking vertex) and 0.8 (a vertex): the closing
-    rerun at +-1e-5 along each field ends in the same contact mode, its central difference matches
-    the kernel's forward-mode derivative to 1e-3 (the closing's own accuracy), and polishing those
-    reruns onto the rest rows gives central differences that match to 1e-5 (configuration; the
-    forces too where FULL)."""
+    """At mu = 0.3 (all sliding, one sticking, a sticking vertex) and 0.8 (a vertex): the closing rerun
+    at +-1e-5 along each field ends in the same contact mode and status, within 1e-5 (1 + |q|) of
+    that mode's rest state (its rows re-solved to round-off from the rerun), and central differences
+    of those re-solved rest states match the kernel's forward-mode derivative to 1e-6 (configuration;
+    the forces too where FULL). Where FULL the raw reruns' central differences match to 1e-4."""
     a, jac, h = closings["a"], closings["jac"], closings["h"]
     k = len(FIELDS)
+    steps = np.concatenate([np.zeros((1, k)), h * np.eye(k), -h * np.eye(k)])
     for i, (fields, radius, status) in enumerate(CLOSINGS):
         assert np.all(a.gradient_status[i] == status), (i, a.gradient_status[i])
         np.testing.assert_array_equal(a.contact_states[i], np.broadcast_to(a.contact_states[i][0], a.contact_states[i].shape))
+        np.testing.assert_array_equal(a.active[i], np.broadcast_to(a.active[i][0], a.active[i].shape))
         z = np.concatenate([a.theta[i], a.position[i], a.normal_forces[i], a.tangential_forces[i], a.stop_torques[i]], axis=1)
         z = np.where(np.isfinite(z), z, 0.0)
-        n = 6 if status == RestGradient.CONFIGURATION else 18
-        raw = ((z[1:1 + k] - z[1 + k:]) / (2 * h)).T[:n]
-        scale = np.maximum(np.max(np.abs(raw), axis=0), 1e-2)
-        assert np.max(np.abs(jac[i][:n] - raw) / scale) < 1e-3, (i, np.max(np.abs(jac[i][:n] - raw) / scale, axis=0))
         design = _design(fields)
         active = jnp.asarray(a.active[i][0], bool)
         sign = jnp.where(jnp.asarray(a.contact_states[i][0]) == 1, 0, jnp.where(jnp.asarray(a.tangential_forces[i][0]) < 0, -1, 1)).astype(jnp.int32)
-        polished = np.stack([_resolve(z[j], active, sign, design, radius, np.concatenate([np.zeros(1), h * np.eye(k), -h * np.eye(k)])[j]) for j in range(1 + 2 * k)])
+        polished = np.stack([_resolve(z[j], active, sign, design, radius, steps[j]) for j in range(1 + 2 * k)])
+        assert np.max(np.abs(polished[:, :6] - z[:, :6])) < 1e-5 * (1 + np.max(np.abs(z[:, :6])))
+        n = 6 if status == RestGradient.CONFIGURATION else 18
         fd = ((polished[1:1 + k] - polished[1 + k:]) / (2 * h)).T[:n]
         err = np.abs(jac[i][:n] - fd) / np.maximum(np.max(np.abs(fd), axis=0), 1e-2)
-        assert np.max(err) < 1e-5, (i, np.max(err, axis=0))
+        assert np.max(err) < 1e-6, (i, np.max(err, axis=0))
         if status == RestGradient.CONFIGURATION:
             assert np.all(jac[i][6:] == 0)
+        else:
+            raw = ((z[1:1 + k] - z[1 + k:]) / (2 * h)).T
+            assert np.max(np.abs(jac[i] - raw) / np.maximum(np.max(np.abs(raw), axis=0), 1e-2)) < 1e-4
+
+
+@pytest.mark.deep
+def test_frictionless_gradient_is_the_complete_models(closings):
+    """At mu = 0 the friction kernel's forward-mode derivatives of theta, position and the link and palm
+    forces along FIELDS are the complete model's (its KKT point's implicit derivatives), to 1e-10."""
+    names = [f for f in FIELDS if f != "mu"]
+    design = _design(FRICTIONLESS[0])
+
+    def complete(t):
+        d = design._replace(**{f: getattr(design, f) + t[i] for i, f in enumerate(names[:-1])})
+        g = gd.COMPLETE.point(d, FRICTIONLESS[1] + t[-1])
+        return jnp.concatenate([g.theta, g.position, g.link_forces, g.palm_force[None]])
+
+    want = np.asarray(jax.jit(jax.jacfwd(complete))(jnp.zeros(len(names))))
+    got = closings["jac"][len(CLOSINGS)][:11][:, [FIELDS.index(f) for f in names]]
+    assert np.max(np.abs(want)) > 0.1
+    np.testing.assert_allclose(got, want, atol=1e-10 * np.max(np.abs(want)))
