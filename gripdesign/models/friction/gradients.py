@@ -60,11 +60,13 @@ class RestGradient(IntEnum):
 #: Names of :class:`RestGradient`, index = code.
 REST_GRADIENTS = tuple(s.name.lower() for s in RestGradient)
 
-#: A singular value below this share of the largest counts as zero (A's null space).
+#: A singular value below this share of the largest counts as zero (A's null space); in float32
+#: (and wherever it is larger) 1000 eps.
 NULL_TOL = 1e-9
 #: A component of z is free where its weight in A's null space exceeds this.
 FREE_TOL = 1e-6
-#: The linearised rows are consistent where A dz = b holds to this, relative to 1 + max |b| + max |A| max |dz|.
+#: The linearised rows are consistent where A dz = b holds to this (or 1000 eps), relative to
+#: 1 + max |b| + max |A| max |dz|.
 CONSISTENT_TOL = 1e-8
 #: Length of z: q (6), normal forces (5), tangential forces (5), stop torques (2).
 Z_SIZE = 6 + 2 * FRICTION_CONTACTS + 2
@@ -89,10 +91,10 @@ def rest_residual(z, active, sign, design: Design, radius, options: CompleteOpti
 
 
 def null_weights(m):
-    """(SVD of m, keep): ``keep`` the singular values above NULL_TOL of the largest, and the weight
-    (Z_SIZE,) of each unknown in m's null space (the squared norm of its null-vector components)."""
+    """(SVD of m, keep, weight): ``keep`` the singular values above NULL_TOL of the largest, ``weight``
+    (Z_SIZE,) each unknown's weight in m's null space (the squared norm of its null-vector components)."""
     u, s, vt = jnp.linalg.svd(m, full_matrices=False)
-    keep = s > NULL_TOL * s[0]
+    keep = s > max(NULL_TOL, 1e3 * float(jnp.finfo(m.dtype).eps)) * s[0]
     weight = jnp.sum(jnp.where(keep[:, None], 0.0, vt * vt), axis=0)
     return (u, s, vt), keep, weight
 
@@ -105,7 +107,7 @@ def least_squares_solve(m, b):
     (u, s, vt), keep, weight = null_weights(m)
     x = vt.T @ jnp.where(keep, (u.T @ b) / jnp.where(keep, s, 1.0), 0.0)
     scale = 1.0 + jnp.max(jnp.abs(b)) + jnp.max(jnp.abs(m)) * jnp.max(jnp.abs(x))
-    ok = jnp.max(jnp.abs(m @ x - b)) <= CONSISTENT_TOL * scale
+    ok = jnp.max(jnp.abs(m @ x - b)) <= max(CONSISTENT_TOL, 1e3 * float(jnp.finfo(m.dtype).eps)) * scale
     return jnp.where(weight > FREE_TOL, 0.0, x), ok & jnp.all(jnp.isfinite(x))
 
 
