@@ -3,6 +3,8 @@ differences of the study model's grasp where friction carries no load, against c
 rest state where every contact slides or one sticks, and zero with the flag where a contact
 sticks inside a region of rest states."""
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -103,25 +105,37 @@ def test_sliding_rest_state_gradients_match_central_differences(case):
     assert np.max(np.abs(fd[:, FIELDS.index("mu")])) > 1e-3  # the coefficient moves the grasp
 
 
-def _study(fields, radius, h=1e-5):
-    """The study model's grasp of ``fields`` at ``radius`` (its own equations, solved by its Newton
-    method) and central differences of it along FIELDS without mu: design, z (18,), dz (18, k) and
-    the columns of FIELDS they belong to. One batched call of 1 + 2k designs."""
+#: The study model's four-point grasp and its immobilized grasp with stops (fields, radius).
+STUDY_CASES = ((dict(base=6.0, rho=1.0), 10.0), (dict(base=4.0, rho=1.6, stop_left=0.40, stop_right=0.35), 7.0))
+
+
+@functools.lru_cache(maxsize=None)
+def _study_batch(h=1e-5):
+    """The study model's grasps of STUDY_CASES (its own equations, solved by its Newton method) at
+    their designs and at +-h along FIELDS without mu, in one batched gd.analyze call: z (cases, 1 + 2k, 18)."""
     names = [f for f in FIELDS if f != "mu"]
     steps = np.concatenate([np.zeros((1, len(names))), h * np.eye(len(names)), -h * np.eye(len(names))])
-    base = normalize(gd.Design(**fields))
-    d = base._replace(**{f: np.asarray(getattr(base, f), float) + steps[:, i] for i, f in enumerate(names[:-1])})
-    a = gd.analyze(d, radius + steps[:, -1])
-    assert np.all(np.asarray(a.outcome) == int(a.outcome[0]))
-    z = np.concatenate([a.theta, a.position, a.contact_forces, np.zeros((len(steps), 6)), a.stop_torques], axis=1)
+    rows = [(normalize(gd.Design(**fields)), radius, st) for fields, radius in STUDY_CASES for st in steps]
+    d = gd.Design(*(np.array([float(getattr(b, f)) + (st[names.index(f)] if f in names[:-1] else 0.0) for b, _, st in rows]) for f in gd.Design._fields))
+    a = gd.analyze(d, np.array([r + st[-1] for _, r, st in rows]))
+    z = np.concatenate([a.theta, a.position, a.contact_forces, np.zeros((len(rows), 6)), a.stop_torques], axis=1)
+    return z.reshape(len(STUDY_CASES), len(steps), 18), np.asarray(a.outcome).reshape(len(STUDY_CASES), len(steps))
+
+
+def _study(case, h=1e-5):
+    """(design, z (18,), central differences dz (18, k), their columns of FIELDS) of STUDY_CASES[case]."""
+    names = [f for f in FIELDS if f != "mu"]
+    z, outcome = _study_batch(h)
+    assert np.all(outcome[case] == outcome[case][0])
     k = len(names)
-    return _design(fields), z[0], ((z[1:1 + k] - z[1 + k:]) / (2 * h)).T, [FIELDS.index(f) for f in names]
+    z = z[case]
+    return _design(STUDY_CASES[case][0]), z[0], ((z[1:1 + k] - z[1 + k:]) / (2 * h)).T, [FIELDS.index(f) for f in names]
 
 
 def test_frictionless_rows_give_the_study_models_derivatives():
     """A four-point grasp (b_r = 6, rho = 1, O_r = 10) at mu = 0, every contact on its (degenerate)
     cone's edge: the rest rows' implicit derivatives are central differences of the study model's grasp (1e-6)."""
-    design, z, dz_study, cols = _study(dict(base=6.0, rho=1.0), 10.0)
+    design, z, dz_study, cols = _study(0)
     active, sign = jnp.asarray([1, 1, 1, 1, 0, 0, 0], bool), jnp.ones(5, jnp.int32)
     _, status, dz = _implicit(z, active, sign, design, 10.0)
     assert int(status) == RestGradient.FULL
@@ -132,8 +146,8 @@ def test_sticking_vertex_has_the_geometric_configuration_gradient():
     """The study's immobilized grasp (b_r = 4, rho = 1.6, stops 0.40/0.35, O_r = 7) is a rest state at
     mu = 0.5 with every contact sticking: four links and two stops fix q, the forces are statically
     indeterminate. CONFIGURATION: dq equals central differences of the study model's grasp (1e-6), the forces' tangents are 0."""
-    design, z, dz_study, cols = _study(dict(base=4.0, rho=1.6, stop_left=0.40, stop_right=0.35), 7.0)
-    design = design._replace(mu=jnp.asarray(0.5))
+    design, z, dz_study, cols = _study(1)
+    design = design._replace(mu=jnp.asarray(0.5, jnp.float64))
     active, sign = jnp.asarray([1, 1, 1, 1, 0, 1, 1], bool), jnp.asarray([0, 0, 0, 0, 1], jnp.int32)
     _, status, dz = _implicit(z, active, sign, design, 7.0)
     assert int(status) == RestGradient.CONFIGURATION
@@ -146,8 +160,8 @@ def test_sticking_vertex_has_the_geometric_configuration_gradient():
 def test_sticking_region_has_no_gradient():
     """The study's four-point grasp (b_r = 6, rho = 1, O_r = 10) at mu = 0.5 with its four contacts
     sticking is one point of a region of rest states: UNDEFINED, every tangent exactly 0."""
-    design, z, _, _ = _study(dict(base=6.0, rho=1.0), 10.0)
-    design = design._replace(mu=jnp.asarray(0.5))
+    design, z, _, _ = _study(0)
+    design = design._replace(mu=jnp.asarray(0.5, jnp.float64))
     active, sign = jnp.asarray([1, 1, 1, 1, 0, 0, 0], bool), jnp.asarray([0, 0, 0, 0, 1], jnp.int32)
     _, status, dz = _implicit(z, active, sign, design, 10.0)
     assert int(status) == RestGradient.UNDEFINED
