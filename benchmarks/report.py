@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import record  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCUMENTS = ("benchmarks/README.md", "docs/performance.md", "README.md", "docs/processes.md", "docs/dynamics.md", "docs/friction.md")
+DOCUMENTS = ("benchmarks/README.md", "docs/performance.md", "README.md", "docs/processes.md", "docs/dynamics.md", "docs/friction.md", "docs/findings.md")
 GRIDS = {"no_stops": "no stops", "stops_0.40_0.35": "stops 0.40/0.35"}
 MARKER = re.compile(r"(<!-- results:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /results:(?P=name) -->)", re.S)
 
@@ -242,6 +242,80 @@ def friction_identity(res: Results) -> str:
     return table(["grid", "points", "outcomes equal", "held", "position", "angles", "link forces", "friction, steady", "complete, steady", "ratio"], rows)
 
 
+def _friction_findings(res: Results):
+    return res.get("friction_findings", None)
+
+
+def _fmt_mu(v) -> str:
+    return "-" if v is None else f"{v:.2f}"
+
+
+def friction_findings(res: Results) -> str:
+    """Study 8: per stop setting and mu, the points held and those friction gains, loses and changes against mu = 0."""
+    d = _friction_findings(res)
+    if d is None:
+        return missing("python benchmarks/friction_findings.py")
+    rows = []
+    for sk, s in d["settings"].items():
+        for mu, c in s["counts"].items():
+            ex = c["examples"]
+            show = lambda k: "; ".join(f"({e['radius']:g}, {e['base']:g}, {e['rho']:g})" for e in ex[k][:2]) or "-"  # noqa: E731
+            rows.append((sk, mu, f"{c['held']} (mu = 0: {c['held_frictionless']})", c["gained"], c["lost"], c["changed"], show("gained"), show("lost")))
+    g = d["grids"]
+    head = f"O_r {g['radii']}, b_r {g['bases']}, rho {g['rhos']}: {g['points']} points per row ({d['wall_s']:.0f} s in all, 2 cores)\n\n"
+    return head + table(["stops", "mu", "held", "gained", "lost", "changed", "gained, e.g. (O_r, b_r, rho)", "lost, e.g."], rows)
+
+
+def friction_best_rho(res: Results) -> str:
+    """Study 8: the rho of the longest grasp range per b_r, against mu (ties as lo-hi), no stops."""
+    d = _friction_findings(res)
+    if d is None:
+        return missing("python benchmarks/friction_findings.py")
+    best = d["settings"]["none"]["best_rho"]
+    mus = list(best)
+    rows = []
+    for k, row in enumerate(best[mus[0]]):
+        cells = []
+        for mu in mus:
+            r = best[mu][k]
+            cells.append("-" if r["rho_lo"] is None else (f"{r['rho_lo']:g}" if r["rho_lo"] == r["rho_hi"] else f"{r['rho_lo']:g}-{r['rho_hi']:g}") + f" ({r['range']:g})")
+        rows.append((f"{row['base']:g}", *cells))
+    return table(["b_r"] + [f"mu = {m}: best rho (range)" for m in mus], rows)
+
+
+def friction_holding(res: Results) -> str:
+    """Study 8: H_min with friction against mu at the points the complete model immobilizes (stops)."""
+    d = _friction_findings(res)
+    if d is None:
+        return missing("python benchmarks/friction_findings.py")
+    rows = []
+    for sk, s in d["settings"].items():
+        h = s.get("holding")
+        if not h:
+            continue
+        for r in h["per_mu"]:
+            rows.append((sk, f"{r['mu']:g}", f"{r['held']}/{h['points']}", r["firm"], _fmt_h(r["Hf_min_q25"]), _fmt_h(r["Hf_min_median"]), _fmt_h(r["Hf_min_q75"])))
+    return table(["stops", "mu", "held", "H_min > 0", "H_min, lower quartile [T]", "median", "upper quartile"], rows)
+
+
+def _fmt_h(v) -> str:
+    return "-" if v is None else f"{v:.4f}"
+
+
+def friction_pad(res: Results) -> str:
+    """Study 8: the smallest mu holding every radius of the pad range, over (b_r, rho)."""
+    d = _friction_findings(res)
+    if d is None or "pad_map" not in d:
+        return missing("python benchmarks/friction_findings.py")
+    p, g = d["pad_map"], d["grids"]
+    from gripdesign.io.ranges import parse_range
+
+    bases, rhos = parse_range(g["bases"], "base"), parse_range(g["rhos"], "rho")
+    rows = [(f"{b:g}", *(_fmt_mu(v) for v in row)) for b, row in zip(bases, p["mu"])]
+    head = f"O_r in {', '.join(f'{r:g}' for r in p['radii'])}; " + ", ".join(f"{k} {v}" for k, v in p["status"].items()) + "\n\n"
+    return head + table(["b_r \\ rho"] + [f"{r:g}" for r in rhos], rows)
+
+
 #: (mode of benchmarks/results/dynamic_grid_<mode>.json, grid label, damping factor) of the dynamic grid runs.
 DYNAMIC_GRIDS = (("nostops_d1", "no stops", 1.0), ("stops0.40-0.35_d1", "stops 0.40/0.35", 1.0), ("nostops_d0.5", "no stops", 0.5),
                  ("nostops_d0.3", "no stops", 0.3), ("nostops_d0.1", "no stops", 0.1))
@@ -292,6 +366,7 @@ BLOCKS: dict[str, Callable[[Results], str]] = {
     "headline": headline, "throughput": throughput, "throughput-quick": throughput_quick, "float32": float32,
     "scaling": scaling, "complete": complete, "latency": latency, "dask": dask,
     "second-run": second_run, "dynamic-speed": dynamic_speed, "dynamic-grid": dynamic_grid, "friction-identity": friction_identity, "dynamic-classes": dynamic_classes,
+    "friction-findings": friction_findings, "friction-best-rho": friction_best_rho, "friction-holding": friction_holding, "friction-pad": friction_pad,
 }
 
 

@@ -40,6 +40,12 @@ from gripdesign.drivers.optimize import dist_nodes as dist_nodes  # noqa: E402
 from gripdesign.drivers.optimize import grasp_interval as grasp_interval  # noqa: E402
 from gripdesign.drivers.optimize import optimize as optimize  # noqa: E402
 from gripdesign.drivers.optimize import register_objective as register_objective  # noqa: E402
+from gripdesign.drivers.optimize import register_search_objective as register_search_objective  # noqa: E402
+from gripdesign.drivers.pad import PAD_STATUSES as PAD_STATUSES  # noqa: E402
+from gripdesign.drivers.pad import PadStatus as PadStatus  # noqa: E402
+from gripdesign.drivers.pad import SmallestMu as SmallestMu  # noqa: E402
+from gripdesign.drivers.pad import pad_map as pad_map  # noqa: E402
+from gripdesign.drivers.pad import smallest_mu as smallest_mu  # noqa: E402
 from gripdesign.explore.explorer import Explorer as Explorer  # noqa: E402
 from gripdesign.plots import draw_grasp as draw_grasp  # noqa: E402
 from gripdesign.drivers.sweep import grasp_range as grasp_range  # noqa: E402

@@ -20,7 +20,8 @@ def register(subparsers) -> None:
     """Register ``gripdesign optimize`` on an argparse subparsers object."""
     p = subparsers.add_parser("optimize", help="gradient-based design optimization")
     p.add_argument("--objective", required=True, help=f"one of {', '.join(OBJECTIVES)}, or a weighted sum NAME:W,NAME:W; or safe-closing "
-                   "(the fastest safe dynamic closing at one --radius, a derivative-free search: docs/dynamics.md)")
+                   "(the fastest safe dynamic closing at one --radius, a derivative-free search: docs/dynamics.md); or min-mu (--model friction: "
+                   "the smallest friction coefficient holding every --radius, a derivative-free search: docs/findings.md)")
     p.add_argument("--factor-range", type=float, nargs=2, default=None, metavar=("LO", "HI"),
                    help="safe-closing: the damping factors searched, on the validation hand's damping (default 0.01 1)")
     p.add_argument("--vary", required=True, help=f"comma-separated variables from {', '.join(VARIABLES)}")
@@ -99,6 +100,8 @@ def run(args) -> int:
         from gripdesign.cli.export import run_safe_optimize
 
         return run_safe_optimize(args, design)
+    if is_search_objective(args.objective):
+        return run_search_optimize(args, design, model)
     terms = parse_objective(args.objective)
     check_model(model, terms)  # before the progress line (optimize checks it too)
     vary = parse_vary(args.vary)
@@ -153,6 +156,28 @@ def run(args) -> int:
         print(dumps(result_to_dict(res)))
     else:
         print(format_result(res))
+    return 0
+
+
+def run_search_optimize(args, design, model) -> int:
+    """``optimize --objective min-mu`` (a derivative-free objective): the compass search of :mod:`gripdesign.drivers.optimize.search`."""
+    from gripdesign.drivers import optimize as _optimize
+
+    check_positive_int("starts", args.starts, maximum=MAX_STARTS)
+    check_positive_int("steps", args.steps, 0)
+    check_positive_int("seed", args.seed, 0)
+    vary = parse_vary(args.vary)
+    parse_bounds(args.bounds, vary)
+    validate(design)
+    for r in args.radius:
+        if not (math.isfinite(r) and r > 0):
+            raise ValueError(f"invalid radius: must be finite numbers > 0 (got {r!r})")
+    t0 = time.time()
+    progress = lambda k, best, g: print(f"step {k:4d}/{args.steps}  best {best:.6g}  ({time.time() - t0:.0f} s)", file=sys.stderr, flush=True)  # noqa: E731
+    print(f"searching {args.objective} over {','.join(vary)} with {args.starts} starts (derivative-free)...", file=sys.stderr, flush=True)
+    res = _optimize.optimize(args.objective, vary, args.bounds, design=design, model=model, starts=args.starts, steps=args.steps, seed=args.seed,
+                             radii=tuple(args.radius), progress=progress)
+    print(dumps(result_to_dict(res)) if args.json else format_result(res))
     return 0
 
 

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from gripdesign.codes import OUTCOMES
+from gripdesign.codes import LINK_NAMES, OUTCOMES
 from gripdesign.design import Design, validate
 from gripdesign.models.complete.analysis import analyze_complete
 from gripdesign.models.protocol import get_model, model_names
@@ -48,10 +48,15 @@ SLIDERS = {
     "rho_slope": ("rho slope", -0.3, 0.3, 0.005, 0.0),
     "stop_left": ("stop L [rad]", 0.0, 1.5, 0.01, 0.40),
     "stop_right": ("stop R [rad]", 0.0, 1.5, 0.01, 0.35),
+    "mu": ("mu", 0.0, 1.5, 0.01, 0.0),
+    "mu_palm": ("mu palm", 0.0, 1.5, 0.01, 0.0),
 }
 #: The controls a map depends on (a change of base, rho or radius only moves the marker).
 MAP_KEYS = ("l1", "l2", "thickness", "rho_slope", "stops_on", "stop_left", "stop_right")
 COLORS = ("#56B4E9", "#E69F00", "#D55E00", "#009E73")  # Okabe-Ito: left finger, right finger, forces, palm
+TANGENTIAL_COLOR = "#000000"  # the tangential (friction) forces
+#: The frictional contacts, in the order of the friction model's per-contact fields.
+CONTACTS = tuple(LINK_NAMES) + ("palm",)
 
 
 class Maps(NamedTuple):
@@ -137,23 +142,18 @@ def draw_hand(ax, design, radius, state: dict, units=None):
             ax.plot([j[0], e[0]], [j[1], e[1]], color="#CC79A7", lw=2.5, zorder=1)
     ax.add_patch(mpatches.Circle(p, radius, facecolor="#f4f4f4" if held else "none", edgecolor="k", lw=1.2, ls="-" if held else "--", zorder=3))
     if held:
-        forces = np.nan_to_num(np.asarray(state["forces"], float))
-        palm = float(state["palm_force"] or 0.0)
-        scale = 0.35 * radius / max(np.max(np.abs(forces)), abs(palm), 1e-12)
-        tails, vecs = [], []
-        for k, (a, b) in enumerate(links):
-            if forces[k] > 0:
-                q = _closest(p, a, b)
-                n = (p - q) / max(np.linalg.norm(p - q), 1e-12)
-                tails.append(p - radius * n)
-                vecs.append(forces[k] * scale * n)
-                ax.text(*(tails[-1] + 1.25 * vecs[-1]), f"{forces[k]:.3f}", fontsize=7, color=COLORS[2], ha="center", va="center", zorder=7)
-        if palm > 0:
-            tails.append(np.array([p[0], 0.0]))
-            vecs.append(np.array([0.0, palm * scale]))
-        if tails:
-            t_, v_ = np.array(tails), np.array(vecs)
-            ax.quiver(t_[:, 0], t_[:, 1], v_[:, 0], v_[:, 1], angles="xy", scale_units="xy", scale=1, color=[COLORS[2]] * len(forces[forces > 0]) + [COLORS[3]] * (palm > 0), width=0.006, zorder=6)
+        tails, normal, tangential, palm = contact_vectors(p, radius, links, state)
+        scale = 0.35 * radius / max(np.max(np.linalg.norm(normal + tangential, axis=1), initial=0.0), 1e-12)
+        for tail, vec, on_palm in zip(tails, normal, palm):
+            if not on_palm:
+                ax.text(*(tail + 1.25 * scale * vec), f"{np.linalg.norm(vec):.3f}", fontsize=7, color=COLORS[2], ha="center", va="center", zorder=7)
+        if len(tails):
+            ax.quiver(tails[:, 0], tails[:, 1], scale * normal[:, 0], scale * normal[:, 1], angles="xy", scale_units="xy", scale=1,
+                      color=[COLORS[3] if c else COLORS[2] for c in palm], width=0.006, zorder=6)
+            slip = np.linalg.norm(tangential, axis=1) > 0
+            if slip.any():  # friction: the tangential forces, from the same contact points
+                ax.quiver(tails[slip, 0], tails[slip, 1], scale * tangential[slip, 0], scale * tangential[slip, 1], angles="xy", scale_units="xy", scale=1,
+                          color=TANGENTIAL_COLOR, width=0.005, zorder=6, gid="tangential")
     else:
         ax.text(0, radius + 1.0, "no stable grasp", ha="center", va="center", fontsize=10)
     ax.set_aspect("equal")
@@ -162,6 +162,28 @@ def draw_hand(ax, design, radius, state: dict, units=None):
     ax.set_xlabel("x [$r_1$]" + (f"   ($r_1$ = {units.r1_mm:g} mm)" if units else ""))
     ax.set_ylabel("y [$r_1$]")
     return ax
+
+
+def contact_vectors(p, radius, links, state: dict):
+    """The forces the hand puts on the disc, per touching contact (a link with a positive normal
+    force, then the palm): the contact point p - O_r n on the disc's rim (tails (k, 2)), the normal
+    force f_n n and the tangential force f_t t with t = (-n_y, n_x) (docs/friction.md; zero where the
+    state has no ``tangential_forces``), and whether it is the palm (k,). n is the unit normal from
+    the link's axis (the palm: (0, 1)) to the disc's centre p; units of T."""
+    forces = np.nan_to_num(np.asarray(state["forces"], float))
+    palm_f = float(state["palm_force"] or 0.0)
+    given = state.get("tangential_forces") or {}
+    ft = np.nan_to_num(np.array([float(given.get(c) if given.get(c) is not None else 0.0) for c in CONTACTS]))
+    rows = []
+    for k, (a, b) in enumerate(links):
+        if forces[k] > 0:
+            q = _closest(p, a, b)
+            n = (p - q) / max(np.linalg.norm(p - q), 1e-12)
+            rows.append((p - radius * n, forces[k] * n, ft[k] * np.array([-n[1], n[0]]), False))
+    if palm_f > 0:
+        rows.append((np.array([p[0], 0.0]), np.array([0.0, palm_f]), np.array([-ft[4], 0.0]), True))
+    tails, normal, tangential = (np.array([r[i] for r in rows], float).reshape(-1, 2) for i in range(3))
+    return tails, normal, tangential, np.array([r[3] for r in rows], bool)
 
 
 def capsule(a, b, r, n: int = 12):
@@ -225,6 +247,10 @@ def readout_html(d: dict, units, complete: bool) -> str:
     if d.get("holding_force"):
         h = d["holding_force"]
         rows.append(("holding +x, -x, +y, min [T]", [h[k] for k in ("+x", "-x", "+y", "min")], "force", "N"))
+    if d.get("tangential_forces"):  # the friction model: tangential forces and the holding force with friction
+        rows.append(("tangential f1..f4, palm [T]", list(d["tangential_forces"].values()), "force", "N"))
+        if d.get("friction_holding"):
+            rows.append(("holding with friction, min [T]", [d["friction_holding"]["min"]], "force", "N"))
     html = ["<table class='gd-table'><tr><th></th><th>model units</th><th>physical</th></tr>"]
     for label, values, kind, unit in rows:
         phys = scale(list(values), kind, units)
@@ -315,6 +341,7 @@ class Explorer:
         self.sliders = {k: w.FloatSlider(value=v, min=lo, max=hi, step=st, description=label, continuous_update=False, readout_format=".3g", style={"description_width": "90px"})
                         for k, (label, lo, hi, st, v) in SLIDERS.items()}
         self.stops_on = w.ToggleButton(value=False, description="stops", tooltip="proximal joint stops on / off")
+        self.palm_same = w.Checkbox(value=True, description="palm mu = mu", indent=False)
         self.model = w.ToggleButtons(options=list(model_names()), value="study", description="model")
         self.r1 = w.BoundedFloatText(value=r1_mm, min=1e-3, max=1e4, step=0.5, description="r1 [mm]")
         self.tension = w.BoundedFloatText(value=tension_N, min=1e-3, max=1e6, step=0.5, description="T [N]")
@@ -332,7 +359,7 @@ class Explorer:
         self.last_update_s = math.nan
         self._hold, self._lock, self._worker = False, threading.Lock(), None
         self.widget = self._layout(w)
-        for ctl in [*self.sliders.values(), self.stops_on, self.model, self.r1, self.tension]:
+        for ctl in [*self.sliders.values(), self.stops_on, self.palm_same, self.model, self.r1, self.tension]:
             ctl.observe(self.update, names="value")
         self._click_events()
         self.maps[self.map_key()] = self.compute(self.map_key())
@@ -343,8 +370,9 @@ class Explorer:
     def _layout(self, w):
         s = self.sliders
         stops = w.VBox([self.stops_on, s["stop_left"], s["stop_right"]])
+        friction = w.VBox([w.HTML("<b>Friction</b> (the friction model; the others are frictionless)"), s["mu"], self.palm_same, s["mu_palm"]])
         controls = w.VBox([w.HTML("<b>Design</b> (lengths in r1, angles in rad)"), s["base"], s["rho"], s["radius"], s["l1"], s["l2"], s["thickness"], s["rho_slope"], stops,
-                           self.model, w.HTML("<b>Physical scale</b> of the readouts"), self.r1, self.tension], layout=w.Layout(width="340px"))
+                           self.model, friction, w.HTML("<b>Physical scale</b> of the readouts"), self.r1, self.tension], layout=w.Layout(width="340px"))
         readouts = w.VBox([self.readout, self.status], layout=w.Layout(width="520px"))
         maps = w.VBox([w.HTML("<b>Maps</b> over (rho, b_r) for the current l1, l2, t, slope and stops: click to pick a design"), self.map_note, self.map])
         top = w.HBox([self.hand, readouts], layout=w.Layout(align_items="flex-start"))
@@ -380,7 +408,8 @@ class Explorer:
         v = {k: s.value for k, s in self.sliders.items()}
         on = self.stops_on.value
         return Design(base=v["base"], rho=v["rho"], l1=v["l1"], l2=v["l2"], thickness=v["thickness"], rho_slope=v["rho_slope"],
-                         stop_left=v["stop_left"] if on else None, stop_right=v["stop_right"] if on else None)
+                         stop_left=v["stop_left"] if on else None, stop_right=v["stop_right"] if on else None,
+                         mu=v["mu"], mu_palm=None if self.palm_same.value else v["mu_palm"])
 
     def units(self):
         from gripdesign.io.units import Units

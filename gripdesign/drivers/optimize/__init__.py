@@ -48,6 +48,9 @@ of the equilibria in :mod:`gripdesign.models.study.equilibria`):
     and a grasped one $\max(\log Q_k, \text{log\_floor})$ (det K_g -> 0 at a fold, so the
     floor keeps the value finite and continuous there); the gradient is the mean of the
     pointwise gradients (no boundary term where a node changes outcome: the value jumps there).
+``min-mu`` (the friction model; derivative-free)
+    the smallest friction coefficient at which every radius of ``radii`` is held
+    (:func:`gripdesign.drivers.pad.smallest_mu`), minimized by the compass search of :mod:`.search`.
 ``robust-success``, ``robust-immobilized``
     the probability that a grasp succeeds (is immobilized) under the Gaussian tolerances
     ``tol`` (:mod:`gripdesign.drivers.robust`), at the radii ``radii`` (mean over them): the
@@ -127,4 +130,8 @@ from gripdesign.drivers.optimize.checks import parse_bounds as parse_bounds
 from gripdesign.drivers.optimize.checks import parse_vary as parse_vary
 from gripdesign.drivers.optimize.report import OptimizeResult as OptimizeResult
 from gripdesign.drivers.optimize.report import verified_best as verified_best
+from gripdesign.drivers.optimize.search import SEARCH_OBJECTIVES as SEARCH_OBJECTIVES
+from gripdesign.drivers.optimize.search import compass_optimize as compass_optimize
+from gripdesign.drivers.optimize.search import is_search_objective as is_search_objective
+from gripdesign.drivers.optimize.search import register_search_objective as register_search_objective
 from gripdesign.drivers.optimize.loop import optimize as optimize

@@ -26,6 +26,7 @@ from gripdesign.drivers.optimize.checks import (
     check_dist, check_positive_int, check_profile_box, check_radii, make_optimizer, parse_bounds, parse_vary,
 )
 from gripdesign.drivers.optimize.report import OptimizeResult, verified_best
+from gripdesign.drivers.optimize.search import compass_optimize, is_search_objective
 
 
 @functools.lru_cache(maxsize=None)
@@ -94,6 +95,8 @@ def optimize(
     does ``per_finger`` with a robust objective. A box in which the torque-ratio profile
     rho + rho_slope * th2 could reach 0 on th2 in [0, pi] is refused (``ValueError`` naming rho_slope).
     """
+    if is_search_objective(objective):  # piecewise constant: the compass search (drivers/optimize/search.py)
+        return compass_optimize(objective, vary, bounds, design=design, model=model, starts=starts, steps=steps, seed=seed, radii=radii, progress=progress)
     terms = parse_objective(objective) if isinstance(objective, str) else tuple(objective)
     vary = parse_vary(vary)
     model = check_model(model, terms)

@@ -1,0 +1,118 @@
+r"""The derivative-free objectives of :func:`gripdesign.optimize`, and their compass search.
+
+Some objectives are piecewise constant in the design: ``min-mu``, the smallest friction
+coefficient at which the friction model holds every radius of ``radii``
+(:func:`gripdesign.drivers.pad.smallest_mu`, a bisection on mu: its value moves in steps of the
+bisection's tolerance, and the friction model carries no gradient for mu > 0). Gradient ascent
+cannot climb such an objective; it is searched instead by a compass (coordinate pattern) search
+in the box-normalized variables u in [0, 1]^n. From each of ``starts`` random points (``seed``)
+every step scores the 2n neighbours u +- h e_i of every live start in one batch, moves a start
+to its best neighbour when that is strictly better, and halves its h otherwise (h starts at
+:data:`COMPASS_STEP`); it stops after ``steps`` steps or when every h is below
+:data:`COMPASS_MIN_STEP`. A scored point is cached, never scored twice.
+
+:data:`SEARCH_OBJECTIVES` maps (model name, objective name) to a score ``score(designs,
+settings) -> values (S,)``, maximized, as :data:`~gripdesign.drivers.optimize.registry.EVALUATORS`
+maps the gradient objectives: a model's name is a key, nothing branches on it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gripdesign.design import Design, validate
+from gripdesign.models import FRICTION
+from gripdesign.models.protocol import get_model
+from gripdesign.drivers.pad import check_pad_args, smallest_mu
+from gripdesign.drivers.optimize.checks import check_positive_int, parse_bounds, parse_vary
+from gripdesign.drivers.optimize.report import OptimizeResult
+
+#: (model name, objective name) -> score(designs (fields (S,)), settings dict) -> (S,) values, maximized.
+SEARCH_OBJECTIVES: dict = {}
+#: First and smallest compass step (box-normalized units).
+COMPASS_STEP, COMPASS_MIN_STEP = 0.25, 0.03
+
+
+def register_search_objective(model_name: str, objective: str, score) -> None:
+    """Make ``optimize`` search ``objective`` (derivative-free) for the model registered as ``model_name``."""
+    SEARCH_OBJECTIVES[(model_name, objective)] = score
+
+
+def is_search_objective(objective) -> bool:
+    """Whether ``objective`` (a name) is a derivative-free objective of some model."""
+    return isinstance(objective, str) and any(name == objective for _, name in SEARCH_OBJECTIVES)
+
+
+def min_mu_score(designs: Design, settings: dict) -> np.ndarray:
+    """``min-mu``: minus the smallest mu holding every radius of ``settings["radii"]``; a design not
+    held at ``mu_max`` scores -2 mu_max (below every design that is)."""
+    mu_max = settings.get("mu_max", 2.0)
+    res = smallest_mu(designs, settings["radii"], mu_max=mu_max, tol=settings.get("tol", 0.01), firm=settings.get("firm", False))
+    return np.where(np.isfinite(res.mu), -res.mu, -2.0 * mu_max)
+
+
+register_search_objective(FRICTION.name, "min-mu", min_mu_score)
+#: How each search objective's maximized score reads as the value reported (min-mu: the needed mu).
+REPORTED = {"min-mu": lambda score: -score}
+
+
+def compass_optimize(objective: str, vary=("base", "rho"), bounds=None, *, design: Design | None = None, model="friction", starts: int = 4,
+                     steps: int = 6, seed: int = 0, radii=(8.0,), mu_max: float = 2.0, tol: float = 0.01, firm: bool = False,
+                     progress=None) -> OptimizeResult:
+    """Search the derivative-free ``objective`` over ``vary`` in ``bounds`` (module docstring).
+
+    ``vary``, ``bounds``, ``design``, ``starts``, ``steps``, ``seed``, ``progress(step, best, 0)`` as in
+    :func:`gripdesign.optimize`; ``radii``, ``mu_max``, ``tol``, ``firm``: :func:`~gripdesign.drivers.pad.smallest_mu`'s.
+    The result's ``value`` and ``history`` are the objective as named (min-mu: the needed mu, minimized);
+    ``gradient`` is empty."""
+    m = get_model(model)
+    score = SEARCH_OBJECTIVES.get((m.name, objective))
+    if score is None:
+        served = sorted(k for k, o in SEARCH_OBJECTIVES if o == objective)
+        raise ValueError(f"invalid model: {objective} is served for the model{'s' if len(served) > 1 else ''} {', '.join(served)} (got {m.name})")
+    vary = parse_vary(vary)
+    box = parse_bounds([f"{k}={a}:{b}" for k, (a, b) in bounds.items()] if isinstance(bounds, dict) else bounds, vary)
+    check_positive_int("starts", starts)
+    check_positive_int("steps", steps, 0)
+    check_positive_int("seed", seed, 0)
+    settings = dict(radii=tuple(float(r) for r in check_pad_args(radii, mu_max, tol)), mu_max=float(mu_max), tol=float(tol), firm=bool(firm))
+    design = Design() if design is None else design
+    validate(design)
+    lo, hi = (np.array([box[n][i] for n in vary], float) for i in (0, 1))
+    cache: dict = {}
+
+    def evaluate(us):
+        keys = [tuple(np.round(u, 9)) for u in us]
+        new = sorted({k for k in keys if k not in cache})
+        if new:
+            x = lo + np.array(new) * (hi - lo)
+            for k, v in zip(new, score(design._replace(**{n: x[:, i] for i, n in enumerate(vary)}), settings)):
+                cache[k] = float(v)
+        return np.array([cache[k] for k in keys])
+
+    u0 = np.random.default_rng(seed).uniform(size=(starts, len(vary)))
+    u, best = u0.copy(), evaluate(u0)
+    h = np.full(starts, COMPASS_STEP)
+    eye = np.concatenate([np.eye(len(vary)), -np.eye(len(vary))])
+    history, done = [], 0
+    for k in range(steps):
+        live = np.flatnonzero(h >= COMPASS_MIN_STEP)
+        if live.size == 0:
+            break
+        nb = np.clip(u[live, None, :] + h[live, None, None] * eye[None], 0.0, 1.0)
+        vals = evaluate(nb.reshape(-1, len(vary))).reshape(live.size, -1)
+        j = np.argmax(vals, axis=1)
+        better = vals[np.arange(live.size), j] > best[live]
+        u[live[better]], best[live[better]] = nb[better, j[better]], vals[better, j[better]]
+        h[live[~better]] *= 0.5
+        done = k + 1
+        history.append(float(np.max(best)))
+        if progress is not None:
+            progress(done, float(REPORTED.get(objective, lambda s: s)(np.max(best))), 0.0)
+    read = REPORTED.get(objective, lambda s: s)
+    i = int(np.argmax(best))
+    x = lo + u[i] * (hi - lo)
+    out = {n: None if v is None else float(v) for n, v in design._replace(**{n: float(x[j]) for j, n in enumerate(vary)})._asdict().items()}
+    return OptimizeResult(objective=objective, design=out, value=float(read(best[i])), gradient={}, history=[float(read(v)) for v in history],
+                          grad_norm=[], values=np.asarray([read(best)]), starts=lo + u0 * (hi - lo), final=lo + u * (hi - lo),
+                          converged=bool(np.all(h < COMPASS_MIN_STEP)), steps=done, model=m.name, verification=None)
