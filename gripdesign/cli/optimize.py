@@ -10,7 +10,7 @@ from gripdesign.design import Design, validate
 from gripdesign.io.json import dumps, jsonable
 from gripdesign.drivers.optimize import (
     MAX_SAMPLES, MAX_SCAN_RADII, MAX_STARTS, MAX_VERIFY_RADII, OBJECTIVES, VARIABLES, VERIFY_STEP, OptimizeResult, RadiusSearch,
-    check_dist, check_model, check_positive_int, check_profile_box, make_optimizer, parse_bounds, parse_objective, parse_vary,
+    check_dist, check_model, check_positive_int, check_profile_box, is_search_objective, make_optimizer, parse_bounds, parse_objective, parse_vary,
 )
 from gripdesign.drivers.robust import parse_tolerance
 from gripdesign.cli._args import model_choices
@@ -162,7 +162,9 @@ def run(args) -> int:
 def run_search_optimize(args, design, model) -> int:
     """``optimize --objective min-mu`` (a derivative-free objective): the compass search of :mod:`gripdesign.drivers.optimize.search`."""
     from gripdesign.drivers import optimize as _optimize
+    from gripdesign.drivers.optimize.search import check_search_model
 
+    check_search_model(model, args.objective)
     check_positive_int("starts", args.starts, maximum=MAX_STARTS)
     check_positive_int("steps", args.steps, 0)
     check_positive_int("seed", args.seed, 0)

@@ -210,7 +210,7 @@ def draw_friction_grasp(ax, design: Design, radius, a, title=""):
         p = q[4:6]
         ax.add_patch(mpatches.Circle(p, radius, facecolor="#f4f4f4", edgecolor="k", lw=1))
         fn, ft = np.nan_to_num(np.asarray(a.normal_forces)), np.nan_to_num(np.asarray(a.tangential_forces))
-        scale = 0.3 * radius / max(np.max(np.hypot(fn, ft)), 1e-12)
+        scale = 0.6 * radius / max(np.max(np.hypot(fn, ft)), 1e-12)
         for k in range(5):
             if fn[k] <= 0:
                 continue
@@ -325,3 +325,19 @@ def _examples_figure(path, grids, summary):
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def study8(out: Path, grids: FrictionGrids = FrictionGrids(), checkpoint=None, log=None):
+    """Study 8 for ``reproduce``: the figures of :func:`write_figures`, ``study8_friction.json`` (the
+    summary) and ``study8_friction_points.csv`` (every grid point at every mu and stop setting)."""
+    import pandas as pd
+
+    from gripdesign.io.json import dumps
+
+    out = Path(out)
+    summary, frames, table = friction_study(grids, checkpoint=checkpoint, log=log)
+    files = write_figures(out, grids, summary, table)
+    (out / "study8_friction.json").write_text(dumps(summary, indent=1))
+    rows = pd.concat([df.assign(stops=k[0], mu=k[1]) for k, df in frames.items()], ignore_index=True)
+    rows.to_csv(out / "study8_friction_points.csv", index=False)
+    return files + [out / "study8_friction.json", out / "study8_friction_points.csv"], rows

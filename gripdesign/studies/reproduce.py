@@ -410,11 +410,12 @@ def _study6_figure(path: Path, table, best, grids):
 
 
 #: Every study :func:`reproduce` can run (``studies=`` picks some).
-STUDIES = (1, 2, 3, 4, 5, 6, 7)
+STUDIES = (1, 2, 3, 4, 5, 6, 7, 8)
 #: The studies run when none are named (``gripdesign reproduce`` without ``--studies``): all six.
 #: Study 6 on its default grid (200,736 points) adds 35 s of wall time and 18 s of CPU after
 #: studies 1-5 on the 2-core machine under a load average of 6.7 (it reuses their kernel).
-#: Study 7 (the safe closing speed, MuJoCo closings: ``gripdesign.studies.dynamic``) runs only when asked for.
+#: Study 7 (the safe closing speed, MuJoCo closings: ``gripdesign.studies.dynamic``) runs only when asked for,
+#: as does study 8 (what friction changes: ``gripdesign.studies.friction``, the friction model at four mu).
 DEFAULT_STUDIES = (1, 2, 3, 4, 5, 6)
 
 
@@ -427,11 +428,11 @@ def parse_studies(spec) -> tuple:
                 lo, _, hi = part.strip().partition("-")
                 items += list(range(int(lo), int(hi or lo) + 1))
         except ValueError:
-            raise ValueError(f"invalid --studies: expected numbers 1-7 such as 1-5 or 1,3,6 (got {spec!r})") from None
+            raise ValueError(f"invalid --studies: expected numbers 1-8 such as 1-5 or 1,3,6 (got {spec!r})") from None
     else:
         items = [int(k) for k in spec]
     if not items or any(k not in STUDIES for k in items):
-        raise ValueError(f"invalid --studies: each study must be one of 1-7 (got {spec!r})")
+        raise ValueError(f"invalid --studies: each study must be one of 1-8 (got {spec!r})")
     return tuple(sorted(set(items)))
 
 
@@ -449,6 +450,10 @@ def reproduce(out_dir, grids: Grids = Grids(), chunk_size=CHUNK, progress=None, 
             from gripdesign.studies.dynamic import study7
 
             files, _ = study7(out, grids)
+        elif k == 8:
+            from gripdesign.studies.friction import study8
+
+            files, _ = study8(out)
         else:
             fn = {1: study1, 2: study2, 3: study3, 4: study4, 6: study6}[k]
             files, _ = fn(out, grids, chunk_size=chunk_size, progress=progress)

@@ -43,6 +43,16 @@ def is_search_objective(objective) -> bool:
     return isinstance(objective, str) and any(name == objective for _, name in SEARCH_OBJECTIVES)
 
 
+def check_search_model(model, objective):
+    """(model object, score) of a search objective; ``ValueError`` naming ``model`` where it is not served."""
+    m = get_model(model)
+    score = SEARCH_OBJECTIVES.get((m.name, objective))
+    if score is None:
+        served = sorted(k for k, o in SEARCH_OBJECTIVES if o == objective)
+        raise ValueError(f"invalid model: {objective} is served for the model{'s' if len(served) > 1 else ''} {', '.join(served)} (got {m.name})")
+    return m, score
+
+
 def min_mu_score(designs: Design, settings: dict) -> np.ndarray:
     """``min-mu``: minus the smallest mu holding every radius of ``settings["radii"]``; a design not
     held at ``mu_max`` scores -2 mu_max (below every design that is)."""
@@ -65,11 +75,7 @@ def compass_optimize(objective: str, vary=("base", "rho"), bounds=None, *, desig
     :func:`gripdesign.optimize`; ``radii``, ``mu_max``, ``tol``, ``firm``: :func:`~gripdesign.drivers.pad.smallest_mu`'s.
     The result's ``value`` and ``history`` are the objective as named (min-mu: the needed mu, minimized);
     ``gradient`` is empty."""
-    m = get_model(model)
-    score = SEARCH_OBJECTIVES.get((m.name, objective))
-    if score is None:
-        served = sorted(k for k, o in SEARCH_OBJECTIVES if o == objective)
-        raise ValueError(f"invalid model: {objective} is served for the model{'s' if len(served) > 1 else ''} {', '.join(served)} (got {m.name})")
+    m, score = check_search_model(model, objective)
     vary = parse_vary(vary)
     box = parse_bounds([f"{k}={a}:{b}" for k, (a, b) in bounds.items()] if isinstance(bounds, dict) else bounds, vary)
     check_positive_int("starts", starts)
