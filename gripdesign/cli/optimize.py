@@ -84,18 +84,8 @@ def run(args) -> int:
     if args.objective != "safe-closing" and args.factor_range is not None:
         raise ValueError("invalid --factor-range: only with --objective safe-closing")
     left, right = args.stops if args.stops else (None, None)
-    design = Design(
-        base=args.base,
-        rho=args.rho,
-        l1=args.l1,
-        l2=args.l2,
-        thickness=args.thickness,
-        k_a=args.ka,
-        k_b=args.kb,
-        stop_left=left,
-        stop_right=right,
-        rho_slope=args.rho_slope,
-    )
+    design = Design(base=args.base, rho=args.rho, l1=args.l1, l2=args.l2, thickness=args.thickness, k_a=args.ka, k_b=args.kb,
+                    stop_left=left, stop_right=right, rho_slope=args.rho_slope)
     if args.objective == "safe-closing":
         from gripdesign.cli.export import run_safe_optimize
 

@@ -73,8 +73,7 @@ def optimize(
                 objective changed by < ``ftol`` (relative) for ``patience`` steps
     learning_rate   optax step size in box-normalized units; ``decay`` < 1: cosine decay to
                 ``decay * learning_rate`` over ``steps`` (settles at kinks and cliff edges)
-    backtrack   undo a step whose objective drops by more than ``drop`` (relative) and halve
-                that start's step (cliffs of max-radius); the step recovers by 1.25x per good step
+    backtrack   undo a step whose objective drops by more than ``drop`` (relative) and halve that start's step (cliffs of max-radius); the step recovers by 1.25x per good step
     progress    callable(step, best, grad_norm) called after every step (the CLI prints to stderr)
     include_fragile  count grasps within ``FRAGILE_MARGIN`` of a link end (default: they fail)
     verify_step every start's best design is checked on a dense radius grid of this step over the
