@@ -84,12 +84,13 @@ def test_claim_bookkeeping(study):
 def test_studies_selection():
     assert parse_studies("1-5") == (1, 2, 3, 4, 5)
     assert parse_studies("6,1,3") == (1, 3, 6)
-    for bad in ("0", "8", "1-9", "x", "", "1,,2"):
+    assert parse_studies("8") == (8,)  # study 8 (friction) runs when asked for
+    for bad in ("0", "9", "1-9", "x", "", "1,,2"):
         with pytest.raises(ValueError, match="invalid --studies"):
             parse_studies(bad)
 
 
 def test_cli_bad_studies_exit_2(tmp_path, capsys):
-    assert main(["reproduce", "--out", str(tmp_path / "r"), "--studies", "8"]) == 2
+    assert main(["reproduce", "--out", str(tmp_path / "r"), "--studies", "9"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "invalid --studies" in err[0]
