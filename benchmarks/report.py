@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import record  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCUMENTS = ("benchmarks/README.md", "docs/performance.md", "README.md", "docs/processes.md", "docs/dynamics.md", "docs/friction.md", "docs/findings.md")
+DOCUMENTS = ("benchmarks/README.md", "docs/performance.md", "README.md", "docs/processes.md", "docs/dynamics.md", "docs/friction.md", "docs/friction_findings.md")
 GRIDS = {"no_stops": "no stops", "stops_0.40_0.35": "stops 0.40/0.35"}
 MARKER = re.compile(r"(<!-- results:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /results:(?P=name) -->)", re.S)
 

@@ -21,7 +21,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("optimize", help="gradient-based design optimization")
     p.add_argument("--objective", required=True, help=f"one of {', '.join(OBJECTIVES)}, or a weighted sum NAME:W,NAME:W; or safe-closing "
                    "(the fastest safe dynamic closing at one --radius, a derivative-free search: docs/dynamics.md); or min-mu (--model friction: "
-                   "the smallest friction coefficient holding every --radius, a derivative-free search: docs/findings.md)")
+                   "the smallest friction coefficient holding every --radius, a derivative-free search: docs/friction_findings.md)")
     p.add_argument("--factor-range", type=float, nargs=2, default=None, metavar=("LO", "HI"),
                    help="safe-closing: the damping factors searched, on the validation hand's damping (default 0.01 1)")
     p.add_argument("--vary", required=True, help=f"comma-separated variables from {', '.join(VARIABLES)}")

@@ -41,7 +41,7 @@ def register(sub) -> None:
     r = sub.add_parser("reproduce", help="run the study's five figures (docs/model.md section 7) and study 6, the stop-pair map")
     r.add_argument("--out", required=True, help="output directory")
     r.add_argument("--quiet", action="store_true", help="no progress bars")
-    r.add_argument("--studies", help="studies to run, e.g. 1-5 or 1,3,6 (default: 1-6; 6 is the stop-pair map; 7 the safe closing speed, MuJoCo closings, and 8 what friction changes (the friction model, docs/findings.md), only when asked for; with --model complete: 1-5)")
+    r.add_argument("--studies", help="studies to run, e.g. 1-5 or 1,3,6 (default: 1-6; 6 is the stop-pair map; 7 the safe closing speed, MuJoCo closings, and 8 what friction changes (the friction model, docs/friction_findings.md), only when asked for; with --model complete: 1-5)")
     r.add_argument("--model", choices=model_choices(), default="study",
                    help="study (default); complete: studies 1-5 in both models, each figure beside the study model's with a difference map")
     add_processes_arg(r)
