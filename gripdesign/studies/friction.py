@@ -117,7 +117,7 @@ def max_radius_map(df, bases, rhos):
 
 def gained_lost(base_df, df) -> dict:
     """Against the frictionless frame ``base_df``: counts of gained (failed -> held), lost (held ->
-    failed) and changed (held in both, another contact set) points, and up to three of each (radius, base, rho, modes)."""
+    failed) and changed (held in both, another contact set) points, and up to eight of each (radius, base, rho, modes)."""
     keys = ["radius", "base", "rho"]
     m = base_df[keys + ["held", "contact_mode"]].merge(df[keys + ["held", "contact_mode"]], on=keys, suffixes=("_0", "_mu"))
     kinds = {"gained": ~m.held_0 & m.held_mu, "lost": m.held_0 & ~m.held_mu,
@@ -125,8 +125,27 @@ def gained_lost(base_df, df) -> dict:
     out = {k: int(v.sum()) for k, v in kinds.items()}
     out["held_frictionless"], out["held"], out["points"] = int(m.held_0.sum()), int(m.held_mu.sum()), int(len(m))
     out["examples"] = {k: [dict(radius=float(s.radius), base=float(s.base), rho=float(s.rho), mode_0=s.contact_mode_0, mode_mu=s.contact_mode_mu)
-                           for s in m[v].head(3).itertuples()] for k, v in kinds.items()}
+                           for s in m[v].head(8).itertuples()] for k, v in kinds.items()}
     return out
+
+
+def fingers_overlap(theta, base, thickness=0.5) -> bool:
+    """Whether a link of the left finger comes closer than 2 t to one of the right finger's (they
+    interpenetrate: the friction model has no finger-finger contact), at the angles ``theta`` (4,)."""
+    s, e = (np.asarray(v) for v in link_segments(np.concatenate([np.asarray(theta, float), np.zeros(2)]), Design(base=float(base))))
+    u = np.linspace(0.0, 1.0, 101)[:, None]
+    gap = min(np.min(np.linalg.norm((s[j] + u * (e[j] - s[j]))[:, None] - (s[k] + u * (e[k] - s[k]))[None], axis=2)) for j in (0, 1) for k in (2, 3))
+    return bool(gap < 2 * thickness)
+
+
+def count_overlapping(points, stops, mu) -> int:
+    """How many of the grid points ``points`` (a frame with radius, base, rho) the friction model at
+    ``mu`` holds with the two fingers overlapping (:func:`fingers_overlap`); one batch."""
+    if not len(points):
+        return 0
+    a = FRICTION.analyze(_design(points.base.to_numpy(), points.rho.to_numpy(), float(mu), stops), points.radius.to_numpy())
+    th, out = np.asarray(a.theta), np.asarray(a.outcome)
+    return int(sum(out[i] != Outcome.FAILED and fingers_overlap(th[i], points.base.iloc[i]) for i in range(len(points))))
 
 
 def best_rho(counts, bases, rhos, step) -> list:
@@ -159,6 +178,8 @@ def holding_against_mu(frames: dict, stops_key: str, mus) -> dict:
 
 def friction_study(grids: FrictionGrids = FrictionGrids(), checkpoint=None, log=None, pad=True):
     """Study 8's numbers (module docstring): (summary dict, frames, the smallest-mu map DataFrame or None)."""
+    import pandas as pd
+
     frames = all_points(grids, checkpoint, log)
     bases, rhos = parse_range(grids.bases, "base"), parse_range(grids.rhos, "rho")
     radii = parse_range(grids.radii, "radius")
@@ -173,13 +194,18 @@ def friction_study(grids: FrictionGrids = FrictionGrids(), checkpoint=None, log=
             res["max_radius"][f"{mu:g}"] = [[None if not np.isfinite(v) else float(v) for v in row] for row in top]
             res["best_rho"][f"{mu:g}"] = best_rho(n, bases, rhos, step)
             if mu != 0:
-                res["counts"][f"{mu:g}"] = gained_lost(frames[(sk, 0.0)], frames[(sk, float(mu))])
+                c = res["counts"][f"{mu:g}"] = gained_lost(frames[(sk, 0.0)], frames[(sk, float(mu))])
+                f0, f1 = frames[(sk, 0.0)], frames[(sk, float(mu))]
+                c["gained_overlapping"] = count_overlapping(f1[~f0.held.to_numpy() & f1.held.to_numpy()], stops, mu)
         if stops is not None:
             res["holding"] = holding_against_mu(frames, sk, grids.mus)
         summary["settings"][sk] = res
     table = None
     if pad:
-        table = pad_map(list(grids.pad_radii), bases, rhos)
+        path = None if checkpoint is None else Path(checkpoint) / f"pad_{_grid_tag(grids)}_{'-'.join(f'{r:g}' for r in grids.pad_radii)}.parquet"
+        table = pd.read_parquet(path) if path is not None and path.exists() else pad_map(list(grids.pad_radii), bases, rhos)
+        if path is not None:
+            table.to_parquet(path)
         summary["pad_map"] = dict(radii=list(grids.pad_radii), mu=[[None if not np.isfinite(v) else float(v) for v in row]
                                                                   for row in table.mu.to_numpy().reshape(bases.size, rhos.size)],
                                   status={s: int((table.status == s).sum()) for s in PAD_STATUSES})
@@ -300,13 +326,21 @@ def example_picks(grids, summary) -> list:
     picks = []
     for kind in ("gained", "lost"):
         for k in (kind, "changed"):
-            found = [(k, stops, mu, summary["settings"][stops_name(stops)]["counts"][f"{mu:g}"]["examples"][k][0])
-                     for stops in grids.stops for mu in sorted(grids.mus, reverse=True)
-                     if mu != 0 and summary["settings"][stops_name(stops)]["counts"][f"{mu:g}"]["examples"][k]]
+            found = [(k, stops, mu, e) for stops in grids.stops for mu in sorted(grids.mus, reverse=True) if mu != 0
+                     for e in summary["settings"][stops_name(stops)]["counts"][f"{mu:g}"]["examples"][k] if not _drawn_overlap(e, stops, mu)]
             if found:
                 picks.append(found[0])
                 break
     return picks
+
+
+def _drawn_overlap(e, stops, mu) -> bool:
+    """Whether example ``e`` is held at mu = 0 or at ``mu`` with the fingers overlapping (not drawn)."""
+    for m in (0.0, float(mu)):
+        a = FRICTION.analyze(_design(e["base"], e["rho"], m, stops), e["radius"])
+        if int(a.outcome) != Outcome.FAILED and fingers_overlap(np.asarray(a.theta), e["base"]):
+            return True
+    return False
 
 
 def _examples_figure(path, grids, summary):

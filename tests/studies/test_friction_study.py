@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gripdesign.studies.friction import QUICK_GRIDS, best_rho, gained_lost, holding_against_mu, max_radius_map
+from gripdesign.studies.friction import QUICK_GRIDS, best_rho, fingers_overlap, gained_lost, holding_against_mu, max_radius_map
 
 
 def _frame(held, modes=None, imm=None, hf=None):
@@ -52,6 +52,14 @@ def test_holding_against_mu():
     zero, half = h["per_mu"]
     assert (zero["held"], zero["firm"], zero["Hf_min_median"]) == (3, 3, pytest.approx(0.2))
     assert (half["held"], half["firm"], half["Hf_min_median"]) == (2, 1, pytest.approx(0.2))  # median of 0.0 and 0.4
+
+
+def test_fingers_overlap_is_the_links_distance():
+    up = (np.pi / 2, 0.0, np.pi / 2, 0.0)  # both fingers straight up: the links are b_r apart
+    assert not fingers_overlap(up, 6.0) and not fingers_overlap(up, 1.01)
+    assert fingers_overlap(up, 0.99)  # closer than 2 t = 1
+    # the left finger leaning far right (th1 = 2.8 rad: pointing right, J1 at x = -3) crosses the right one
+    assert fingers_overlap((np.pi - 0.3, 0.0, np.pi / 2, 0.0), 6.0)
 
 
 @pytest.mark.deep
