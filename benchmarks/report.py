@@ -260,12 +260,11 @@ def friction_findings(res: Results) -> str:
         for mu, c in s["counts"].items():
             ex = c["examples"]
             show = lambda k: "; ".join(f"({e['radius']:g}, {e['base']:g}, {e['rho']:g})" for e in ex[k][:2]) or "-"  # noqa: E731
-            over = c.get("gained_overlapping")
-            rows.append((sk, mu, f"{c['held']} (mu = 0: {c['held_frictionless']})", c["gained"] if over is None else f"{c['gained']} ({over})", c["lost"], c["changed"],
-                         show("gained"), show("lost")))
+            both = lambda k: c[k] if c.get(f"{k}_overlapping") is None else f"{c[k]} ({c[k + '_overlapping']})"  # noqa: E731
+            rows.append((sk, mu, f"{c['held']} (mu = 0: {c['held_frictionless']})", both("gained"), both("lost"), c["changed"], show("gained"), show("lost")))
     g = d["grids"]
-    head = f"O_r {g['radii']}, b_r {g['bases']}, rho {g['rhos']}: {g['points']} points per row ({d['wall_s']:.0f} s in all, 2 cores)\n\n"
-    return head + table(["stops", "mu", "held", "gained (fingers overlapping)", "lost", "changed", "gained, e.g. (O_r, b_r, rho)", "lost, e.g."], rows)
+    head = f"O_r {g['radii']}, b_r {g['bases']}, rho {g['rhos']}: {g['points']} points per row\n\n"
+    return head + table(["stops", "mu", "held", "gained (fingers overlapping)", "lost (overlapping at mu = 0)", "changed", "gained, e.g. (O_r, b_r, rho)", "lost, e.g."], rows)
 
 
 def friction_best_rho(res: Results) -> str:

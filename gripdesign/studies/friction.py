@@ -117,7 +117,7 @@ def max_radius_map(df, bases, rhos):
 
 def gained_lost(base_df, df) -> dict:
     """Against the frictionless frame ``base_df``: counts of gained (failed -> held), lost (held ->
-    failed) and changed (held in both, another contact set) points, and up to eight of each (radius, base, rho, modes)."""
+    failed) and changed (held in both, another contact set) points, and up to eight of each, the largest radii first (radius, base, rho, modes)."""
     keys = ["radius", "base", "rho"]
     m = base_df[keys + ["held", "contact_mode"]].merge(df[keys + ["held", "contact_mode"]], on=keys, suffixes=("_0", "_mu"))
     kinds = {"gained": ~m.held_0 & m.held_mu, "lost": m.held_0 & ~m.held_mu,
@@ -125,7 +125,7 @@ def gained_lost(base_df, df) -> dict:
     out = {k: int(v.sum()) for k, v in kinds.items()}
     out["held_frictionless"], out["held"], out["points"] = int(m.held_0.sum()), int(m.held_mu.sum()), int(len(m))
     out["examples"] = {k: [dict(radius=float(s.radius), base=float(s.base), rho=float(s.rho), mode_0=s.contact_mode_0, mode_mu=s.contact_mode_mu)
-                           for s in m[v].head(8).itertuples()] for k, v in kinds.items()}
+                           for s in m[v].sort_values("radius", ascending=False, kind="stable").head(8).itertuples()] for k, v in kinds.items()}
     return out
 
 
@@ -197,6 +197,7 @@ def friction_study(grids: FrictionGrids = FrictionGrids(), checkpoint=None, log=
                 c = res["counts"][f"{mu:g}"] = gained_lost(frames[(sk, 0.0)], frames[(sk, float(mu))])
                 f0, f1 = frames[(sk, 0.0)], frames[(sk, float(mu))]
                 c["gained_overlapping"] = count_overlapping(f1[~f0.held.to_numpy() & f1.held.to_numpy()], stops, mu)
+                c["lost_overlapping"] = count_overlapping(f0[f0.held.to_numpy() & ~f1.held.to_numpy()], stops, 0.0)  # in the mu = 0 grasp
         if stops is not None:
             res["holding"] = holding_against_mu(frames, sk, grids.mus)
         summary["settings"][sk] = res
