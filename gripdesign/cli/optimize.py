@@ -185,7 +185,8 @@ def result_to_dict(res: OptimizeResult) -> dict:
 def format_result(res: OptimizeResult) -> str:
     lines = [f"objective    {res.objective} ({res.model} model)", f"value        {res.value:.6g}"]
     lines.append("design       " + ", ".join(f"{k} = {'none' if v is None else f'{v:.4f}'}" for k, v in res.design.items()))
-    lines.append("gradient     " + ", ".join(f"d/d{k} = {v:.4g}" for k, v in res.gradient.items()))
+    if res.gradient:  # a derivative-free objective (min-mu) has none
+        lines.append("gradient     " + ", ".join(f"d/d{k} = {v:.4g}" for k, v in res.gradient.items()))
     lines.append(f"steps        {res.steps} ({'converged' if res.converged else 'step limit reached'})")
     if res.history:
         lines.append(f"history      first {res.history[0]:.6g} -> last {res.history[-1]:.6g}")
