@@ -10,7 +10,7 @@ from gripdesign.design import Design, validate
 from gripdesign.io.json import dumps, jsonable
 from gripdesign.drivers.optimize import (
     MAX_SAMPLES, MAX_SCAN_RADII, MAX_STARTS, MAX_VERIFY_RADII, OBJECTIVES, VARIABLES, VERIFY_STEP, OptimizeResult, RadiusSearch,
-    check_dist, check_model, check_positive_int, check_profile_box, make_optimizer, parse_bounds, parse_objective, parse_vary,
+    check_dist, check_model, check_positive_int, check_profile_box, is_search_objective, make_optimizer, parse_bounds, parse_objective, parse_vary,
 )
 from gripdesign.drivers.robust import parse_tolerance
 from gripdesign.cli._args import model_choices
@@ -20,7 +20,8 @@ def register(subparsers) -> None:
     """Register ``gripdesign optimize`` on an argparse subparsers object."""
     p = subparsers.add_parser("optimize", help="gradient-based design optimization")
     p.add_argument("--objective", required=True, help=f"one of {', '.join(OBJECTIVES)}, or a weighted sum NAME:W,NAME:W; or safe-closing "
-                   "(the fastest safe dynamic closing at one --radius, a derivative-free search: docs/dynamics.md)")
+                   "(the fastest safe dynamic closing at one --radius, a derivative-free search: docs/dynamics.md); or min-mu (--model friction: "
+                   "the smallest friction coefficient holding every --radius, a derivative-free search: docs/friction_findings.md)")
     p.add_argument("--factor-range", type=float, nargs=2, default=None, metavar=("LO", "HI"),
                    help="safe-closing: the knob's range: damping factors on the validation hand's damping (default 0.01 1), or rise times in t0 (default 0.1 100)")
     p.add_argument("--knob", default=None, help="safe-closing: damping (default: the lightest safe damping) or rise-time (the shortest safe tension ramp)")
@@ -85,22 +86,14 @@ def run(args) -> int:
         if args.objective != "safe-closing" and value is not None:
             raise ValueError(f"invalid {flag}: only with --objective safe-closing")
     left, right = args.stops if args.stops else (None, None)
-    design = Design(
-        base=args.base,
-        rho=args.rho,
-        l1=args.l1,
-        l2=args.l2,
-        thickness=args.thickness,
-        k_a=args.ka,
-        k_b=args.kb,
-        stop_left=left,
-        stop_right=right,
-        rho_slope=args.rho_slope,
-    )
+    design = Design(base=args.base, rho=args.rho, l1=args.l1, l2=args.l2, thickness=args.thickness, k_a=args.ka, k_b=args.kb,
+                    stop_left=left, stop_right=right, rho_slope=args.rho_slope)
     if args.objective == "safe-closing":
         from gripdesign.cli.export import run_safe_optimize
 
         return run_safe_optimize(args, design)
+    if is_search_objective(args.objective):
+        return run_search_optimize(args, design, model)
     terms = parse_objective(args.objective)
     check_model(model, terms)  # before the progress line (optimize checks it too)
     vary = parse_vary(args.vary)
@@ -158,6 +151,30 @@ def run(args) -> int:
     return 0
 
 
+def run_search_optimize(args, design, model) -> int:
+    """``optimize --objective min-mu`` (a derivative-free objective): the compass search of :mod:`gripdesign.drivers.optimize.search`."""
+    from gripdesign.drivers import optimize as _optimize
+    from gripdesign.drivers.optimize.search import check_search_model
+
+    check_search_model(model, args.objective)
+    check_positive_int("starts", args.starts, maximum=MAX_STARTS)
+    check_positive_int("steps", args.steps, 0)
+    check_positive_int("seed", args.seed, 0)
+    vary = parse_vary(args.vary)
+    parse_bounds(args.bounds, vary)
+    validate(design)
+    for r in args.radius:
+        if not (math.isfinite(r) and r > 0):
+            raise ValueError(f"invalid radius: must be finite numbers > 0 (got {r!r})")
+    t0 = time.time()
+    progress = lambda k, best, g: print(f"step {k:4d}/{args.steps}  best {best:.6g}  ({time.time() - t0:.0f} s)", file=sys.stderr, flush=True)  # noqa: E731
+    print(f"searching {args.objective} over {','.join(vary)} with {args.starts} starts (derivative-free)...", file=sys.stderr, flush=True)
+    res = _optimize.optimize(args.objective, vary, args.bounds, design=design, model=model, starts=args.starts, steps=args.steps, seed=args.seed,
+                             radii=tuple(args.radius), progress=progress)
+    print(dumps(result_to_dict(res)) if args.json else format_result(res))
+    return 0
+
+
 def result_to_dict(res: OptimizeResult) -> dict:
     """The JSON object of ``optimize --json`` (non-finite numbers as null, by the one serializer)."""
     return jsonable({
@@ -170,7 +187,8 @@ def result_to_dict(res: OptimizeResult) -> dict:
 def format_result(res: OptimizeResult) -> str:
     lines = [f"objective    {res.objective} ({res.model} model)", f"value        {res.value:.6g}"]
     lines.append("design       " + ", ".join(f"{k} = {'none' if v is None else f'{v:.4f}'}" for k, v in res.design.items()))
-    lines.append("gradient     " + ", ".join(f"d/d{k} = {v:.4g}" for k, v in res.gradient.items()))
+    if res.gradient:  # a derivative-free objective (min-mu) has none
+        lines.append("gradient     " + ", ".join(f"d/d{k} = {v:.4g}" for k, v in res.gradient.items()))
     lines.append(f"steps        {res.steps} ({'converged' if res.converged else 'step limit reached'})")
     if res.history:
         lines.append(f"history      first {res.history[0]:.6g} -> last {res.history[-1]:.6g}")
