@@ -48,6 +48,10 @@ import gripdesign  # noqa: E402,F401  (turns the cache on before any test compil
 # order changes: every test still runs, in its file's own order.
 HEAVY_FIRST = (
     "test_friction_model.py",  # deep: the friction model compiles for minutes
+    "test_pad.py",  # deep: friction closings at several mu
+    "test_friction_study.py",  # deep: study 8 --quick
+    "test_explorer_friction.py",
+    "test_min_mu.py",
     "test_batched.py",
     "test_pipeline.py",
     "test_optimize.py",
