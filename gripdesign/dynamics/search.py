@@ -3,13 +3,10 @@
 The objective is :func:`~gripdesign.dynamics.safe.safe_closing`'s margin, log10(hi / f_safe) at
 one radius: piecewise constant (the bisection's grid of factors) and discontinuous where the
 end state changes, so it has no useful gradient and the gradient ascent of
-:func:`gripdesign.drivers.optimize.optimize` cannot climb it. It is searched instead by a
-compass (coordinate pattern) search in the box-normalized variables u in [0, 1]^n: from each
-of ``starts`` random points (seed ``seed``), every step closes the 2n neighbours u +- h e_i of
-every start in one batch, moves a start to its best neighbour when that is strictly better, and
-halves its h otherwise (h starts at ``step``). A design that no speed saves scores -inf, one the
-quasi-static model does not hold -inf too. The search stops after ``steps`` steps or when every
-h is below ``min_step``; each evaluated design is cached, so a point is never closed twice.
+:func:`gripdesign.drivers.optimize.optimize` cannot climb it. It is searched instead by the
+compass search of :mod:`gripdesign.drivers.optimize.compass` in the box-normalized variables
+(each step's new designs closed in one batch, none closed twice). A design that no speed saves
+scores -inf, one the quasi-static model does not hold -inf too.
 """
 
 from __future__ import annotations
@@ -19,6 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from gripdesign.drivers.optimize.compass import compass_search, point_key
 from gripdesign.dynamics.closing import RestCriteria
 from gripdesign.dynamics.params import QUASI_STATIC
 from gripdesign.dynamics.safe import KNOB_RANGES, SAFE_STATUSES, check_knob, check_range, safe_closing
@@ -74,41 +72,21 @@ def optimize_safe_closing(radius: float, vary=("base", "rho"), bounds=None, *, d
     validate(design)
     a = np.array([box[n][0] for n in vary], float)
     b = np.array([box[n][1] for n in vary], float)
-    cache: dict = {}
+    found: dict = {}
 
-    def evaluate(us):
-        """Margins (and factors, statuses) of the box points ``us`` (k, n); new points closed in one batch."""
-        keys = [tuple(np.round(u, 9)) for u in us]
-        new = sorted({k for k in keys if k not in cache})
-        if new:
-            x = a + np.array(new) * (b - a)
-            fields = {k: np.full(len(new), float(v)) for k, v in design._asdict().items() if v is not None}
-            fields.update({n: x[:, i] for i, n in enumerate(vary)})
-            res = safe_closing(Design(**fields), float(radius), dynamics=dynamics, knob=knob, lo=lo, hi=hi, iterations=iterations,
-                               limits=limits)
-            for j, k in enumerate(new):
-                cache[k] = (float(res.margin[j]), float(res.factor[j]), SAFE_STATUSES[int(res.status[j])])
-        return np.array([cache[k][0] for k in keys])
+    def scores(us):
+        """Margins of the box points ``us`` (k, n), closed in one batch; their factors and statuses kept."""
+        x = a + us * (b - a)
+        fields = {k: np.full(len(us), float(v)) for k, v in design._asdict().items() if v is not None}
+        fields.update({n: x[:, i] for i, n in enumerate(vary)})
+        res = safe_closing(Design(**fields), float(radius), dynamics=dynamics, knob=knob, lo=lo, hi=hi, iterations=iterations, limits=limits)
+        for j, u in enumerate(us):
+            found[point_key(u)] = (float(res.margin[j]), float(res.factor[j]), SAFE_STATUSES[int(res.status[j])])
+        return _score(res.margin)
 
-    u = np.random.default_rng(seed).uniform(size=(starts, len(vary)))
-    best = _score(evaluate(u))
-    h = np.full(starts, float(step))
-    eye = np.eye(len(vary))
-    for k in range(steps):
-        live = np.flatnonzero(h >= min_step)
-        if live.size == 0:
-            break
-        nb = np.clip(u[live, None, :] + h[live, None, None] * np.concatenate([eye, -eye])[None], 0.0, 1.0)  # (s, 2n, n)
-        vals = _score(evaluate(nb.reshape(-1, len(vary)))).reshape(live.size, -1)
-        j = np.argmax(vals, axis=1)
-        better = vals[np.arange(live.size), j] > best[live]
-        u[live[better]] = nb[better, j[better]]
-        best[live[better]] = vals[better, j[better]]
-        h[live[~better]] *= 0.5
-        if progress is not None:
-            progress(k + 1, float(np.max(best)), len(cache))
-    i = int(np.argmax(best))
-    margin, factor, status = cache[tuple(np.round(u[i], 9))]
-    x = a + u[i] * (b - a)
+    c = compass_search(scores, len(vary), starts=starts, steps=steps, seed=seed, step=step, min_step=min_step, progress=progress)
+    i = int(np.argmax(c.best))
+    margin, factor, status = found[point_key(c.u[i])]
+    x = a + c.u[i] * (b - a)
     out = design._replace(**{n: float(x[j]) for j, n in enumerate(vary)})
-    return SafeSearch(out, margin, factor, status, len(cache), [float(v) for v in best])
+    return SafeSearch(out, margin, factor, status, c.evaluations, [float(v) for v in c.best])

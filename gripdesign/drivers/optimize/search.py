@@ -4,12 +4,8 @@ Some objectives are piecewise constant in the design: ``min-mu``, the smallest f
 coefficient at which the friction model holds every radius of ``radii``
 (:func:`gripdesign.drivers.pad.smallest_mu`, a bisection on mu: its value moves in steps of the
 bisection's tolerance, and the friction model carries no gradient for mu > 0). Gradient ascent
-cannot climb such an objective; it is searched instead by a compass (coordinate pattern) search
-in the box-normalized variables u in [0, 1]^n. From each of ``starts`` random points (``seed``)
-every step scores the 2n neighbours u +- h e_i of every live start in one batch, moves a start
-to its best neighbour when that is strictly better, and halves its h otherwise (h starts at
-:data:`COMPASS_STEP`); it stops after ``steps`` steps or when every h is below
-:data:`COMPASS_MIN_STEP`. A scored point is cached, never scored twice.
+cannot climb such an objective; it is searched instead by the compass search of
+:mod:`gripdesign.drivers.optimize.compass` in the box-normalized variables.
 
 :data:`SEARCH_OBJECTIVES` maps (model name, objective name) to a score ``score(designs,
 settings) -> values (S,)``, maximized, as :data:`~gripdesign.drivers.optimize.registry.EVALUATORS`
@@ -24,13 +20,12 @@ from gripdesign.design import Design, validate
 from gripdesign.models import FRICTION
 from gripdesign.models.protocol import get_model
 from gripdesign.drivers.pad import check_pad_args, smallest_mu
+from gripdesign.drivers.optimize.compass import compass_search
 from gripdesign.drivers.optimize.checks import check_positive_int, parse_bounds, parse_vary
 from gripdesign.drivers.optimize.report import OptimizeResult
 
 #: (model name, objective name) -> score(designs (fields (S,)), settings dict) -> (S,) values, maximized.
 SEARCH_OBJECTIVES: dict = {}
-#: First and smallest compass step (box-normalized units).
-COMPASS_STEP, COMPASS_MIN_STEP = 0.25, 0.03
 
 
 def register_search_objective(model_name: str, objective: str, score) -> None:
@@ -85,40 +80,17 @@ def compass_optimize(objective: str, vary=("base", "rho"), bounds=None, *, desig
     design = Design() if design is None else design
     validate(design)
     lo, hi = (np.array([box[n][i] for n in vary], float) for i in (0, 1))
-    cache: dict = {}
-
-    def evaluate(us):
-        keys = [tuple(np.round(u, 9)) for u in us]
-        new = sorted({k for k in keys if k not in cache})
-        if new:
-            x = lo + np.array(new) * (hi - lo)
-            for k, v in zip(new, score(design._replace(**{n: x[:, i] for i, n in enumerate(vary)}), settings)):
-                cache[k] = float(v)
-        return np.array([cache[k] for k in keys])
-
-    u0 = np.random.default_rng(seed).uniform(size=(starts, len(vary)))
-    u, best = u0.copy(), evaluate(u0)
-    h = np.full(starts, COMPASS_STEP)
-    eye = np.concatenate([np.eye(len(vary)), -np.eye(len(vary))])
-    history, done = [], 0
-    for k in range(steps):
-        live = np.flatnonzero(h >= COMPASS_MIN_STEP)
-        if live.size == 0:
-            break
-        nb = np.clip(u[live, None, :] + h[live, None, None] * eye[None], 0.0, 1.0)
-        vals = evaluate(nb.reshape(-1, len(vary))).reshape(live.size, -1)
-        j = np.argmax(vals, axis=1)
-        better = vals[np.arange(live.size), j] > best[live]
-        u[live[better]], best[live[better]] = nb[better, j[better]], vals[better, j[better]]
-        h[live[~better]] *= 0.5
-        done = k + 1
-        history.append(float(np.max(best)))
-        if progress is not None:
-            progress(done, float(REPORTED.get(objective, lambda s: s)(np.max(best))), 0.0)
     read = REPORTED.get(objective, lambda s: s)
-    i = int(np.argmax(best))
-    x = lo + u[i] * (hi - lo)
+
+    def scores(us):
+        x = lo + us * (hi - lo)
+        return score(design._replace(**{n: x[:, i] for i, n in enumerate(vary)}), settings)
+
+    c = compass_search(scores, len(vary), starts=starts, steps=steps, seed=seed,
+                       progress=None if progress is None else lambda k, best, _: progress(k, float(read(best)), 0.0))
+    i = int(np.argmax(c.best))
+    x = lo + c.u[i] * (hi - lo)
     out = {n: None if v is None else float(v) for n, v in design._replace(**{n: float(x[j]) for j, n in enumerate(vary)})._asdict().items()}
-    return OptimizeResult(objective=objective, design=out, value=float(read(best[i])), gradient={}, history=[float(read(v)) for v in history],
-                          grad_norm=[], values=np.asarray([read(best)]), starts=lo + u0 * (hi - lo), final=lo + u * (hi - lo),
-                          converged=bool(np.all(h < COMPASS_MIN_STEP)), steps=done, model=m.name, verification=None)
+    return OptimizeResult(objective=objective, design=out, value=float(read(c.best[i])), gradient={}, history=[float(read(v)) for v in c.history],
+                          grad_norm=[], values=np.asarray([read(c.best)]), starts=lo + c.u0 * (hi - lo), final=lo + c.u * (hi - lo),
+                          converged=c.converged, steps=c.steps, model=m.name, verification=None)
