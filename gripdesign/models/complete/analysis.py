@@ -36,6 +36,8 @@ from gripdesign.design import Design, normalize, validate
 from gripdesign.models.complete.batched import analyze_host, analyze_host_into, put_part
 from gripdesign.models.complete.options import CompleteOptions, check_options
 from gripdesign.models.complete.pipeline import grasp_from_start
+from gripdesign.models.complete.shape_analysis import analyze_shape, round_radius_of
+from gripdesign.objects.shapes import SHAPES, validate_object
 from gripdesign.models.study.analysis import broadcast_inputs
 from gripdesign.runtime.batching import RowLayout, to_device
 from gripdesign.runtime.workers import can_share_buffers, check_processes, default_processes, pinned, run_shared, shared_buffers
@@ -73,7 +75,9 @@ def analyze_complete(design: Design, radius, start=None, *, options: CompleteOpt
 
     ``start`` (..., 2) is the disc's start position (x0, y0) in units of r1; ``None`` takes
     :func:`default_start` (x = 0 just above the palm, clear of the open fingers, as
-    ``gripdesign validate``). Design fields, ``radius`` and ``start`` broadcast; every leaf has
+    ``gripdesign validate``). ``radius`` may be an object shape (``gd.Box``, ``gd.Ellipse``,
+    ``gd.Polygon``): its grasp is then a :class:`~gripdesign.models.complete.shape_analysis.ShapeAnalysis`
+    (pose (x, y, phi), ``start`` (..., 3); docs/objects.md), and a round shape is its disc. Design fields, ``radius`` and ``start`` broadcast; every leaf has
     the broadcast shape as its leading axes. A concrete start that overlaps the palm or the
     open fingers is a ``ValueError``. Takes concrete inputs (it batches on the host); for
     ``jit``/``vmap``/``grad`` use the kernel :func:`analyze_complete_point`, whose gradients come
@@ -83,6 +87,11 @@ def analyze_complete(design: Design, radius, start=None, *, options: CompleteOpt
     ``GRIPDESIGN_PROCESSES``, else 1; :mod:`gripdesign.runtime.workers`). A batch of fewer than
     ``SHARED_MIN_POINTS`` points per process runs here alone. The answers do not depend on it.
     """
+    if isinstance(radius, SHAPES):  # an object shape (docs/objects.md); a round one is its disc
+        validate_object(radius)
+        if round_radius_of(radius) is None:
+            return analyze_shape(design, radius, start, options=options, dtype=dtype)
+        radius = round_radius_of(radius)
     options = CompleteOptions() if options is None else options
     check_options(options)
     processes = default_processes() if processes is None else check_processes(processes)

@@ -117,11 +117,12 @@ def reduced_hessian_margin(q, multipliers, active, design, radius, options: Comp
 
 
 def margin_of(h_l, jac, lam, active):
-    """:func:`reduced_hessian_margin` from the Lagrangian's Hessian h_l (6, 6), the constraints'
-    Jacobian (m, 6) and the active multipliers lam (zero off the active set)."""
+    """:func:`reduced_hessian_margin` from the Lagrangian's Hessian h_l (n, n: 6 for a disc, 7 for a
+    shape), the constraints' Jacobian (m, n) and the active multipliers lam (zero off the active set)."""
+    n = h_l.shape[0]
     jac = jax.lax.stop_gradient(jac * active[:, None])
     _, s, vt = jnp.linalg.svd(jac, full_matrices=True)
-    s = jnp.concatenate([s, jnp.zeros(6 - s.shape[0], s.dtype)]) if s.shape[0] < 6 else s[:6]
+    s = jnp.concatenate([s, jnp.zeros(n - s.shape[0], s.dtype)]) if s.shape[0] < n else s[:n]
     null = s <= 1e-8 * jnp.maximum(jnp.max(s), 1.0)
     red = vt @ (0.5 * (h_l + h_l.T)) @ vt.T
     big = 1e3 * (1.0 + jnp.max(jnp.abs(red)))
