@@ -24,7 +24,6 @@ from gripdesign.codes import ClosingStatus
 from gripdesign.design import Design
 from gripdesign.models.complete.closing import H_MAX, STRICT_FORCE, STRICT_MARGIN, open_angles
 from gripdesign.models.complete.constraints import in_contact, potential_q
-from gripdesign.models.complete.lcp import cholesky_solve, lcp_solver
 from gripdesign.models.complete.options import CompleteOptions
 from gripdesign.models.complete.shape_constraints import gyration_squared, layout, shape_constraints, shape_derivatives
 from gripdesign.models.complete.stiffness import margin_of
@@ -66,12 +65,43 @@ def shape_direction(q, lam, h, hold, design: Design, obj, options: CompleteOptio
     w, u = jnp.linalg.eigh(0.5 * (h_l + h_l.T))
     metric = jnp.diag(diag / h) + (u * jnp.maximum(w, 0.0)) @ u.T
     grad_v = jax.grad(potential_q)(q, design)
-    sol = cholesky_solve(metric, jnp.concatenate([grad_v[:, None], jac.T], axis=1))
+    sol = jnp.linalg.solve(metric, jnp.concatenate([grad_v[:, None], jac.T], axis=1))
     m_g, m_j = sol[:, 0], sol[:, 1:]
-    lam_new = lcp_solver(options.pgs_iters)(jac @ m_j, g - jac @ m_g, jnp.where(present, lam, 0.0), present)
+    lam_new = vector_lcp(jac @ m_j, g - jac @ m_g, jnp.where(present, lam, 0.0), present, options.pgs_iters)
     dq = (-m_g + m_j @ lam_new) * _mask(turn, dtype)
     dq = jnp.where(hold, dq.at[4:].set(0.0), dq)
     return dq, lam_new, g, present
+
+
+def _support_solve(a, b, sup, ok):
+    """(lam, good): the LCP's solution with w = 0 on the support ``sup`` and lam = 0 elsewhere, and
+    whether it is one (lam >= 0 on it, w >= 0 off it, over the rows ``ok``)."""
+    mat = jnp.where(sup[:, None] & sup[None, :], a, 0.0) + jnp.diag(jnp.where(sup, 0.0, 1.0))
+    exact = jnp.linalg.solve(mat, jnp.where(sup, -b, 0.0))
+    w = a @ exact + b
+    tol = 1e-9 * (1.0 + jnp.max(jnp.abs(b)))
+    good = jnp.all(jnp.isfinite(exact)) & jnp.all(jnp.where(sup, exact >= 0, True)) & jnp.all(jnp.where(ok & ~sup, w >= -tol, True))
+    return jnp.where(sup, exact, 0.0), good
+
+
+def vector_lcp(a, b, lam0, ok, iters):
+    r"""The step's LCP $w = a\lambda + b \ge 0$, $\lambda \ge 0$, $w\cdot\lambda = 0$: the exact
+    solution on the support of ``lam0`` where it is one, else ``iters`` projected Gauss-Seidel
+    sweeps polished on the support they find. The disc model's solver
+    (:func:`~gripdesign.models.complete.lcp.lcp_solver`) written on arrays (a loop over the rows)
+    rather than on scalars: a shape has up to 4 (N + 2) + N + 2 rows, and the scalar form's
+    program grows with their square."""
+    diag = jnp.diag(a)
+    ok = ok & (diag > 1e-13 * (1.0 + jnp.max(diag)))
+    inv = jnp.where(ok, 1.0 / jnp.where(ok, diag, 1.0), 0.0)
+    warm, good = _support_solve(a, b, ok & (lam0 > 0), ok)
+
+    def row(j, lam):
+        return lam.at[j].set(jnp.where(ok[j], jnp.maximum(0.0, lam[j] - (b[j] + a[j] @ lam) * inv[j]), 0.0))
+
+    swept = jax.lax.fori_loop(0, iters, lambda _, lam: jax.lax.fori_loop(0, a.shape[0], row, lam), jnp.where(ok, jnp.maximum(lam0, 0.0), 0.0))
+    exact, good_pgs = _support_solve(a, b, swept > 0, ok)
+    return jnp.where(good, warm, jnp.where(good_pgs, exact, swept))
 
 
 def shape_margin(q, lam, active, design: Design, obj, turn: bool):

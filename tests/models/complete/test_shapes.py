@@ -1,0 +1,196 @@
+"""Object shapes in the complete model (gripdesign/models/complete/shape_*.py, docs/objects.md).
+
+Round shapes against the disc model, and a non-circular object's grasp against independent
+truths: force and moment balance from the contact points and normals, the tendon's closed-form
+forces, K_g against differences of V along the fingers' contacts, holding against its linear
+program. The shape kernel compiles for minutes from a cold cache: all but the routing check are
+in the deep tier.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import gripdesign as gd
+from gripdesign.design import normalize
+from gripdesign.models.complete.constraints import link_segments
+from gripdesign.models.complete.shape_analysis import analyze_shape, shape_contact_mode
+from gripdesign.models.complete.shape_constraints import layout, shape_constraints, shape_contacts
+from gripdesign.statics import potential_of_angles
+
+deep = pytest.mark.deep
+
+
+def _np(tree):
+    return jax.tree_util.tree_map(np.asarray, tree)
+
+
+def _grid_sample(n, seed=0):
+    """n points of the study grid (O_r 4..12 step 0.2, b_r 2..14 step 1, rho 0.5..2 step 0.1)."""
+    rng = np.random.default_rng(seed)
+    r = 4.0 + 0.2 * rng.integers(0, 41, n)
+    b = rng.integers(2, 15, n).astype(float)
+    rho = 0.5 + 0.1 * rng.integers(0, 16, n)
+    return gd.Design(base=b, rho=rho), r
+
+
+def test_round_shapes_are_the_disc():
+    """A round box and a circular ellipse, given to analyze_complete, are the disc: every field equal."""
+    design, r = _grid_sample(6, seed=3)
+    disc = _np(gd.analyze_complete(design, r))
+    for obj in (gd.Box(2 * r, 2 * r, r), gd.Ellipse(r, r), gd.Disc(r)):
+        got = _np(gd.analyze_complete(design, obj))
+        for name in ("outcome", "position", "theta", "link_forces", "palm_force", "stiffness", "holding_force"):
+            assert np.array_equal(getattr(got, name), getattr(disc, name), equal_nan=True), (type(obj).__name__, name)
+
+
+@deep
+def test_circular_ellipse_in_the_shape_path_is_the_disc():
+    """Ellipse(R, R) through the shape kernel (its inner-root contact geometry, the 7-coordinate
+    closing and polish, the rotation held) gives the disc model's grasp on 48 study-grid points:
+    the same outcome, position and link forces within 1e-8."""
+    design, r = _grid_sample(48, seed=1)
+    disc = _np(gd.analyze_complete(design, r))
+    ell = _np(analyze_shape(design, gd.Ellipse(r, r), turn=False))
+    assert np.array_equal(ell.outcome, disc.outcome)
+    held = disc.outcome != gd.Outcome.FAILED
+    assert held.sum() >= 20
+    assert np.max(np.abs(ell.position[held] - disc.position[held])) < 1e-8
+    assert np.max(np.abs(ell.link_forces[held] - disc.link_forces[held])) < 1e-8
+
+
+#: Box grasps (base, rho, width, height): 0 and 1 rest flat on the palm between symmetric fingers
+#: (each link on a corner), 2 turns (an edge flat on a distal link, a fingertip on a face).
+BOX_CASES = np.array([[8.0, 0.8, 6.0, 3.0], [8.0, 1.3, 3.0, 3.0], [4.0, 1.3, 3.0, 6.0]])
+
+
+@pytest.fixture(scope="module")
+def boxes():
+    c = BOX_CASES
+    design = normalize(gd.Design(base=c[:, 0], rho=c[:, 1]))
+    obj = gd.Box(c[:, 2], c[:, 3], 0.0)
+    return design, obj, _np(analyze_shape(design, obj))
+
+
+def _one(tree, i):
+    return jax.tree_util.tree_map(lambda a: a[i], tree)
+
+
+def _q(a, i):
+    return jnp.concatenate([a.theta[i], a.position[i], a.rotation[i][None]])
+
+
+@deep
+def test_box_flat_on_the_palm_has_the_closed_form_forces(boxes):
+    """A box pressed onto the palm by symmetric fingers: rotation 0, centred at height h/2, every
+    link on a corner, forces the tendon's closed form (docs/model.md section 3 with the contact
+    lengths of those corners), and the palm's two corners share the fingers' downward push."""
+    design, obj, a = boxes
+    for i in (0, 1):
+        d = _one(design, i)
+        w, h = BOX_CASES[i, 2], BOX_CASES[i, 3]
+        assert gd.COMPLETE_OUTCOMES[int(a.outcome[i])] == "five_point"
+        assert abs(a.rotation[i]) < 1e-9 and abs(a.position[i, 0]) < 1e-9 and abs(a.position[i, 1] - h / 2) < 1e-9
+        th = a.theta[i]
+        starts, ends = (np.asarray(v) for v in link_segments(jnp.asarray(th), d))
+        corners = np.array([[w / 2, h], [-w / 2, h], [-w / 2, 0.0], [w / 2, 0.0]])
+        c = []
+        for k in range(4):  # the corner that touches link k: at distance t from its axis, inside it
+            u = (ends[k] - starts[k]) / np.linalg.norm(ends[k] - starts[k])
+            rel = corners - starts[k]
+            dist = np.abs(rel[:, 0] * u[1] - rel[:, 1] * u[0])
+            j = np.argmin(np.abs(dist - float(d.thickness)))
+            assert abs(dist[j] - float(d.thickness)) < 1e-9
+            c.append(rel[j] @ u)
+        rho, l1 = float(d.rho), float(d.l1)
+        f_b = rho / c[1]
+        f_a = (1 - f_b * (c[1] + l1 * np.cos(th[1]))) / c[0]
+        assert np.allclose(a.link_forces[i], [f_a, f_b, f_a, f_b], rtol=1e-9, atol=0)
+        push = -2 * (f_a * np.cos(th[0]) + f_b * np.cos(th[0] + th[1]))  # the fingers' forces' y, both fingers
+        lay = layout(gd.Box(1.0, 1.0))
+        palm = a.multipliers[i][lay.palm_rows]
+        assert abs(a.palm_force[i] - push) < 1e-9
+        assert np.allclose(np.sort(palm)[-2:], [push / 2, push / 2], atol=1e-9)
+        assert "palm(edge)" in shape_contact_mode(a.active[i], a.ends[i], a.features[i], lay)
+
+
+@deep
+def test_box_equilibria_balance_from_contact_points(boxes):
+    """At every box grasp: the contact forces (-lambda n at the object's contact points, the
+    object layer's points and normals) have zero sum and zero moment about the centre, and the
+    joints' torques about J1..J4 balance the tendon (1 and rho), to 1e-10."""
+    design, obj, a = boxes
+    for i in range(len(BOX_CASES)):
+        assert a.outcome[i] != gd.Outcome.FAILED
+        d, o, q = _one(design, i), _one(obj, i), _q(a, i)
+        pts, nrm = (np.asarray(v) for v in shape_contacts(q, d, o))
+        lam = a.multipliers[i][:-2]
+        p = np.asarray(q[4:6])
+        assert np.max(np.abs(lam @ nrm)) < 1e-10
+        moment = (pts[:, 0] - p[0]) * nrm[:, 1] - (pts[:, 1] - p[1]) * nrm[:, 0]
+        assert abs(lam @ moment) < 1e-10
+        lay = layout(o)
+        owner = lay.owner()[:-2]
+        starts, _ = (np.asarray(v) for v in link_segments(q, d))
+        rho = float(d.rho)
+        # joint j turns links j.. of its finger; s = -1 on the left (th1 closes it clockwise)
+        for j, (links, sign, tendon) in enumerate([((0, 1), -1, 1.0), ((1,), -1, rho), ((2, 3), 1, 1.0), ((3,), 1, rho)]):
+            on = np.isin(owner, links)
+            rel = pts[on] - starts[j]
+            lever = sign * (rel[:, 0] * nrm[on, 1] - rel[:, 1] * nrm[on, 0])  # n . (s e_z x (c - J))
+            assert abs(lam[on] @ lever + tendon) < 1e-10, (i, j)
+
+
+@deep
+def test_box_stiffness_against_differences_of_the_potential(boxes):
+    """K_g (3 x 3, x, y, phi) of the box on the palm equals the Hessian of V(theta(w)) by central
+    differences, theta(w) solved (Newton) so that each link keeps its corner at w = (x, y, phi)."""
+    design, obj, a = boxes
+    i = 0
+    d, o, q = _one(design, i), _one(obj, i), _q(a, i)
+    rows = np.flatnonzero(a.active[i][: 4 * layout(o).link])
+    assert rows.size == 4
+
+    @jax.jit
+    def theta_of(w):
+        f = lambda t: shape_constraints(jnp.concatenate([t, w]), d, o)[0][rows]  # noqa: E731
+        return jax.lax.fori_loop(0, 20, lambda _, t: t - jnp.linalg.solve(jax.jacfwd(f)(t), f(t)), q[:4])
+
+    v = lambda w: float(potential_of_angles(theta_of(jnp.asarray(w)), d))  # noqa: E731
+    w0, h = np.asarray(q[4:]), 1e-3
+    k_fd = np.zeros((3, 3))
+    for r in range(3):
+        for s in range(3):
+            er, es = np.eye(3)[r] * h, np.eye(3)[s] * h
+            k_fd[r, s] = (v(w0 + er + es) - v(w0 + er - es) - v(w0 - er + es) + v(w0 - er - es)) / (4 * h * h)
+    k = a.stiffness[i]
+    assert np.all(np.isfinite(k))
+    assert np.max(np.abs(k - k_fd)) < 1e-5 * (1 + np.max(np.abs(k)))
+
+
+@deep
+def test_box_not_immobilized_matches_its_linear_program(boxes):
+    """The five-point box grasps are not immobilized (H = 0, torque entries included), and the
+    definition agrees: with q fixed, a torque of 1e-3 T r1 about the centre (or a force of 1e-3 T
+    along +x) is balanced by no multipliers >= 0 on the active rows (a linear program, SciPy
+    HiGHS, the rows' gradients by central differences)."""
+    from scipy.optimize import linprog
+
+    from gripdesign.models.complete.constraints import potential_q
+
+    design, obj, a = boxes
+    for i in (0, 1):
+        assert not a.immobilized[i] and np.all(a.holding_force[i] == 0)
+        d, o, q = _one(design, i), _one(obj, i), _q(a, i)
+        act = np.flatnonzero(a.active[i])
+        g = lambda z: np.asarray(shape_constraints(jnp.asarray(z), d, o)[0])[act]  # noqa: E731
+        z0, h = np.asarray(q), 1e-6
+        G = np.stack([(g(z0 + h * e) - g(z0 - h * e)) / (2 * h) for e in np.eye(7)]).T.T  # (|A|, 7)
+        grad_v = np.asarray(jax.grad(potential_q)(q, d))
+        for load in ([0, 0, 1e-3], [1e-3, 0, 0]):
+            w = np.concatenate([np.zeros(4), load])
+            res = linprog(np.zeros(act.size), A_eq=G.T, b_eq=grad_v - w, bounds=[(0, None)] * act.size, method="highs")
+            assert res.status == 2, (i, load)  # infeasible
+        res = linprog(np.zeros(act.size), A_eq=G.T, b_eq=grad_v, bounds=[(0, None)] * act.size, method="highs")
+        assert res.status == 0  # unloaded: the grasp's own multipliers
