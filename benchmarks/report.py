@@ -4,7 +4,7 @@
     python benchmarks/report.py --check    # exit 1, naming each block that differs from the JSON
 
 A block is the text between ``<!-- results:NAME -->`` and ``<!-- /results:NAME -->`` in
-``benchmarks/README.md``, ``docs/performance.md``, ``docs/processes.md``, ``docs/dynamics.md``, ``docs/friction.md`` or ``README.md``; only that text is rewritten.
+``benchmarks/README.md``, ``docs/performance.md``, ``docs/processes.md``, ``docs/dynamics.md``, ``docs/friction.md``, ``docs/objects.md`` or ``README.md``; only that text is rewritten.
 A file without a given block is left alone. ``NAME`` is one of :data:`BLOCKS`. A block whose
 results file is missing renders a line saying which command writes it.
 """
@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import record  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCUMENTS = ("benchmarks/README.md", "docs/performance.md", "README.md", "docs/processes.md", "docs/dynamics.md", "docs/friction.md")
+DOCUMENTS = ("benchmarks/README.md", "docs/performance.md", "README.md", "docs/processes.md", "docs/dynamics.md", "docs/friction.md", "docs/objects.md")
 GRIDS = {"no_stops": "no stops", "stops_0.40_0.35": "stops 0.40/0.35"}
 MARKER = re.compile(r"(<!-- results:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /results:(?P=name) -->)", re.S)
 
@@ -242,6 +242,19 @@ def friction_identity(res: Results) -> str:
     return table(["grid", "points", "outcomes equal", "held", "position", "angles", "link forces", "friction, steady", "complete, steady", "ratio"], rows)
 
 
+def shape_identity(res: Results) -> str:
+    """Round shapes against the disc on the study grid: the public route bit for bit, the shape kernel's outcomes and largest differences."""
+    d = res.get("shape_identity", None)
+    if d is None:
+        return missing("python benchmarks/shape_identity.py")
+    pts = f"{d['points']}" + ("" if d.get("every", 1) == 1 else f" (every {d['every']}th)")
+    routed = ", ".join(f"{k} {'bit-equal' if v else 'DIFFERENT'}" for k, v in d["routed_bit_equal"].items())
+    rows = [(pts, routed, f"{d['outcomes_equal']}/{d['points']}", d["held"], f"{d['max_position_diff']:.1e}", f"{d['max_link_force_diff']:.1e}",
+             f"{d['shape_path_seconds']:.0f} s")]
+    return table(["study grid points", "analyze_complete: Box(2R, 2R, R), Ellipse(R, R)", "shape kernel, Ellipse(R, R): outcomes equal", "held",
+                  "position", "link forces", "shape kernel, compile and run"], rows)
+
+
 #: (mode of benchmarks/results/dynamic_grid_<mode>.json, grid label, damping factor) of the dynamic grid runs.
 DYNAMIC_GRIDS = (("nostops_d1", "no stops", 1.0), ("stops0.40-0.35_d1", "stops 0.40/0.35", 1.0), ("nostops_d0.5", "no stops", 0.5),
                  ("nostops_d0.3", "no stops", 0.3), ("nostops_d0.1", "no stops", 0.1))
@@ -292,6 +305,7 @@ BLOCKS: dict[str, Callable[[Results], str]] = {
     "headline": headline, "throughput": throughput, "throughput-quick": throughput_quick, "float32": float32,
     "scaling": scaling, "complete": complete, "latency": latency, "dask": dask,
     "second-run": second_run, "dynamic-speed": dynamic_speed, "dynamic-grid": dynamic_grid, "friction-identity": friction_identity, "dynamic-classes": dynamic_classes,
+    "shape-identity": shape_identity,
 }
 
 

@@ -13,6 +13,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--model", choices=model_choices(), default="study", help="study (default): four-contact model; complete: docs/model.md section 9")
     p.add_argument("--start", type=float, nargs=2, metavar=("X", "Y"), help="--model complete: disc start of the closing process (default: x = 0 above the palm)")
+    p.add_argument("--object", metavar="SPEC", help="--model complete: an object shape instead of --radius: box:W:H[:R], ellipse:A:B, polygon:FILE (docs/objects.md)")
     p.add_argument("--dynamic", action="store_true", help="simulate the closing in MuJoCo with masses, damping and a tension ramp (docs/dynamics.md)")
     p.add_argument("--engine", choices=("rollout", "mjx"), default="rollout", help="--dynamic: mujoco.rollout (default) or MJX")
     add_dynamics_args(p)
@@ -29,6 +30,8 @@ def run_analyze(args) -> int:
     from gripdesign.io.units import render
 
     check_dynamic_flags(args)
+    if args.object is not None:
+        return run_object(args)
     design = design_from_args(args)
     validate(design, args.radius)
     if args.dynamic:
@@ -37,6 +40,36 @@ def run_analyze(args) -> int:
     start = None if args.start is None else tuple(args.start)
     result = model.analyze(design, args.radius, start=start)
     print(render(args, model.to_dict(result), model.format_table(result), design, args.radius, args.units))
+    return 0
+
+
+def run_object(args) -> int:
+    """``analyze --object SPEC --model complete``: the grasp of a shape (docs/objects.md)."""
+    from gripdesign.io.json import dumps
+    from gripdesign.io.objects import parse_object
+    from gripdesign.models.complete.analysis import analyze_complete
+    from gripdesign.models.complete.shape_analysis import round_radius_of
+    from gripdesign.models.complete.shape_report import format_shape_table, shape_to_dict
+    from gripdesign.models.protocol import get_model
+    from gripdesign.io.units import render
+
+    if args.radius is not None or args.radius_mm is not None:
+        raise ValueError("invalid --object: give --object or --radius, not both")
+    if args.model != "complete" or args.dynamic:
+        raise ValueError(f"invalid --model: --object takes --model complete (got {'--dynamic' if args.dynamic else args.model})")
+    args.radius = "1"  # stands in for the radius that design_from_args reads; the shape replaces it
+    design = design_from_args(args)
+    obj = parse_object(args.object, args.units)
+    if round_radius_of(obj) is not None:  # a round shape is its disc: the disc model's answer and report
+        model, radius = get_model("complete").rejecting_collisions(args.reject_collisions), float(round_radius_of(obj))
+        result = model.analyze(design, radius, start=None if args.start is None else tuple(args.start))
+        print(render(args, model.to_dict(result), model.format_table(result), design, radius, args.units))
+        return 0
+    if args.reject_collisions:
+        raise ValueError("invalid --reject-collisions: not available with a non-round --object (the fingers pass through each other)")
+    start = None if args.start is None else (args.start[0], args.start[1], 0.0)
+    d = shape_to_dict(analyze_complete(design, obj, start), obj)
+    print(dumps(d) if args.json else format_shape_table(d))
     return 0
 
 

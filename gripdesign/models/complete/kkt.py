@@ -124,16 +124,22 @@ def _newton(z, active, design, radius, options):
 def _round_update(z, active, i, design, radius, options):
     """The active-set update before round ``i`` (none before the first): drop the most negative
     multiplier's constraint, else add the most violated inactive one."""
-    _, feas_tol = tolerances(z.dtype)
-    lam = z[6:]
     g, present = constraints(z[:6], design, radius, options)
+    return active_set_update(z, active, i, g, present, 6)
+
+
+def active_set_update(z, active, i, g, present, n: int):
+    """The update of :func:`_round_update` for z = (q (n,), lam) and the constraints (g, present) at
+    q: shared with the shape model (:mod:`.shape_kkt`, n = 7)."""
+    _, feas_tol = tolerances(z.dtype)
+    lam = z[n:]
     neg = active & (lam < 0) & (i > 0)
     viol = present & ~active & (g < -feas_tol) & (i > 0)
     j_drop = jnp.argmin(jnp.where(neg, lam, jnp.inf))
     j_add = jnp.argmin(jnp.where(viol, g, jnp.inf))
     drop, add = jnp.any(neg), ~jnp.any(neg) & jnp.any(viol)
     active = jnp.where(drop, active.at[j_drop].set(False), jnp.where(add, active.at[j_add].set(True), active))
-    z = z.at[6 + j_drop].set(jnp.where(drop, 0.0, z[6 + j_drop]))
+    z = z.at[n + j_drop].set(jnp.where(drop, 0.0, z[n + j_drop]))
     return z, active
 
 

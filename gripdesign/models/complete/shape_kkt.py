@@ -16,9 +16,9 @@ import jax
 import jax.numpy as jnp
 
 from gripdesign.models.complete.constraints import potential_q
+from gripdesign.models.complete.kkt import active_set_update
 from gripdesign.models.complete.options import CompleteOptions
 from gripdesign.models.complete.shape_constraints import N_COORDS, shape_constraints
-from gripdesign.models.study.equilibria import tolerances
 from gripdesign.numerics import value_and_jacfwd
 
 
@@ -61,20 +61,11 @@ def _newton(z, active, design, obj, options: CompleteOptions, turn: bool):
 
 def shape_active_set_solve(q, lam, active, design, obj, options: CompleteOptions, turn: bool = True):
     """Active-set Newton from (q, lam, active): (z = (q, lam), active)."""
-    _, feas_tol = tolerances(q.dtype)
     z = jnp.concatenate([q, jnp.where(active, lam, 0.0)])
 
     def round_(i, carry):
-        z, active = carry
-        lam = z[N_COORDS:]
-        g, present = shape_constraints(z[:N_COORDS], design, obj)
-        neg = active & (lam < 0) & (i > 0)
-        viol = present & ~active & (g < -feas_tol) & (i > 0)
-        j_drop = jnp.argmin(jnp.where(neg, lam, jnp.inf))
-        j_add = jnp.argmin(jnp.where(viol, g, jnp.inf))
-        drop, add = jnp.any(neg), ~jnp.any(neg) & jnp.any(viol)
-        active = jnp.where(drop, active.at[j_drop].set(False), jnp.where(add, active.at[j_add].set(True), active))
-        z = z.at[N_COORDS + j_drop].set(jnp.where(drop, 0.0, z[N_COORDS + j_drop]))
+        g, present = shape_constraints(carry[0][:N_COORDS], design, obj)
+        z, active = active_set_update(*carry, i, g, present, N_COORDS)
         return _newton(z, active, design, obj, options, turn), active
 
     return jax.lax.fori_loop(0, options.active_set_rounds + 1, round_, (z, active))

@@ -45,6 +45,33 @@ def test_round_shapes_are_the_disc():
             assert np.array_equal(getattr(got, name), getattr(disc, name), equal_nan=True), (type(obj).__name__, name)
 
 
+@pytest.mark.parametrize("argv, line", [
+    (["--object", "box:-1:2", "--model", "complete"], "invalid --object width: must be a finite number > 0 (got -1.0)"),
+    (["--object", "box:4:2", "--radius", "3", "--model", "complete"], "invalid --object: give --object or --radius, not both"),
+    (["--object", "box:4:2"], "invalid --model: --object takes --model complete (got study)"),
+    (["--object", "tri:3", "--model", "complete"], "invalid --object: unknown shape 'tri'; allowed shapes are disc, ellipse, box, polygon"),
+])
+def test_cli_object_bad_input(argv, line, capsys):
+    """``analyze --object`` with a bad shape, a radius beside it or the study model: exit 2, one line."""
+    from gripdesign.cli import main
+
+    assert main(["analyze", "--base", "8", "--rho", "1", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].endswith(line)
+
+
+def test_cli_round_object_is_the_disc(capsys):
+    """``analyze --object box:8:8:4 --model complete --json`` prints the disc of radius 4's JSON."""
+    import json
+
+    from gripdesign.cli import main
+
+    assert main(["analyze", "--base", "8", "--rho", "1.3", "--object", "box:8:8:4", "--model", "complete", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert main(["analyze", "--base", "8", "--rho", "1.3", "--radius", "4", "--model", "complete", "--json"]) == 0
+    assert got == json.loads(capsys.readouterr().out)
+
+
 @deep
 def test_circular_ellipse_in_the_shape_path_is_the_disc():
     """Ellipse(R, R) through the shape kernel (its inner-root contact geometry, the 7-coordinate
