@@ -177,8 +177,8 @@ def shape_start(design: Design, obj, gap=0.05, step=0.01, tries=4000):
 
     def clear(y):
         q = jnp.concatenate([angles, jnp.stack([0.0 * y, y, 0.0 * y])])
-        g, present = shape_constraints(q, design, obj)
-        return jnp.all(jnp.where(present, g >= gap - 1e-12, True))
+        g, _ = shape_constraints(q, design, obj)
+        return jnp.all(g[:-2] >= gap - 1e-12)  # the links and the palm (the open fingers sit on their stops)
 
     ok = jax.vmap(clear)(ys)
     return jnp.stack([0.0 * lowest, ys[jnp.argmax(ok)], 0.0 * lowest])

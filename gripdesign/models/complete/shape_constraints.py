@@ -68,8 +68,7 @@ class Layout(NamedTuple):
 def layout(obj) -> Layout:
     """The :class:`Layout` of ``obj`` (static: a shape type and its vertex count)."""
     link, palm = feature_counts(obj)
-    vertices = 1 if isinstance(obj, (Ellipse, Disc)) else palm
-    return Layout(link, palm, vertices)
+    return Layout(link, palm, palm)  # one palm row per core vertex (one for a smooth shape)
 
 
 def shape_constraints(q, design: Design, obj):

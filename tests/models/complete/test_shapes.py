@@ -101,7 +101,7 @@ def boxes():
 
 
 def _one(tree, i):
-    return jax.tree_util.tree_map(lambda a: a[i], tree)
+    return jax.tree_util.tree_map(lambda a: a[i] if np.ndim(a) else a, tree)
 
 
 def _q(a, i):
