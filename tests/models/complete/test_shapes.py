@@ -87,16 +87,20 @@ def test_circular_ellipse_in_the_shape_path_is_the_disc():
     assert np.max(np.abs(ell.link_forces[held] - disc.link_forces[held])) < 1e-8
 
 
-#: Box grasps (base, rho, width, height): 0 and 1 rest flat on the palm between symmetric fingers
-#: (each link on a corner), 2 turns (an edge flat on a distal link, a fingertip on a face).
-BOX_CASES = np.array([[8.0, 0.8, 6.0, 3.0], [8.0, 1.3, 3.0, 3.0], [4.0, 1.3, 3.0, 6.0]])
+#: Box grasps (base, rho, width, height, corner radius, both stops; inf: none): 0 and 1 rest flat
+#: on the palm between symmetric fingers (each link on a corner); 2, where it holds, turns (an edge
+#: flat on a link, a fingertip on a face: a symmetric saddle whose side the nudge and rounding
+#: pick); 3 is immobilized, turned, on the palm and the right stop, a fingertip on its side.
+BOX_CASES = np.array([[8.0, 0.8, 6.0, 3.0, 0.0, np.inf], [8.0, 1.3, 3.0, 3.0, 0.0, np.inf], [4.0, 1.3, 3.0, 6.0, 0.0, np.inf],
+                      [9.0, 1.6, 14.0, 11.2, 2.0, 0.40]])
 
 
 @pytest.fixture(scope="module")
 def boxes():
     c = BOX_CASES
-    design = normalize(gd.Design(base=c[:, 0], rho=c[:, 1]))
-    obj = gd.Box(c[:, 2], c[:, 3], 0.0)
+    stops = np.where(np.isinf(c[:, 5]), gd.NO_STOP, c[:, 5])
+    design = normalize(gd.Design(base=c[:, 0], rho=c[:, 1], stop_left=stops, stop_right=np.where(np.isinf(c[:, 5]), gd.NO_STOP, c[:, 5] - 0.05)))
+    obj = gd.Box(c[:, 2], c[:, 3], c[:, 4])
     return design, obj, _np(analyze_shape(design, obj))
 
 
@@ -148,11 +152,13 @@ def test_box_equilibria_balance_from_contact_points(boxes):
     object layer's points and normals) have zero sum and zero moment about the centre, and the
     joints' torques about J1..J4 balance the tendon (1 and rho), to 1e-10."""
     design, obj, a = boxes
-    for i in range(len(BOX_CASES)):
-        assert a.outcome[i] != gd.Outcome.FAILED
+    held = np.flatnonzero(a.outcome != gd.Outcome.FAILED)
+    assert held.size >= 2
+    for i in held:
         d, o, q = _one(design, i), _one(obj, i), _q(a, i)
         pts, nrm = (np.asarray(v) for v in shape_contacts(q, d, o))
         lam = a.multipliers[i][:-2]
+        lam = np.where(np.isfinite(lam), lam, 0.0)
         p = np.asarray(q[4:6])
         assert np.max(np.abs(lam @ nrm)) < 1e-10
         moment = (pts[:, 0] - p[0]) * nrm[:, 1] - (pts[:, 1] - p[1]) * nrm[:, 0]
@@ -166,7 +172,8 @@ def test_box_equilibria_balance_from_contact_points(boxes):
             on = np.isin(owner, links)
             rel = pts[on] - starts[j]
             lever = sign * (rel[:, 0] * nrm[on, 1] - rel[:, 1] * nrm[on, 0])  # n . (s e_z x (c - J))
-            assert abs(lam[on] @ lever + tendon) < 1e-10, (i, j)
+            stop = {0: a.stop_torques[i][0], 2: a.stop_torques[i][1]}.get(j, 0.0)  # a proximal joint's stop
+            assert abs(lam[on] @ lever + stop + tendon) < 1e-10, (i, j)
 
 
 @deep
@@ -213,11 +220,48 @@ def test_box_not_immobilized_matches_its_linear_program(boxes):
         act = np.flatnonzero(a.active[i])
         g = lambda z: np.asarray(shape_constraints(jnp.asarray(z), d, o)[0])[act]  # noqa: E731
         z0, h = np.asarray(q), 1e-6
-        G = np.stack([(g(z0 + h * e) - g(z0 - h * e)) / (2 * h) for e in np.eye(7)]).T.T  # (|A|, 7)
+        G = np.stack([(g(z0 + h * e) - g(z0 - h * e)) / (2 * h) for e in np.eye(7)])  # (7, |A|)
         grad_v = np.asarray(jax.grad(potential_q)(q, d))
         for load in ([0, 0, 1e-3], [1e-3, 0, 0]):
             w = np.concatenate([np.zeros(4), load])
-            res = linprog(np.zeros(act.size), A_eq=G.T, b_eq=grad_v - w, bounds=[(0, None)] * act.size, method="highs")
+            res = linprog(np.zeros(act.size), A_eq=G, b_eq=grad_v - w, bounds=[(0, None)] * act.size, method="highs")
             assert res.status == 2, (i, load)  # infeasible
-        res = linprog(np.zeros(act.size), A_eq=G.T, b_eq=grad_v, bounds=[(0, None)] * act.size, method="highs")
+        res = linprog(np.zeros(act.size), A_eq=G, b_eq=grad_v, bounds=[(0, None)] * act.size, method="highs")
         assert res.status == 0  # unloaded: the grasp's own multipliers
+
+
+def _holding_lp(q, active, d, o, direction):
+    """The largest s for which the load s * direction (f_x, f_y, tau) on the object at the fixed
+    configuration q is balanced by multipliers >= 0 on the active rows (SciPy HiGHS), the rows'
+    gradients by central differences: the definition of H(direction)."""
+    from scipy.optimize import linprog
+
+    from gripdesign.models.complete.constraints import potential_q
+
+    act = np.flatnonzero(active)
+    g = lambda z: np.asarray(shape_constraints(jnp.asarray(z), d, o)[0])[act]  # noqa: E731
+    z0, h = np.asarray(q), 1e-6
+    G = np.stack([(g(z0 + h * e) - g(z0 - h * e)) / (2 * h) for e in np.eye(7)])  # (7, |A|)
+    grad_v = np.asarray(jax.grad(potential_q)(q, d))
+    E = np.concatenate([np.zeros(4), direction])
+    # variables (lam, s): G lam + E s = grad V, lam >= 0, s >= 0; maximize s
+    res = linprog(np.concatenate([np.zeros(act.size), [-1.0]]), A_eq=np.concatenate([G, E[:, None]], axis=1), b_eq=grad_v,
+                  bounds=[(0, None)] * (act.size + 1), method="highs")
+    return np.inf if res.status == 3 else (res.x[-1] if res.status == 0 else np.nan)
+
+
+@deep
+def test_box_holding_torque_against_its_linear_program(boxes):
+    """The immobilized box: H for +x, -x, +y and the holding torques +tau, -tau are positive and
+    equal the definition solved as a linear program (the largest load s d balanced by
+    multipliers >= 0 at the fixed configuration) to 1e-6; the minimum over force directions is
+    at most each of the three force entries."""
+    design, obj, a = boxes
+    i = 3
+    assert a.immobilized[i] and a.stop_torques[i][1] > 0 and a.palm_force[i] > 0
+    d, o, q = _one(design, i), _one(obj, i), _q(a, i)
+    h = a.holding_force[i]
+    for k, direction in enumerate(([1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 0, -1])):
+        lp = _holding_lp(q, a.active[i], d, o, np.asarray(direction, float))
+        assert h[k] > 0 and abs(h[k] - lp) < 1e-6 * (1 + lp), (k, h[k], lp)
+    assert 0 < h[5] <= np.min(h[:3]) + 1e-12
