@@ -204,36 +204,25 @@ def test_box_stiffness_against_differences_of_the_potential(boxes):
 
 
 @deep
-def test_box_not_immobilized_matches_its_linear_program(boxes):
-    """The five-point box grasps are not immobilized (H = 0, torque entries included), and the
-    definition agrees: with q fixed, a torque of 1e-3 T r1 about the centre (or a force of 1e-3 T
-    along +x) is balanced by no multipliers >= 0 on the active rows (a linear program, SciPy
-    HiGHS, the rows' gradients by central differences)."""
-    from scipy.optimize import linprog
-
-    from gripdesign.models.complete.constraints import potential_q
-
+def test_box_on_the_palm_resists_turning_but_is_not_immobilized(boxes):
+    """The five-point box grasps are not immobilized (H = 0), and the linear program of the
+    definition agrees: at the fixed configuration no multipliers >= 0 on the active rows balance a
+    sideways force of 1e-3 T (the palm pushes only along y, and the tendon fixes the link forces),
+    while a torque of +-1e-3 T r1 is balanced (the flat edge's two corners on the palm share it)."""
     design, obj, a = boxes
     for i in (0, 1):
         assert not a.immobilized[i] and np.all(a.holding_force[i] == 0)
         d, o, q = _one(design, i), _one(obj, i), _q(a, i)
-        act = np.flatnonzero(a.active[i])
-        g = lambda z: np.asarray(shape_constraints(jnp.asarray(z), d, o)[0])[act]  # noqa: E731
-        z0, h = np.asarray(q), 1e-6
-        G = np.stack([(g(z0 + h * e) - g(z0 - h * e)) / (2 * h) for e in np.eye(7)])  # (7, |A|)
-        grad_v = np.asarray(jax.grad(potential_q)(q, d))
-        for load in ([0, 0, 1e-3], [1e-3, 0, 0]):
-            w = np.concatenate([np.zeros(4), load])
-            res = linprog(np.zeros(act.size), A_eq=G, b_eq=grad_v - w, bounds=[(0, None)] * act.size, method="highs")
-            assert res.status == 2, (i, load)  # infeasible
-        res = linprog(np.zeros(act.size), A_eq=G, b_eq=grad_v, bounds=[(0, None)] * act.size, method="highs")
-        assert res.status == 0  # unloaded: the grasp's own multipliers
+        assert _holding_lp(q, a.active[i], d, o, np.array([1.0, 0.0, 0.0]), at=1e-3) == "infeasible"
+        for tau in (1.0, -1.0):
+            assert _holding_lp(q, a.active[i], d, o, np.array([0.0, 0.0, tau]), at=1e-3) == "feasible"
 
 
-def _holding_lp(q, active, d, o, direction):
+def _holding_lp(q, active, d, o, direction, at=None):
     """The largest s for which the load s * direction (f_x, f_y, tau) on the object at the fixed
     configuration q is balanced by multipliers >= 0 on the active rows (SciPy HiGHS), the rows'
-    gradients by central differences: the definition of H(direction)."""
+    gradients by central differences: the definition of H(direction). With ``at``: whether the
+    load ``at`` * direction is balanced ("feasible" or "infeasible")."""
     from scipy.optimize import linprog
 
     from gripdesign.models.complete.constraints import potential_q
@@ -244,6 +233,9 @@ def _holding_lp(q, active, d, o, direction):
     G = np.stack([(g(z0 + h * e) - g(z0 - h * e)) / (2 * h) for e in np.eye(7)])  # (7, |A|)
     grad_v = np.asarray(jax.grad(potential_q)(q, d))
     E = np.concatenate([np.zeros(4), direction])
+    if at is not None:
+        res = linprog(np.zeros(act.size), A_eq=G, b_eq=grad_v - at * E, bounds=[(0, None)] * act.size, method="highs")
+        return {0: "feasible", 2: "infeasible"}[res.status]
     # variables (lam, s): G lam + E s = grad V, lam >= 0, s >= 0; maximize s
     res = linprog(np.concatenate([np.zeros(act.size), [-1.0]]), A_eq=np.concatenate([G, E[:, None]], axis=1), b_eq=grad_v,
                   bounds=[(0, None)] * (act.size + 1), method="highs")
