@@ -18,6 +18,7 @@ point of $\min V$ s.t. $g \ge 0$ and evaluated. The model is a folder, one stage
 ``pipeline``        the story of one configuration: :func:`analyze_complete_point`
 ``batched``         the same stages over a flat batch, in the task pools of :mod:`gripdesign.runtime`
 ``analysis``        :func:`analyze_complete` (host batches, shared by processes), :func:`acquisition_region`
+``shape_*``         the same stages for an object shape in (th1..th4, x, y, phi) (docs/objects.md)
 ==================  ================================================================================
 
 The names other modules import from here stay importable from here.
