@@ -257,3 +257,20 @@ def test_box_holding_torque_against_its_linear_program(boxes):
         lp = _holding_lp(q, a.active[i], d, o, np.asarray(direction, float))
         assert h[k] > 0 and abs(h[k] - lp) < 1e-6 * (1 + lp), (k, h[k], lp)
     assert 0 < h[5] <= np.min(h[:3]) + 1e-12
+
+
+@deep
+def test_cli_object_box_reports_the_grasp(capsys):
+    """``analyze --object box:6:3 --model complete --json``: the shape's grasp as analyze_complete
+    gives it (outcome, contact mode, position, rotation, link forces, the 3 x 3 K_g)."""
+    import json
+
+    from gripdesign.cli import main
+
+    assert main(["analyze", "--base", "8", "--rho", "0.8", "--object", "box:6:3", "--model", "complete", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    a = _np(gd.analyze_complete(gd.Design(base=8.0, rho=0.8), gd.Box(6.0, 3.0)))
+    assert got["outcome"] == "five_point" and got["contact_mode"] == "link1 + link2 + link3 + link4 + palm(edge)"
+    assert np.allclose(got["position"], a.position, atol=1e-12) and abs(got["rotation"] - a.rotation) < 1e-12
+    assert np.allclose(list(got["link_forces"].values()), a.link_forces, atol=1e-12)
+    assert np.allclose(got["stiffness"], a.stiffness, atol=1e-12) and got["holding_force"] is None
