@@ -249,10 +249,10 @@ def shape_identity(res: Results) -> str:
         return missing("python benchmarks/shape_identity.py")
     pts = f"{d['points']}" + ("" if d.get("every", 1) == 1 else f" (every {d['every']}th)")
     routed = ", ".join(f"{k} {'bit-equal' if v else 'DIFFERENT'}" for k, v in d["routed_bit_equal"].items())
-    rows = [(pts, routed, f"{d['outcomes_equal']}/{d['points']}", d["held"], f"{d['max_position_diff']:.1e}", f"{d['max_link_force_diff']:.1e}",
-             f"{d['shape_path_seconds']:.0f} s")]
+    rows = [(pts, routed, f"{d['outcomes_equal']}/{d['points']}", d["held"], d.get("mirror_images", 0), f"{d['max_position_diff']:.1e}",
+             f"{d['max_link_force_diff']:.1e}", f"{d['shape_path_seconds']:.0f} s")]
     return table(["study grid points", "analyze_complete: Box(2R, 2R, R), Ellipse(R, R)", "shape kernel, Ellipse(R, R): outcomes equal", "held",
-                  "position", "link forces", "shape kernel, compile and run"], rows)
+                  "mirror images", "position", "link forces", "shape kernel, compile and run"], rows)
 
 
 #: (mode of benchmarks/results/dynamic_grid_<mode>.json, grid label, damping factor) of the dynamic grid runs.

@@ -11,7 +11,8 @@ no stops), every K-th point (``--every``, default 1):
 - the shape kernel itself (``analyze_shape(..., turn=False)``: the ellipse's contact geometry
   with its inner root, the closing and the KKT polish in seven coordinates, the rotation held)
   on ``Ellipse(R, R)`` against the disc model: outcomes, and the largest position and link-force
-  differences where both hold.
+  differences where both hold, a grasp that is the disc's mirror image (x -> -x: a symmetric design's
+  two grasps with one proximal link lifted, between which rounding picks) counted apart.
 
 Writes ``benchmarks/results/shape_identity.json`` (rendered into docs/objects.md by
 ``python benchmarks/report.py``).
@@ -58,12 +59,22 @@ def compare(every: int) -> dict:
     held = (disc.outcome != gd.Outcome.FAILED) & (ell.outcome != gd.Outcome.FAILED)
     differ = np.flatnonzero(ell.outcome != disc.outcome)
 
+    # a symmetric design whose grasp lifts one proximal link has two mirror-image grasps; the disc
+    # model keeps its closing symmetric to the bit until the nudge picks the side, the shape kernel
+    # does not, so rounding may pick the other one: compared as mirror images there
+    pos_d, pos_e = disc.position, ell.position
+    mirrored = held & (np.max(np.abs(pos_e - pos_d), axis=1) > 1e-6) & (np.abs(pos_e[:, 0] + pos_d[:, 0]) < 1e-8) & (np.abs(pos_e[:, 1] - pos_d[:, 1]) < 1e-8)
+    same = held & ~mirrored
+
     def gap(a, b):
-        return float(np.max(np.abs(a[held] - b[held]))) if held.any() else 0.0
+        return float(np.max(np.abs(a[same] - b[same]))) if same.any() else 0.0
 
     return dict(points=int(r.size), every=every, routed_bit_equal=routed, outcomes_equal=int(np.sum(ell.outcome == disc.outcome)),
                 held=int(np.sum(disc.outcome != gd.Outcome.FAILED)), max_position_diff=gap(ell.position, disc.position),
-                max_link_force_diff=gap(ell.link_forces, disc.link_forces), shape_path_seconds=seconds,
+                max_link_force_diff=gap(ell.link_forces, disc.link_forces), mirror_images=int(mirrored.sum()),
+                mirror_examples=[dict(radius=float(r[i]), base=float(design.base[i]), rho=float(design.rho[i]), disc_x=float(pos_d[i, 0]),
+                                      ellipse_x=float(pos_e[i, 0])) for i in np.flatnonzero(mirrored)[:10]],
+                shape_path_seconds=seconds,
                 outcome_differences=[dict(radius=float(r[i]), base=float(design.base[i]), rho=float(design.rho[i]),
                                           disc=gd.COMPLETE_OUTCOMES[int(disc.outcome[i])], ellipse=gd.COMPLETE_OUTCOMES[int(ell.outcome[i])])
                                      for i in differ[:20]])
