@@ -52,6 +52,7 @@ HEAVY_FIRST = (
     "test_friction_study.py",  # deep: study 8 --quick
     "test_explorer_friction.py",
     "test_min_mu.py",
+    "test_shape_grasps.py",  # the shape kernel compiles for minutes (deep)
     "test_batched.py",
     "test_pipeline.py",
     "test_optimize.py",
