@@ -12,12 +12,13 @@ from gripdesign.codes import ClosingStatus
 from gripdesign.design import Design, validate
 from gripdesign.models.complete.closing import default_start
 from gripdesign.models.complete.options import CompleteOptions, check_options
+from gripdesign.models.friction.batched import analyze_friction_host
 from gripdesign.models.friction.pipeline import analyze_friction_point
 from gripdesign.models.friction.result import FrictionAnalysis
 from gripdesign.models.study.analysis import broadcast_inputs
 from gripdesign.runtime.batching import bucket_size
 
-#: Most points in one compiled batch of :func:`analyze_friction`.
+#: Most points in one compiled batch of :func:`analyze_friction_vmapped`.
 FRICTION_BATCH = 256
 
 
@@ -37,12 +38,29 @@ def _batch(design, radius, start, options):
     return jax.vmap(one)(design, radius, start)
 
 
-def analyze_friction(design: Design, radius, start=None, *, options: CompleteOptions | None = None, dtype=None) -> FrictionAnalysis:
+def analyze_friction_vmapped(design: Design, radius, start, options: CompleteOptions) -> FrictionAnalysis:
+    """:func:`analyze_friction_point` vmapped over n flat points (numpy, start NaN for the default)
+    in one program per batch of FRICTION_BATCH: each batch runs as long as its slowest closing."""
+    n = int(radius.shape[0])
+    size = bucket_size(n, cap=FRICTION_BATCH)
+    parts = []
+    for lo in range(0, n, size):
+        idx = np.minimum(np.arange(lo, lo + size), n - 1)  # the last batch padded with its last point
+        out = _batch(Design(*(f[idx] for f in design)), radius[idx], start[idx], options)
+        parts.append(jax.tree_util.tree_map(lambda a, m=min(size, n - lo): np.asarray(a)[:m], out))
+    return jax.tree_util.tree_map(lambda *a: np.concatenate(a), *parts)
+
+
+def analyze_friction(design: Design, radius, start=None, *, options: CompleteOptions | None = None, dtype=None, batched: bool = True) -> FrictionAnalysis:
     """Grasp of the friction model (docs/friction.md): the frictional closing from ``start``.
 
     As :func:`gripdesign.analyze_complete`: design fields, ``radius`` and ``start`` (..., 2)
     broadcast, ``None`` takes the default start; every leaf has the broadcast shape as its leading
-    axes. Concrete inputs; for ``jit``/``vmap`` use :func:`analyze_friction_point`."""
+    axes. Concrete inputs; for ``jit``/``vmap`` use :func:`analyze_friction_point`.
+
+    ``batched``: the stages in task pools (:func:`~gripdesign.models.friction.batched.analyze_friction_host`);
+    False: the kernel vmapped in one program per batch (:func:`analyze_friction_vmapped`), the
+    reference the batched route is checked against (the same answers, many times slower)."""
     options = CompleteOptions() if options is None else options
     check_friction_options(options)
     validate(design, radius)
@@ -58,13 +76,7 @@ def analyze_friction(design: Design, radius, start=None, *, options: CompleteOpt
     flat_d = Design(*(np.broadcast_to(np.asarray(f), shape).reshape(n) for f in d))
     flat_r = np.broadcast_to(np.asarray(r), shape).reshape(n)
     flat_s = np.broadcast_to(s, shape + (2,)).reshape(n, 2).astype(flat_r.dtype)
-    size = bucket_size(n, cap=FRICTION_BATCH)
-    parts = []
-    for lo in range(0, n, size):
-        idx = np.minimum(np.arange(lo, lo + size), n - 1)  # the last batch padded with its last point
-        out = _batch(Design(*(f[idx] for f in flat_d)), flat_r[idx], flat_s[idx], options)
-        parts.append(jax.tree_util.tree_map(lambda a, m=min(size, n - lo): np.asarray(a)[:m], out))
-    flat = jax.tree_util.tree_map(lambda *a: np.concatenate(a), *parts)
+    flat = jax.tree_util.tree_map(np.asarray, (analyze_friction_host if batched else analyze_friction_vmapped)(flat_d, flat_r, flat_s, options))
     if given:
         bad = np.flatnonzero(flat.closing_status == ClosingStatus.INVALID_START)
         if bad.size:

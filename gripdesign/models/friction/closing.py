@@ -91,7 +91,7 @@ def friction_step(state: FrictionClosingState, design: Design, radius, options: 
     return FrictionClosingState(new, minus, phi)
 
 
-def _stages(options: CompleteOptions):
+def friction_stages(options: CompleteOptions):
     """[(held_phase, outside)]: as :func:`~gripdesign.models.complete.closing.closing_stages`."""
     if not holds_apart(options):
         return [(False, lambda st: st.closing.phase < 0)]
@@ -105,7 +105,7 @@ def friction_closing(design: Design, radius, start, options: CompleteOptions = C
     q0, ok = closing_start(design, radius, start, options)
 
     def stage(_, state):
-        for held, outside in _stages(options):
+        for held, outside in friction_stages(options):
             step = lambda st, held=held: friction_step(st, design, radius, options, held)  # noqa: E731
             state = jax.lax.while_loop(lambda st, outside=outside: (st.closing.status == RUNNING) & ~outside(st), step, state)
         return state._replace(closing=state.closing._replace(status=after_rest_check(state.closing, design, radius, options)))
