@@ -52,6 +52,8 @@ class StageClock:
     """Seconds spent in the friction route's stages (:mod:`gripdesign.models.friction.batched`), by wrapping them."""
 
     def __init__(self):
+        import jax
+
         from gripdesign.models.friction import batched as B
         from gripdesign.models.friction.holding import HOLD_DIRECTIONS
 
@@ -76,7 +78,7 @@ class StageClock:
 
             def run(*a):
                 self.lps += int(a[1].shape[0]) * (HOLD_DIRECTIONS + 2)
-                return timed("holding", kernel)(*a)
+                return timed("holding", lambda *b: jax.block_until_ready(kernel(*b)))(*a)
             return run
 
         B._holding_kernel = holding
@@ -101,20 +103,17 @@ def _gap(a, b):
     return float(np.max(np.abs(a - b)[both])) if both.any() else 0.0
 
 
-def _same_pattern(a, b):
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    return bool(np.array_equal(np.isnan(a), np.isnan(b)) and np.array_equal(np.isinf(a), np.isinf(b)))
-
-
 def compare(a, b) -> dict:
     """Outcomes equal, largest position, angle and holding differences of two friction results."""
     ho_a, ho_b = np.asarray(a.friction_holding), np.asarray(b.friction_holding)
+    kind = lambda h: np.select([np.isnan(h), np.isinf(h), h == 0], [1, 2, 3], 0)  # noqa: E731  (NaN: an LP not converged)
     rel = np.abs(ho_a - ho_b) / np.maximum(1.0, np.abs(ho_b))
-    fin = np.isfinite(ho_a) & np.isfinite(ho_b)
+    both = np.isfinite(ho_a) & np.isfinite(ho_b) & (ho_a != 0) & (ho_b != 0)
     return dict(points=int(len(np.asarray(a.outcome))), outcomes_equal=int(np.sum(np.asarray(a.outcome) == np.asarray(b.outcome))),
                 max_position_diff=_gap(a.position, b.position), max_theta_diff=_gap(a.theta, b.theta),
                 positions_over_1e9=int(np.sum(np.nan_to_num(np.max(np.abs(np.asarray(a.position) - np.asarray(b.position)), axis=-1)) > 1e-9)),
-                max_holding_rel_diff=float(rel[fin].max()) if fin.any() else 0.0, holding_pattern_equal=_same_pattern(ho_a, ho_b))
+                max_holding_rel_diff=float(rel[both].max()) if both.any() else 0.0,
+                holding_kind_diffs=int(np.sum(kind(ho_a) != kind(ho_b))), holding_entries=int(ho_a.size))
 
 
 def run_grid(name, stops, mus, every, sample, clock) -> dict:

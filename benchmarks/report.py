@@ -242,6 +242,34 @@ def friction_identity(res: Results) -> str:
     return table(["grid", "points", "outcomes equal", "held", "position", "angles", "link forces", "friction, steady", "complete, steady", "ratio"], rows)
 
 
+def friction_speed(res: Results) -> str:
+    """The friction model's steady call against the complete model's, side by side, with its stages and the reference check."""
+    d = res.get("friction_speed", "full") or res.get("friction_speed", "quick")
+    if d is None:
+        return missing("python benchmarks/friction_speed.py")
+    rows, checks = [], []
+    for g in d["grids"]:
+        label = "no stops" if not g["stops"] else "stops " + "/".join(f"{v:.2f}" for v in g["stops"])
+        c = g["complete"]
+        for f in g["friction"].values():
+            st = f["stages"]
+            rows.append((label, f"{f['mu']:g}", g["points"], f["held"], secs(c["steady"]), secs(f["steady"]), f"{f['steady_ratio']:.1f}",
+                         secs(st.get("closings", 0)), secs(st.get("polish", 0)), f"{secs(st.get('holding', 0))} ({f['holding_lps']:,} LPs)",
+                         secs(st.get("rest", 0)), f"{secs(c['first'] - c['steady'])} / {secs(f['first'] - f['steady'])}"))
+            ref = f.get("against_reference")
+            if ref:
+                checks.append(f"{label}, mu = {f['mu']:g}: {ref['outcomes_equal']}/{ref['points']} outcomes equal, positions within "
+                              f"{ref['max_position_diff']:.1e} ({ref['positions_over_1e9']} over 1e-9), angles {ref['max_theta_diff']:.1e}, "
+                              f"holding forces {ref['max_holding_rel_diff']:.1e} relative")
+    loads = ", ".join(f"{g['load_before'][0]:.1f}-{g['load_after'][0]:.1f}" for g in d["grids"])
+    text = table(["grid", "mu", "points", "held", "complete, steady", "friction, steady", "ratio", "closings", "polish", "holding LPs", "rest",
+                  "compile: complete / friction"], rows)
+    if checks:
+        text += "\n\nThe batched route against the reference route (the kernel vmapped in one program), on points spread over the grid:\n\n"
+        text += "\n".join(f"- {c}" for c in checks)
+    return text + f"\n\n1-minute load average before-after each grid: {loads}. " + machine_line(d)
+
+
 #: (mode of benchmarks/results/dynamic_grid_<mode>.json, grid label, damping factor) of the dynamic grid runs.
 DYNAMIC_GRIDS = (("nostops_d1", "no stops", 1.0), ("stops0.40-0.35_d1", "stops 0.40/0.35", 1.0), ("nostops_d0.5", "no stops", 0.5),
                  ("nostops_d0.3", "no stops", 0.3), ("nostops_d0.1", "no stops", 0.1))
@@ -292,6 +320,7 @@ BLOCKS: dict[str, Callable[[Results], str]] = {
     "headline": headline, "throughput": throughput, "throughput-quick": throughput_quick, "float32": float32,
     "scaling": scaling, "complete": complete, "latency": latency, "dask": dask,
     "second-run": second_run, "dynamic-speed": dynamic_speed, "dynamic-grid": dynamic_grid, "friction-identity": friction_identity, "dynamic-classes": dynamic_classes,
+    "friction-speed": friction_speed,
 }
 
 

@@ -40,9 +40,12 @@ _aot.register_pytrees(FrictionClosingState, FrictionAnalysis)
 #: Steps per burst between two refills of the closings' pools (as the complete model's BURST).
 BURST = _complete.BURST
 
-#: Most held points per call of the holding kernel: HOLD_DIRECTIONS + 2 LPs each, every one of
-#: qpax's 60 interior-point iterations (none stops earlier: its flag never holds, docs/friction.md).
-HOLD_CHUNK = 256
+#: Held points per call of the holding kernel: HOLD_DIRECTIONS + 2 LPs each, every one running all
+#: of qpax's LP_ITERATIONS interior-point iterations (its own flag never holds: docs/friction.md).
+#: On 531 held points of the study grid (stops 0.40/0.35, mu 0.5), chunks of 32 took 17.3 s
+#: where chunks of 256 took 35.4 s: a third of that the padding of the last chunk, the rest the
+#: working set of 8704 LPs at once.
+HOLD_CHUNK = 32
 
 
 def _finished(outside):

@@ -36,6 +36,8 @@ HOLD_DIRECTIONS = 32
 #: multiplier: a holding force at the cap is reported as unbounded.
 H_CAP = 1e3
 BALANCE_TOL, ZERO_TOL = 1e-7, 1e-5
+#: qpax's interior-point iterations per LP (all of them run: its own flag never holds, see :func:`_largest_load`).
+LP_ITERATIONS = 60
 
 #: Names of :class:`FrictionHolding`'s entries, in order.
 FRICTION_HOLDING_NAMES = ("+x", "-x", "+y", "-y", "min", "torque")
@@ -93,7 +95,7 @@ def _largest_load(lp: HoldingLP, load):
     c, g, h = lp_inequalities(lp, load)
     n = c.shape[0]
     x, _, z, _, _, _ = qpax.solve_qp(1e-12 * jnp.eye(n, dtype=c.dtype), c, jnp.zeros((0, n), c.dtype), jnp.zeros(0, c.dtype), g, h,
-                                     solver_tol=1e-9, max_iter=60)
+                                     solver_tol=1e-9, max_iter=LP_ITERATIONS)
     primal = jnp.max(g @ x - h) <= 1e-9 * (1.0 + jnp.max(jnp.abs(lp.target)))
     dual = (jnp.max(jnp.abs(c + g.T @ z)) <= 1e-7) & jnp.all(z >= 0)
     return x[-1], primal & dual
