@@ -255,17 +255,22 @@ def friction_speed(res: Results) -> str:
             st = f["stages"]
             rows.append((label, f"{f['mu']:g}", g["points"], f["held"], secs(c["steady"]), secs(f["steady"]), f"{f['steady_ratio']:.1f}",
                          secs(st.get("closings", 0)), secs(st.get("polish", 0)), f"{secs(st.get('holding', 0))} ({f['holding_lps']:,} LPs)",
-                         secs(st.get("rest", 0)), f"{secs(c['first'] - c['steady'])} / {secs(f['first'] - f['steady'])}"))
-            ref = f.get("against_reference")
+                         secs(st.get("rest", 0)), f"{secs(max(c['first'] - c['steady'], 0))} / {secs(max(f['first'] - f['steady'], 0))}"))
+            ref, same = f.get("against_reference"), f.get("against_complete")
+            if same:
+                checks.append(f"{label}, mu = 0, against the complete model: {same['outcomes_equal']}/{g['points']} outcomes equal, "
+                              f"positions within {same['max_position_diff']:.1e}, angles {same['max_theta_diff']:.1e}")
             if ref:
                 checks.append(f"{label}, mu = {f['mu']:g}: {ref['outcomes_equal']}/{ref['points']} outcomes equal, positions within "
                               f"{ref['max_position_diff']:.1e} ({ref['positions_over_1e9']} over 1e-9), angles {ref['max_theta_diff']:.1e}, "
-                              f"holding forces {ref['max_holding_rel_diff']:.1e} relative")
+                              f"holding forces {ref['max_holding_rel_diff']:.1e} relative where both are finite and nonzero, "
+                              f"{ref['holding_kind_diffs']} of {ref['holding_entries']} entries of another kind (NaN, inf or 0)")
     loads = ", ".join(f"{g['load_before'][0]:.1f}-{g['load_after'][0]:.1f}" for g in d["grids"])
-    text = table(["grid", "mu", "points", "held", "complete, steady", "friction, steady", "ratio", "closings", "polish", "holding LPs", "rest",
-                  "compile: complete / friction"], rows)
+    text = table(["grid", "mu", "points", "held", "complete, steady", "friction, steady", "ratio", "closings", "polish", "holding LPs", "other",
+                  "first call's extra: complete / friction"], rows)
     if checks:
-        text += "\n\nThe batched route against the reference route (the kernel vmapped in one program), on points spread over the grid:\n\n"
+        text += "\n\nThe friction model against the complete model (mu = 0), and its batched route against the reference route "
+        text += "(the kernel vmapped in one program; mu > 0, on points spread over the grid):\n\n"
         text += "\n".join(f"- {c}" for c in checks)
     return text + f"\n\n1-minute load average before-after each grid: {loads}. " + machine_line(d)
 
