@@ -340,6 +340,39 @@ def shape_identity(res: Results) -> str:
                   "mirror images", "position", "link forces", "shape kernel, compile and run"], rows)
 
 
+def friction_speed(res: Results) -> str:
+    """The friction model's steady call against the complete model's, side by side, with its stages and the reference check."""
+    d = res.get("friction_speed", "full") or res.get("friction_speed", "quick")
+    if d is None:
+        return missing("python benchmarks/friction_speed.py")
+    rows, checks = [], []
+    for g in d["grids"]:
+        label = "no stops" if not g["stops"] else "stops " + "/".join(f"{v:.2f}" for v in g["stops"])
+        c = g["complete"]
+        for f in g["friction"].values():
+            st = f["stages"]
+            rows.append((label, f"{f['mu']:g}", g["points"], f["held"], secs(c["steady"]), secs(f["steady"]), f"{f['steady_ratio']:.1f}",
+                         secs(st.get("closings", 0)), secs(st.get("polish", 0)), f"{secs(st.get('holding', 0))} ({f['holding_lps']:,} LPs)",
+                         secs(st.get("rest", 0)), f"{secs(max(c['first'] - c['steady'], 0))} / {secs(max(f['first'] - f['steady'], 0))}"))
+            ref, same = f.get("against_reference"), f.get("against_complete")
+            if same:
+                checks.append(f"{label}, mu = 0, against the complete model: {same['outcomes_equal']}/{g['points']} outcomes equal, "
+                              f"positions within {same['max_position_diff']:.1e}, angles {same['max_theta_diff']:.1e}")
+            if ref:
+                checks.append(f"{label}, mu = {f['mu']:g}: {ref['outcomes_equal']}/{ref['points']} outcomes equal, positions within "
+                              f"{ref['max_position_diff']:.1e} ({ref['positions_over_1e9']} over 1e-9), angles {ref['max_theta_diff']:.1e}, "
+                              f"holding forces {ref['max_holding_rel_diff']:.1e} relative where both are finite and nonzero, "
+                              f"{ref['holding_kind_diffs']} of {ref['holding_entries']} entries of another kind (NaN, inf or 0)")
+    loads = ", ".join(f"{g['load_before'][0]:.1f}-{g['load_after'][0]:.1f}" for g in d["grids"])
+    text = table(["grid", "mu", "points", "held", "complete, steady", "friction, steady", "ratio", "closings", "polish", "holding LPs", "other",
+                  "first call's extra: complete / friction"], rows)
+    if checks:
+        text += "\n\nThe friction model against the complete model (mu = 0), and its batched route against the reference route "
+        text += "(the kernel vmapped in one program; mu > 0, on points spread over the grid):\n\n"
+        text += "\n".join(f"- {c}" for c in checks)
+    return text + f"\n\n1-minute load average before-after each grid: {loads}. " + machine_line(d)
+
+
 #: (mode of benchmarks/results/dynamic_grid_<mode>.json, grid label, damping factor) of the dynamic grid runs.
 DYNAMIC_GRIDS = (("nostops_d1", "no stops", 1.0), ("stops0.40-0.35_d1", "stops 0.40/0.35", 1.0), ("nostops_d0.5", "no stops", 0.5),
                  ("nostops_d0.3", "no stops", 0.3), ("nostops_d0.1", "no stops", 0.1))
@@ -450,6 +483,7 @@ BLOCKS: dict[str, Callable[[Results], str]] = {
     "safe-map": safe_map, "safe-lost": safe_lost, "safe-below": safe_below,
     "friction-findings": friction_findings, "friction-best-rho": friction_best_rho, "friction-holding": friction_holding, "friction-pad": friction_pad,
     "shape-identity": shape_identity,
+    "friction-speed": friction_speed,
 }
 
 
