@@ -182,6 +182,9 @@ def validate(design: Design, radius=None) -> None:
 
     Tracers (inside ``jit``/``grad``) are skipped: validation is for concrete inputs.
     """
+    if isinstance(radius, tuple) and hasattr(radius, "_fields"):  # an object shape (gripdesign.objects) where a disc radius is due
+        raise ValueError(f"invalid radius: must be a finite number > 0, a disc radius: this model takes discs only, an object shape "
+                         f"goes to the complete model, gd.analyze_complete(design, shape) (got {type(radius).__name__})")
     if radius is not None and _is_concrete(radius):
         r = np.asarray(radius, dtype=float)
         _check("radius", radius, np.isfinite(r), "a finite number > 0")

@@ -49,6 +49,7 @@ import gripdesign  # noqa: E402,F401  (turns the cache on before any test compil
 HEAVY_FIRST = (
     "test_friction_model.py",  # deep: the friction model compiles for minutes
     "test_friction_batched.py",
+    "test_friction_gradients.py",
     "test_pad.py",  # deep: friction closings at several mu
     "test_friction_study.py",  # deep: study 8 --quick
     "test_explorer_friction.py",

@@ -88,3 +88,12 @@ def test_outline_points_lie_on_the_boundary():
         local = np.asarray(outline(obj, None, 8))
         assert float(np.sum(local[:, 0] * np.roll(local[:, 1], -1) - np.roll(local[:, 0], -1) * local[:, 1])) > 0
     np.testing.assert_allclose(np.unique(np.asarray(outline(gd.Polygon(tri), None, 3)), axis=0), np.unique(np.asarray(tri), axis=0))
+
+
+@pytest.mark.parametrize("shape", [gd.Box(2.0, 1.0), gd.Ellipse(1.0, 0.5), gd.Disc(1.0)])
+def test_the_disc_models_refuse_a_shape_with_one_line_naming_the_complete_model(shape):
+    # the study's four-contact model (and the friction model, so far) take a disc radius only
+    for analyze in (gd.analyze, gd.FRICTION.analyze):
+        with pytest.raises(ValueError, match=r"^invalid radius: .*gd\.analyze_complete") as err:
+            analyze(gd.Design(), shape)
+        assert "\n" not in str(err.value)

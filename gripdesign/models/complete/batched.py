@@ -143,19 +143,17 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
     a lane whose closing ends takes the next one at once; a closing at AT_NUDGE then waits for
     its check until the call ends. ``rest_check`` False: a closing stops at the rest state of
     phase 1 (status AT_NUDGE), unchecked."""
-    check = _rest_check_kernel(options)
-
     def settle(cur, rows):
         wait = rows[cur.status[rows] == AT_NUDGE]
         if wait.size:
-            cur.status[wait] = chunked_map(check, wait.size, CHECK_LANES, take_rows(cur, wait), take_rows(design, wait), radius[wait])
+            cur.status[wait] = check_rests(take_rows(cur, wait), take_rows(design, wait), radius[wait], options)
 
     stages = [(_closing_burst_kernel(options, int(burst), i), outside) for i, (_, outside) in enumerate(closing_stages(options))]
     cur = init
     while (cur.status == RUNNING).any():
         for i, (kernel, outside) in enumerate(stages):
             if ((cur.status == RUNNING) & ~outside(cur)).any():
-                pool, spread = _stage_lanes(lanes, i, len(stages))
+                pool, spread = stage_lanes(lanes, i, len(stages))
                 queue = (_closing_queue_kernel(options, i, pool[0]), int(burst)) if pool[0] >= QUEUE_MIN_LANES else None
                 last = i == len(stages) - 1
                 cur = run_pool(kernel, cur, design, radius, lambda st, outside=outside: (st.status != RUNNING) | outside(st), pool,
@@ -163,11 +161,16 @@ def closings(design: Design, radius, init: ClosingState, options: CompleteOption
     return cur
 
 
-#: The hold stage's pools (:func:`_stage_lanes`) take up to HOLD_SPREAD times their lanes in waiting closings.
+def check_rests(state: ClosingState, design: Design, radius, options: CompleteOptions):
+    """The statuses after :func:`after_rest_check` of closings stopped AT_NUDGE (numpy, leading axis k), in chunks of CHECK_LANES."""
+    return chunked_map(_rest_check_kernel(options), int(radius.shape[0]), CHECK_LANES, state, design, radius)
+
+
+#: The hold stage's pools (:func:`stage_lanes`) take up to HOLD_SPREAD times their lanes in waiting closings.
 HOLD_SPREAD = 8
 
 
-def _stage_lanes(lanes, stage: int, stages: int) -> tuple[tuple[int, ...], int]:
+def stage_lanes(lanes, stage: int, stages: int) -> tuple[tuple[int, ...], int]:
     """(pool sizes, spread) of a closing stage (:func:`run_pool`): ``lanes``, but for the hold stage
     of two (the first) no middle size, one program less to compile, and a pool that holds an eighth
     of the waiting closings (HOLD_SPREAD): up to 64 run in 8 lanes. Its steps are cheap, and on the
@@ -202,16 +205,30 @@ def solve_lanes(slots: int) -> tuple[int, ...]:
     return (pool_size(slots),)
 
 
+def _batch_kernels(options: CompleteOptions, *factories):
+    """The kernels of ``factories``, each batch sharded over the devices where there are several."""
+    kernels = [k(options) for k in factories]
+    return [(lambda *a, k=k: k(*shard_batch(*a))) if jax.device_count() > 1 else k for k in kernels]
+
+
 def _analyze_flat(design: Design, radius, start, study, options: CompleteOptions) -> CompleteAnalysis:
-    """The batched analysis (numpy, leading axis n): start poses, the closings in a pool, the seeded
-    slots only (most of the 1 + k slots of a point have no seed), then each point's analysis."""
+    """The batched analysis (numpy, leading axis n): start poses, the closings in a pool, then
+    :func:`polish_ends`."""
     n = int(radius.shape[0])
-    chunk = bucket_size(n, cap=MAX_BATCH)
-    kernels = [k(options) for k in (_closing_init_kernel, _seed_kernel, _evaluate_kernel, _assemble_kernel)]
-    init_k, seed_k, eval_k, assemble_k = [(lambda *a, k=k: k(*shard_batch(*a))) if jax.device_count() > 1 else k for k in kernels]
-    start, ok, init = chunked_map(init_k, n, chunk, design, radius, start, tail=True)
+    (init_k,) = _batch_kernels(options, _closing_init_kernel)
+    start, ok, init = chunked_map(init_k, n, bucket_size(n, cap=MAX_BATCH), design, radius, start, tail=True)
     ended = closings(design, radius, init, options)
     ended = (ended.q, ended.lam, ended.k, np.where(ok, ended.status, ClosingStatus.INVALID_START).astype(np.int32))
+    return polish_ends(design, radius, start, ended, study, options)
+
+
+def polish_ends(design: Design, radius, start, ended, study, options: CompleteOptions) -> CompleteAnalysis:
+    """Each point's analysis (numpy, leading axis n) from its closing's end ``ended`` = (q, lam,
+    steps, status) and the study's candidates ``study`` (:func:`study_seeds`): the seeded slots
+    only (most of the 1 + k slots of a point have no seed) solved in a pool, evaluated, assembled."""
+    n = int(radius.shape[0])
+    chunk = bucket_size(n, cap=MAX_BATCH)
+    seed_k, eval_k, assemble_k = _batch_kernels(options, _seed_kernel, _evaluate_kernel, _assemble_kernel)
     q, lam, active, present = chunked_map(seed_k, n, chunk, design, radius, ended, study, tail=True)
     point, slot = np.nonzero(present)
     if point.size == 0:  # nothing to solve: one dummy slot gives the shapes (every slot reads as blank)
@@ -259,7 +276,7 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
 
     Only shapes sure to come: the closing init (in each of n's chunks, :func:`gripdesign.runtime.batching.chunk_sizes`
     with its tail), the rest check, every closing pool size at or
-    below the first, in the hold stage for n closings (:func:`_stage_lanes`) and in the free one
+    below the first, in the hold stage for n closings (:func:`stage_lanes`) and in the free one
     for n/4 (:func:`closings`; its largest pool a queue, :func:`queue_advance`, from
     QUEUE_MIN_LANES lanes on, as the solves'), the solve pool's size for 2n slots (:func:`solve_lanes`; the seeded
     slots outnumber the points, 2.2 to 1 on the study grid), and the evaluation where n fills its
@@ -280,7 +297,7 @@ def prepare_kernels(design: Design, radius, start, options: CompleteOptions) -> 
     stages, held, tasks = len(closing_stages(options)), [], n
     if stages == 2:  # the hold stage first, to its tail; then a quarter of the closings sure to go
         # on past phase 0 (on the study grid 61%, with stops more)
-        hold_lanes, spread = _stage_lanes(POOL_LANES, 0, stages)
+        hold_lanes, spread = stage_lanes(POOL_LANES, 0, stages)
         held = [k for k in hold_lanes if k <= pool_size(n, hold_lanes, spread)]
         tasks = max(1, n // 4)
 
@@ -344,6 +361,18 @@ def _evaluation_chunks(n: int, study) -> set[int]:
     return sure_chunk_sizes(max(lo, 1), lo + n, lambda k: bucket_size(k, cap=MAX_BATCH), tail=True)
 
 
+def study_seeds(design: Design, radius, options: CompleteOptions):
+    """The study's candidates of n flat points (numpy), the other seeds of the complete model's solves,
+    padded to the stop search's slot count."""
+    study = analyze_for_seeds(design, radius, options=options.study, dtype=radius.dtype)
+    # ``analyze`` compiles fewer candidate slots for designs without stops: pad to a fixed
+    # count (empty slots), so that every kind of design shares one compilation here
+    k = study.position.shape[1]
+    k_pad = max(k, slot_count(options.study._replace(stop_search=True, asymmetric=False)))
+    study = jax.tree_util.tree_map(lambda a: np.concatenate([a, np.zeros((a.shape[0], k_pad - k) + a.shape[2:], a.dtype)], axis=1), study)
+    return study._replace(status=np.where(np.arange(k_pad) < k, study.status, CandidateStatus.EMPTY).astype(study.status.dtype))
+
+
 def analyze_host(flat_d0, flat_r0, flat_s0, options) -> CompleteAnalysis:
     """:func:`~gripdesign.models.complete.analysis.analyze_complete` of n flat points (numpy design fields (n,), radius (n,), start
     (n, 2), NaN rows for the default start) as numpy arrays of leading axis n."""
@@ -351,13 +380,7 @@ def analyze_host(flat_d0, flat_r0, flat_s0, options) -> CompleteAnalysis:
     prepare_kernels(flat_d0, flat_r0, flat_s0, options)
     # the study's equilibria seed the search; up to 1024 points its search compiles at -O0
     # (``analyze_for_seeds``): a third of the CPU time, for a run of a few tens of milliseconds
-    study = analyze_for_seeds(flat_d0, flat_r0, options=options.study, dtype=flat_r0.dtype)
-    # ``analyze`` compiles fewer candidate slots for designs without stops: pad to a fixed
-    # count (empty slots), so that every kind of design shares one compilation here
-    k = study.position.shape[1]
-    k_pad = max(k, slot_count(options.study._replace(stop_search=True, asymmetric=False)))
-    study = jax.tree_util.tree_map(lambda a: np.concatenate([a, np.zeros((a.shape[0], k_pad - k) + a.shape[2:], a.dtype)], axis=1), study)
-    study = study._replace(status=np.where(np.arange(k_pad) < k, study.status, CandidateStatus.EMPTY).astype(study.status.dtype))
+    study = study_seeds(flat_d0, flat_r0, options)
     if _aot.preparing():
         _prepare_seeds(flat_d0, flat_r0, study, options)
         for chunk in sorted(_evaluation_chunks(n, study), reverse=True):

@@ -17,20 +17,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from gripdesign.codes import CandidateStatus, ClosingStatus, Outcome
+from gripdesign.codes import ClosingStatus, Outcome
 from gripdesign.design import Design
 from gripdesign.models.complete import batched as _complete
-from gripdesign.models.complete.assemble import CompleteAnalysis
 from gripdesign.models.complete.closing import RUNNING, closing_init, closing_start, default_start
-from gripdesign.models.complete.kkt import solve_init
 from gripdesign.models.complete.options import CompleteOptions
 from gripdesign.models.friction.closing import FrictionClosingState, friction_stages, friction_step
 from gripdesign.models.friction.contacts import FRICTION_CONTACTS, contact_friction
+from gripdesign.models.friction.gradients import with_rest_gradients
 from gripdesign.models.friction.holding import friction_holding
 from gripdesign.models.friction.result import FrictionAnalysis, combine
 from gripdesign.models.friction.rest import rest_grasp
-from gripdesign.models.study.analysis import analyze_for_seeds
-from gripdesign.models.study.equilibria import slot_count
 from gripdesign.runtime import aot as _aot
 from gripdesign.runtime.batching import MAX_BATCH, bucket_size, chunked_map
 from gripdesign.runtime.pools import POOL_LANES, QUEUE_MIN_LANES, burst_loop, queue_advance, run_pool, take_rows
@@ -85,11 +82,13 @@ def _queue_kernel(options: CompleteOptions, stage: int, lanes: int):
 
 @_aot.kernel_factory
 def _grasp_kernel(options: CompleteOptions):
-    """jit: the rest state read (:func:`rest_grasp`) and combined with the polished analysis (:func:`combine`)."""
+    """jit: the rest state read (:func:`rest_grasp`), combined with the polished analysis (:func:`combine`),
+    with its :class:`~gripdesign.models.friction.gradients.RestGradient` status (:func:`with_rest_gradients`:
+    the values unchanged)."""
 
     def one(polished, q, lam, minus, phi, status, d, r):
         rest = rest_grasp(q, lam, minus, phi, status, d, r, options)
-        return combine(polished, rest, jnp.all(contact_friction(d) == 0), contact_friction(d), r)
+        return with_rest_gradients(combine(polished, rest, jnp.all(contact_friction(d) == 0), contact_friction(d), r), d, r, options)
 
     return jax.jit(jax.vmap(one))
 
@@ -107,56 +106,29 @@ def friction_closings(design: Design, radius, init: FrictionClosingState, option
     same steps as :func:`~gripdesign.models.friction.closing.friction_closing`, whose rounds end where a
     closing stops at the rest state of phase 1 (AT_NUDGE) for the complete model's rest check
     (applied between bursts, in chunks of CHECK_LANES, to the complete part of the state)."""
-    check = _complete._rest_check_kernel(options)
 
     def settle(cur, rows):
         wait = rows[cur.closing.status[rows] == _complete.AT_NUDGE]
         if wait.size:
-            st = take_rows(cur.closing, wait)
-            cur.closing.status[wait] = chunked_map(check, wait.size, _complete.CHECK_LANES, st, take_rows(design, wait), radius[wait])
+            cur.closing.status[wait] = _complete.check_rests(take_rows(cur.closing, wait), take_rows(design, wait), radius[wait], options)
 
     stages = friction_stages(options)
     cur = init
     while (cur.closing.status == RUNNING).any():
         for i, (_, outside) in enumerate(stages):
             if ((cur.closing.status == RUNNING) & ~outside(cur)).any():
-                pool, spread = _complete._stage_lanes(POOL_LANES, i, len(stages))
+                pool, spread = _complete.stage_lanes(POOL_LANES, i, len(stages))
                 queue = (_queue_kernel(options, i, pool[0]), BURST) if pool[0] >= QUEUE_MIN_LANES else None
                 cur = run_pool(_burst_kernel(options, BURST, i), cur, design, radius, _finished(outside), pool,
                                settle if i == len(stages) - 1 else None, spread, queue=queue)
     return cur
 
 
-def _study_seeds(design: Design, radius, options: CompleteOptions):
-    """The study's candidates of n points, padded to the stop search's slot count (as the complete
-    model's :func:`~gripdesign.models.complete.batched.analyze_host`, so that designs with and without
-    stops share the seed kernel)."""
-    study = analyze_for_seeds(design, radius, options=options.study, dtype=radius.dtype)
-    k = study.position.shape[1]
-    k_pad = max(k, slot_count(options.study._replace(stop_search=True, asymmetric=False)))
-    study = jax.tree_util.tree_map(lambda a: np.concatenate([a, np.zeros((a.shape[0], k_pad - k) + a.shape[2:], a.dtype)], axis=1), study)
-    return study._replace(status=np.where(np.arange(k_pad) < k, study.status, CandidateStatus.EMPTY).astype(study.status.dtype))
-
-
-def polish_ends(design: Design, radius, start, ended, options: CompleteOptions) -> CompleteAnalysis:
-    """The complete model's analysis of n closing ends ``ended`` = (q, lam, steps, status), by its
-    batched stages (:mod:`gripdesign.models.complete.batched`): :func:`~gripdesign.models.complete.pipeline.analysis_from_closing`
-    of each point, with the study's candidates as the other seeds."""
-    n = int(radius.shape[0])
-    chunk = bucket_size(n, cap=MAX_BATCH)
-    study = _study_seeds(design, radius, options)
-    seed_k, eval_k, assemble_k = (k(options) for k in (_complete._seed_kernel, _complete._evaluate_kernel, _complete._assemble_kernel))
-    q, lam, active, present = chunked_map(seed_k, n, chunk, design, radius, ended, study, tail=True)
-    point, slot = np.nonzero(present)
-    if point.size == 0:  # nothing to solve: one dummy slot gives the shapes (every slot reads as blank)
-        point, slot = np.zeros(1, int), np.zeros(1, int)
-    d_t, r_t = take_rows(design, point), radius[point]
-    st = _complete.solves(d_t, r_t, solve_init(q[point, slot], lam[point, slot], active[point, slot]), options)
-    solved = chunked_map(eval_k, point.size, bucket_size(point.size, cap=MAX_BATCH), st.z, st.active, d_t, r_t, tail=True)
-    eq = jax.tree_util.tree_map(lambda a: np.zeros((n, present.shape[1]) + a.shape[1:], a.dtype), solved)
-    for full, part in zip(jax.tree_util.tree_leaves(eq), jax.tree_util.tree_leaves(solved)):
-        full[point, slot] = part
-    return chunked_map(assemble_k, n, chunk, eq, present, radius, start, ended, tail=True)
+def polish_ends(design: Design, radius, start, ended, options: CompleteOptions):
+    """The complete model's analysis of n closing ends ``ended`` = (q, lam, steps, status): its
+    batched polish (:func:`gripdesign.models.complete.batched.polish_ends`), with the study's
+    candidates as the other seeds."""
+    return _complete.polish_ends(design, radius, start, ended, _complete.study_seeds(design, radius, options), options)
 
 
 def analyze_friction_host(design: Design, radius, start, options: CompleteOptions) -> FrictionAnalysis:

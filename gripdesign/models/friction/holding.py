@@ -87,7 +87,7 @@ def lp_inequalities(lp: HoldingLP, load):
 
 def _largest_load(lp: HoldingLP, load):
     """(s, converged) of one direction's LP by qpax's interior point method (a 1e-12 regularisation in
-    place of the LP's zero Hessian). Converged: the constraints hold to 1e-9 (1 + max |h|) and the
+    place of the LP's zero Hessian). Converged: the constraints hold to 1e-9 (1 + max |target| + s) and the
     stationarity c + G^T z = 0 to 1e-7 with z >= 0 (qpax's own flag also asks for s z ~ 0, which
     its floor of s and z at eps^0.5 keeps from reaching a tolerance this small)."""
     import qpax  # here, not at import: ``import gripdesign`` stays as fast without the friction model
@@ -96,7 +96,9 @@ def _largest_load(lp: HoldingLP, load):
     n = c.shape[0]
     x, _, z, _, _, _ = qpax.solve_qp(1e-12 * jnp.eye(n, dtype=c.dtype), c, jnp.zeros((0, n), c.dtype), jnp.zeros(0, c.dtype), g, h,
                                      solver_tol=1e-9, max_iter=LP_ITERATIONS)
-    primal = jnp.max(g @ x - h) <= 1e-9 * (1.0 + jnp.max(jnp.abs(lp.target)))
+    # the balance rows' terms are of size |target| and s (the load a unit vector): a load at the cap
+    # H_CAP leaves a residual of the cap's rounding, not of a failed solve
+    primal = jnp.max(g @ x - h) <= 1e-9 * (1.0 + jnp.max(jnp.abs(lp.target)) + jnp.abs(x[-1]))
     dual = (jnp.max(jnp.abs(c + g.T @ z)) <= 1e-7) & jnp.all(z >= 0)
     return x[-1], primal & dual
 
