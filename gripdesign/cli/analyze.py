@@ -26,14 +26,20 @@ def register(sub) -> None:
 
 def run_analyze(args) -> int:
     from gripdesign.design import validate
-    from gripdesign.models.protocol import get_model
-    from gripdesign.io.units import render
 
     check_dynamic_flags(args)
-    if args.object is not None:
+    if object_source(args) is not None:
         return run_object(args)
     design = design_from_args(args)
     validate(design, args.radius)
+    return analyze_radius(args, design)
+
+
+def analyze_radius(args, design) -> int:
+    """``analyze`` of ``design`` at the disc radius ``args.radius`` (units of r1): any model, or ``--dynamic``."""
+    from gripdesign.io.units import render
+    from gripdesign.models.protocol import get_model
+
     if args.dynamic:
         return run_dynamic(args, design)
     model = get_model(args.model).rejecting_collisions(args.reject_collisions)
@@ -43,30 +49,55 @@ def run_analyze(args) -> int:
     return 0
 
 
+def object_source(args):
+    """Where the object of ``analyze``/``draw`` comes from: ``"flag"`` (``--object``), ``"file"``
+    (the design file's ``[object]``, read when neither ``--radius`` nor ``--object`` is given) or
+    None (a radius). Flags override the file."""
+    from gripdesign.io.units import read_toml
+
+    given_radius = args.radius is not None or getattr(args, "radius_mm", None) is not None
+    if getattr(args, "object", None) is not None:
+        if given_radius:
+            raise ValueError("invalid --object: give --object or --radius, not both")
+        return "flag"
+    if args.design is not None and not given_radius and read_toml(args.design).get("object") is not None:
+        return "file"
+    return None
+
+
+def object_from_args(args):
+    """(Design, shape, where the shape came from: ``--object`` or ``[object] of FILE``) of
+    ``analyze``/``draw`` arguments with an object (:func:`object_source`); sets ``args.units``.
+    The shape's sizes are in units of r1."""
+    from gripdesign.io.objects import design_object, parse_object
+
+    source = object_source(args)
+    args.radius = "1"  # stands in for the radius that design_from_args reads; the shape replaces it
+    design = design_from_args(args)
+    obj = parse_object(args.object, args.units) if source == "flag" else design_object(args.design, args.units)
+    return design, obj, ("--object" if source == "flag" else f"the [object] of {args.design}")
+
+
 def run_object(args) -> int:
-    """``analyze --object SPEC --model complete``: the grasp of a shape (docs/objects.md)."""
+    """``analyze`` with ``--object SPEC`` or a design file's ``[object]`` (docs/objects.md).
+
+    A round shape (a disc, a circular ellipse, a box with half its side as corner radius) is its
+    disc radius to every model; any other shape takes ``--model complete``."""
+    from gripdesign.design import validate
     from gripdesign.io.json import dumps
-    from gripdesign.io.objects import parse_object
     from gripdesign.models.complete.analysis import analyze_complete
     from gripdesign.models.complete.shape_analysis import round_radius_of
     from gripdesign.models.complete.shape_report import format_shape_table, shape_to_dict
-    from gripdesign.models.protocol import get_model
-    from gripdesign.io.units import render
 
-    if args.radius is not None or args.radius_mm is not None:
-        raise ValueError("invalid --object: give --object or --radius, not both")
-    if args.model != "complete" or args.dynamic:
-        raise ValueError(f"invalid --model: --object takes --model complete (got {'--dynamic' if args.dynamic else args.model})")
-    args.radius = "1"  # stands in for the radius that design_from_args reads; the shape replaces it
-    design = design_from_args(args)
-    obj = parse_object(args.object, args.units)
+    design, obj, name = object_from_args(args)
     if round_radius_of(obj) is not None:  # a round shape is its disc: the disc model's answer and report
-        model, radius = get_model("complete").rejecting_collisions(args.reject_collisions), float(round_radius_of(obj))
-        result = model.analyze(design, radius, start=None if args.start is None else tuple(args.start))
-        print(render(args, model.to_dict(result), model.format_table(result), design, radius, args.units))
-        return 0
+        args.radius = float(round_radius_of(obj))
+        validate(design, args.radius)
+        return analyze_radius(args, design)
+    if args.model != "complete" or args.dynamic:
+        raise ValueError(f"invalid --model: {name} takes --model complete (got {'--dynamic' if args.dynamic else args.model})")
     if args.reject_collisions:
-        raise ValueError("invalid --reject-collisions: not available with a non-round --object (the fingers pass through each other)")
+        raise ValueError("invalid --reject-collisions: not available with a non-round object (the fingers pass through each other)")
     start = None if args.start is None else (args.start[0], args.start[1], 0.0)
     d = shape_to_dict(analyze_complete(design, obj, start), obj)
     print(dumps(d) if args.json else format_shape_table(d))

@@ -223,3 +223,31 @@ def _entry_shape(entry: dict, units: Units | None, base: Path, label: str):
     else:
         v = _vertex_array(sizes["vertices"], label, "the objects file") * _scale(sizes.get("unit"), label, units)
     return _polygon(v, sizes, units, label)
+
+
+#: Keys of a design file's ``[object]`` table: the shape and its sizes (no name, weight or flag).
+DESIGN_OBJECT_KEYS = ("shape", "radius", "a", "b", "width", "height", "corner_radius", "vertices", "unit", "file")
+
+
+def design_object(path, units: Units | None = None):
+    """The shape of the ``[object]`` table of the design file at ``path`` (sizes in units of r1), or None.
+
+    The table holds ``shape`` and that shape's sizes as an objects file's entry does (module
+    docstring; ``file`` is relative to the design file), each length with its unit and converted
+    with the design's r1 (``units``). ``ValueError`` naming the field and the file otherwise.
+    """
+    table = read_toml(path).get("object")
+    if table is None:
+        return None
+    where = f" in {path}"
+    if not isinstance(table, dict):
+        raise ValueError(f"invalid object{where}: must be one [object] table of {', '.join(DESIGN_OBJECT_KEYS)}")
+    bad = sorted(set(table) - set(DESIGN_OBJECT_KEYS))
+    if bad:
+        raise ValueError(f"invalid key 'object.{bad[0]}'{where}: allowed keys are {', '.join(DESIGN_OBJECT_KEYS)}")
+    if not isinstance(table.get("shape"), str):
+        raise ValueError(f"missing object.shape{where}: one of {', '.join(SHAPE_NAMES)} or a spec such as 'box:40mm:25mm'")
+    try:
+        return _entry_shape(table, units, Path(path).parent, "object")
+    except ValueError as exc:
+        raise ValueError(f"{exc}{where}") from None

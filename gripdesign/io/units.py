@@ -24,7 +24,8 @@ A design file (``gripdesign analyze --design hand.toml``) names every field of
     stop_right = "0.35 rad"
     k_a = "0 N*mm/rad"     # optional joint springs (torque per radian)
 
-A ``[dynamics]`` table may give the masses and damping of a dynamic closing (:data:`DYNAMICS_KEYS`:
+An ``[object]`` table may give the object (``shape = "box"``, ``width = "40 mm"``, ...:
+:func:`gripdesign.io.objects.design_object`). A ``[dynamics]`` table may give the masses and damping of a dynamic closing (:data:`DYNAMICS_KEYS`:
 link_mass, object_mass in g, joint_damping, object_damping, rise_time, timestep).
 
 Required: r1, tension, base, rho (or r2), l1, l2, thickness. Optional: stop_left, stop_right
@@ -165,7 +166,7 @@ def design_fields(table: dict, where: str = "") -> tuple[dict, Units]:
     conversion to mm and N), angles are converted to radians; r2 becomes rho = r2 / r1.
     """
     for key in table:
-        if key == "dynamics":  # the [dynamics] table: :func:`dynamics_values`
+        if key in ("dynamics", "object"):  # [dynamics]: :func:`dynamics_values`; [object]: io.objects.design_object
             continue
         if key not in FIELDS:
             raise ValueError(f"invalid key {key!r}{where}: allowed keys are {', '.join(FIELDS)}")
@@ -185,7 +186,7 @@ def design_fields(table: dict, where: str = "") -> tuple[dict, Units]:
     units = Units(r1, tension, where.removeprefix(" in "))
     fields = {}
     for key, value in table.items():
-        if key == "dynamics":
+        if key in ("dynamics", "object"):
             continue
         kind = FIELDS[key][0]
         if key in ("r1", "tension", "name"):
