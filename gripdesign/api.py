@@ -54,6 +54,7 @@ from gripdesign.drivers.sweep import immobilized_range as immobilized_range  # n
 from gripdesign.drivers.sweep import sweep as sweep  # noqa: E402
 from gripdesign.models.complete.analysis import CONSTRAINT_NAMES as CONSTRAINT_NAMES  # noqa: E402
 from gripdesign.models.complete.analysis import CompleteAnalysis as CompleteAnalysis  # noqa: E402
+from gripdesign.models.complete.shape_analysis import ShapeAnalysis as ShapeAnalysis  # noqa: E402
 from gripdesign.models.complete.analysis import CompleteEquilibria as CompleteEquilibria  # noqa: E402
 from gripdesign.models.complete.analysis import CompleteOptions as CompleteOptions  # noqa: E402
 from gripdesign.models.complete.analysis import acquisition_region as acquisition_region  # noqa: E402
