@@ -236,6 +236,102 @@ def draw_complete_grasp(ax, design: Design, radius, result, *, title=None, force
     return ax
 
 
+def draw_object(ax, obj, position, rotation=0.0, **kw):
+    """Draw the shape ``obj`` (``gd.Box``, ``gd.Ellipse``, ``gd.Polygon``, ``gd.Disc``; sizes in r1)
+    as it lies: its outline (:func:`gripdesign.object_outline`) at the pose (x, y, phi), i.e. each
+    boundary point v of the object frame at p + R(phi) v, with a tick along the object's x axis
+    from its origin p (where the rotation shows). Returns the outline's patch."""
+    import matplotlib.patches as mpatches
+
+    p = np.asarray(position, dtype=float)
+    pts = outline_points(obj, [p[0], p[1], float(rotation)])
+    style = dict(facecolor="#f4f4f4", edgecolor="k", lw=1.2, zorder=3) | kw
+    patch = ax.add_patch(mpatches.Polygon(pts, closed=True, **style))
+    reach = 0.5 * float(np.min(np.ptp(pts, axis=0)))  # half the object's smaller extent
+    tip = p + reach * np.array([np.cos(float(rotation)), np.sin(float(rotation))])
+    ax.plot([p[0], tip[0]], [p[1], tip[1]], "-", color=style["edgecolor"], lw=0.8, zorder=4)
+    ax.plot(*p, "+", color=style["edgecolor"], ms=8, zorder=4)
+    return patch
+
+
+def draw_shape_grasp(ax, design: Design, obj, result, *, title=None, force_scale=None):
+    """Draw a shape's grasp of the complete model (an unbatched ``gd.ShapeAnalysis``) to scale.
+
+    The links at ``result.theta`` (a link without an active contact row pale), the object as it
+    lies (:func:`draw_object` at ``position``, ``rotation``), and each touching link's total force
+    (units of T) as an arrow into the object at the link's contact point, along the contact normal
+    (``gd.capsule_contact``), with the palm's reaction below. Not held: the open fingers and the
+    object at its start pose, dashed. :func:`separate_labels` moves meeting force labels apart.
+    """
+    import matplotlib.patches as mpatches
+
+    from gripdesign.codes import COMPLETE_OUTCOMES
+    from gripdesign.models.complete.analysis import link_segments, open_angles
+    from gripdesign.objects.distance import capsule_contact, palm_contact
+
+    d = normalize(design)
+    t = max(float(d.thickness), 0.05)
+    outcome = COMPLETE_OUTCOMES[int(result.outcome)]
+    half = float(d.base) / 2
+    span = half + float(d.l1) + float(d.l2)
+    ax.add_patch(mpatches.Rectangle((-span, -1.2), 2 * span, 1.2, facecolor="#dddddd", edgecolor="#555555", hatch="//", lw=0.8))
+    held = outcome != "failed"
+    pose = np.asarray([*result.position, result.rotation] if held else result.start, dtype=float)
+    theta = np.asarray(result.theta if held else open_angles(d), dtype=float)
+    starts, ends = (np.asarray(a, float) for a in link_segments(np.concatenate([theta, pose]), d))
+    touching = held & (np.asarray(result.features)[:4] > 0)
+    for k in range(4):
+        _capsule(ax, starts[k], ends[k], t, facecolor=OKABE_ITO[2] if k < 2 else OKABE_ITO[1], edgecolor="k", lw=0.8, alpha=0.9 if touching[k] else 0.35)
+    ax.plot(starts[:, 0], starts[:, 1], "o", color="k", ms=4, zorder=5)
+    if held:
+        draw_object(ax, obj, pose[:2], pose[2])
+        forces, palm = np.asarray(result.link_forces, float), float(result.palm_force)
+        size = 0.5 * float(np.min(np.ptp(np.asarray(outline_points(obj)), axis=0)))
+        scale = force_scale if force_scale is not None else 0.7 * size / max(float(np.max(np.abs(forces))), abs(palm), 1e-12)
+        for k in np.flatnonzero(touching):
+            c = capsule_contact(obj, pose, starts[k], ends[k], float(d.thickness))
+            at, vec = np.asarray(c.point_object, float), -forces[k] * np.asarray(c.normal, float) * scale
+            ax.annotate("", xy=at + vec, xytext=at, arrowprops=dict(arrowstyle="-|>", color=OKABE_ITO[6], lw=1.6), zorder=6)
+            ax.text(*(at + vec * 1.1), f"{forces[k]:.3f}", fontsize=7, color=OKABE_ITO[6], ha="center", va="center", zorder=7, gid=FORCE_LABEL)
+        if palm > 0:
+            low = np.asarray(palm_contact(obj, pose).point_object, float)
+            ax.annotate("", xy=(low[0], palm * scale), xytext=(low[0], 0.0), arrowprops=dict(arrowstyle="-|>", color=OKABE_ITO[3], lw=1.6), zorder=6)
+            ax.text(low[0] + 0.6, palm * scale * 0.5, f"palm {palm:.3f}", fontsize=7, color=OKABE_ITO[3], gid=FORCE_LABEL)
+    else:
+        draw_object(ax, obj, pose[:2], pose[2], facecolor="none", edgecolor=OKABE_ITO[5], ls="--")
+        ax.text(0, float(np.max(ends[:, 1])) + 1, "no stable grasp\n(complete model)", ha="center", va="bottom", fontsize=10)
+    stops = "" if not np.isfinite(float(d.stop_left)) else f", stops {float(d.stop_left):.2f}/{float(d.stop_right):.2f}"
+    pose_line = f"rotation {np.degrees(pose[2]):.1f} deg" if held else ""
+    lines = [outcome, pose_line, f"{type(obj).__name__}, $b_r$={float(d.base):g}, $\\rho$={float(d.rho):g}{stops}"]
+    ax.set_title(title or "\n".join(line for line in lines if line), fontsize=8)
+    ax.set_aspect("equal")
+    ax.set_xlim(-span - 1, span + 1)
+    top = max(float(np.max(ends[:, 1])), float(np.max(starts[:, 1])), float(np.max(np.asarray(outline_points(obj, pose))[:, 1]))) + 2
+    ax.set_ylim(-1.5, top + (0 if held else 3))
+    ax.set_xlabel("x [$r_1$]")
+    ax.set_ylabel("y [$r_1$]")
+    return ax
+
+
+def outline_points(obj, pose=None):
+    """The object's outline points (:func:`gripdesign.object_outline`) as a NumPy array."""
+    from gripdesign.objects.shapes import outline
+
+    return np.asarray(outline(obj, None if pose is None else np.asarray(pose, float)), dtype=float)
+
+
+def draw_shape_figure(design: Design, obj, result, path):
+    """One drawing of a shape's grasp (:func:`draw_shape_grasp`) to ``path`` (PNG)."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6, 6), dpi=150)
+    draw_shape_grasp(ax, design, obj, result)
+    fig.text(0.01, 0.01, "arrows: each link's total contact force on the object (units of T)", fontsize=7, color="#444444")
+    fig.tight_layout(rect=(0, 0.03, 1, 1))  # the caption below the axes, clear of the force labels
+    separate_labels(fig)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
 
 def _hidden_texts(fig) -> set:
     """ids of the Text artists of ``fig`` that a draw leaves out although each is visible itself:
