@@ -20,6 +20,8 @@ def register(sub) -> None:
     p.set_defaults(func=run_analyze)
     d = sub.add_parser("draw", help="draw one equilibrium to scale (PNG)")
     add_design_args(d)
+    d.add_argument("--object", metavar="SPEC", help="an object shape instead of --radius (box:W:H[:R], ellipse:A:B, polygon:FILE; docs/objects.md): "
+                   "a non-round one is drawn as it lies in the complete model's grasp (its first run compiles for minutes)")
     d.add_argument("--out", required=True, help="output .png file")
     d.set_defaults(func=run_draw)
 
@@ -109,18 +111,47 @@ DRAW_MAX_LENGTH = 1e6
 
 
 def run_draw(args) -> int:
+    """``draw``: the study model's equilibrium of a disc, or the complete model's grasp of a
+    non-round ``--object`` (or design-file ``[object]``), to scale (PNG)."""
     from gripdesign.design import validate
-    from gripdesign.plots import draw_figure
+    from gripdesign.plots import draw_figure, draw_shape_figure
 
     if not str(args.out).lower().endswith(".png"):
         raise ValueError(f"invalid --out: must end in .png (got {args.out!r})")
     check_out(args.out)
-    design = design_from_args(args)
-    validate(design, args.radius)
-    for name in ("radius", "base", "l1", "l2", "thickness", "l1_right", "l2_right"):
-        v = args.radius if name == "radius" else getattr(design, name)
-        if v is not None and float(v) > DRAW_MAX_LENGTH:  # beyond it matplotlib's transforms turn singular
-            raise ValueError(f"invalid {name}: a drawing to scale needs every length <= {DRAW_MAX_LENGTH:g} (units of r1) (got {float(v):g})")
-    draw_figure(design, args.radius, args.out)
+    obj = None
+    if object_source(args) is not None:
+        from gripdesign.models.complete.shape_analysis import round_radius_of
+
+        design, obj, _ = object_from_args(args)
+        args.radius = round_radius_of(obj)  # a round shape is drawn as its disc
+        if args.radius is not None:
+            args.radius, obj = float(args.radius), None
+    else:
+        design = design_from_args(args)
+    validate(design, args.radius) if obj is None else validate(design)
+    _check_drawable(design, args.radius, obj)
+    if obj is None:
+        draw_figure(design, args.radius, args.out)
+    else:
+        from gripdesign.models.complete.analysis import analyze_complete
+
+        draw_shape_figure(design, obj, analyze_complete(design, obj), args.out)
     print(f"drawing -> {args.out}")
     return 0
+
+
+def _check_drawable(design, radius, obj) -> None:
+    """``ValueError`` naming the first length (or the object's extent) beyond :data:`DRAW_MAX_LENGTH`."""
+    import numpy as np
+
+    for name in ("radius", "base", "l1", "l2", "thickness", "l1_right", "l2_right"):
+        v = radius if name == "radius" else getattr(design, name)
+        if v is not None and float(v) > DRAW_MAX_LENGTH:  # beyond it matplotlib's transforms turn singular
+            raise ValueError(f"invalid {name}: a drawing to scale needs every length <= {DRAW_MAX_LENGTH:g} (units of r1) (got {float(v):g})")
+    if obj is not None:
+        from gripdesign.plots import outline_points
+
+        extent = float(np.max(np.ptp(outline_points(obj), axis=0)))
+        if extent > DRAW_MAX_LENGTH:
+            raise ValueError(f"invalid --object: a drawing to scale needs an object within {DRAW_MAX_LENGTH:g} (units of r1) (got {extent:g})")

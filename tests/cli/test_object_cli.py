@@ -6,6 +6,8 @@ radius: the same output as ``--radius``; flags override the file; bad input exit
 
 import json
 
+import numpy as np
+
 import pytest
 
 from cli_run import run
@@ -57,3 +59,54 @@ def test_bad_object_table_exits_2(tmp_path, table, line):
     rc, out, err = run(["analyze", "--design", hand])
     lines = err.strip().splitlines()
     assert rc == 2 and out == "" and len(lines) == 1 and line.format(hand=hand) in lines[0], err
+
+
+def test_draw_round_object_from_the_file_is_the_disc_drawing(tmp_path):
+    """``draw --design hand.toml`` with a round [object] writes the very PNG that ``--radius 4`` writes."""
+    plain, hand = _files(tmp_path)
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    assert run(["draw", "--design", hand, "--out", str(a)])[0] == 0
+    assert run(["draw", "--design", plain, "--radius", "4", "--out", str(b)])[0] == 0
+    assert a.read_bytes() == b.read_bytes()
+
+
+@pytest.mark.parametrize("argv, line", [
+    (["--object", "box:-1:2"], "invalid --object width: must be a finite number > 0 (got -1.0)"),
+    (["--object", "box:4:2", "--radius", "3"], "invalid --object: give --object or --radius, not both"),
+    (["--object", "box:2e6:2"], "invalid --object: a drawing to scale needs an object within 1e+06 (units of r1) (got 2e+06)"),
+    (["--object", "ellipse:3"], "invalid --object: expected ellipse:A:B (got 'ellipse:3')"),
+])
+def test_draw_bad_object_exits_2(tmp_path, argv, line):
+    rc, out, err = run(["draw", "--base", "8", "--rho", "1", *argv, "--out", str(tmp_path / "x.png")])
+    lines = err.strip().splitlines()
+    assert rc == 2 and len(lines) == 1 and lines[0].endswith(line), err
+    assert not (tmp_path / "x.png").exists()
+
+
+@pytest.mark.deep
+def test_draw_box_as_it_lies(tmp_path, monkeypatch):
+    """``draw --object box:6:3``: the complete model's grasp drawn with the box's outline at the
+    grasp's pose, its rotation in the title, and no text that overlaps or leaves the figure."""
+    from matplotlib.figure import Figure
+
+    import gripdesign as gd
+    from figcheck import assert_clean, saved_overlaps
+
+    found, seen = saved_overlaps(monkeypatch), {}
+    save = Figure.savefig
+
+    def keep(fig, fname, *a, **kw):
+        seen["fig"] = fig
+        return save(fig, fname, *a, **kw)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    out = tmp_path / "box.png"
+    rc, _, err = run(["draw", "--base", "8", "--rho", "0.8", "--object", "box:6:3", "--out", str(out)])
+    assert rc == 0 and out.stat().st_size > 0, err
+    result = gd.analyze_complete(gd.Design(base=8.0, rho=0.8), gd.Box(6.0, 3.0))
+    ax = seen["fig"].axes[0]
+    outline = [p for p in ax.patches if p.get_xy().shape[0] == 64][0].get_xy()[:-1]  # 4 corners x 16 points
+    want = np.asarray(gd.object_outline(gd.Box(6.0, 3.0), np.array([*result.position, result.rotation])))
+    assert np.allclose(outline, want, atol=1e-12)
+    assert f"rotation {np.degrees(float(result.rotation)):.1f} deg" in ax.get_title()
+    assert_clean(found)
