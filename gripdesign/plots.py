@@ -166,6 +166,28 @@ def plot_acquisition(design: Design, radius, region: dict, out=None, ax=None, ti
     return ax
 
 
+def _hand(ax, d: Design, q, touching):
+    """Draw the palm, the four links at the angles q[:4] (a link not ``touching`` pale), the
+    joints and the stops; returns (the palm's half span, link starts (4, 2), link ends (4, 2))."""
+    import matplotlib.patches as mpatches
+
+    from gripdesign.models.complete.analysis import link_segments
+
+    t = max(float(d.thickness), 0.05)
+    span = float(d.base) / 2 + float(d.l1) + float(d.l2)
+    ax.add_patch(mpatches.Rectangle((-span, -1.2), 2 * span, 1.2, facecolor="#dddddd", edgecolor="#555555", hatch="//", lw=0.8))
+    starts, ends = (np.asarray(a, float) for a in link_segments(q, d))
+    for k in range(4):
+        color = OKABE_ITO[2] if k < 2 else OKABE_ITO[1]
+        _capsule(ax, starts[k], ends[k], t, facecolor=color, edgecolor="k", lw=0.8, alpha=0.9 if touching[k] else 0.35)
+    ax.plot(starts[[0, 1, 2, 3], 0], starts[[0, 1, 2, 3], 1], "o", color="k", ms=4, zorder=5)
+    for stop, j, sgn in ((d.stop_left, starts[0], -1.0), (d.stop_right, starts[2], 1.0)):
+        if np.isfinite(float(stop)):
+            e = j + 3.0 * np.array([sgn * np.cos(float(stop)), np.sin(float(stop))])
+            ax.plot([j[0], e[0]], [j[1], e[1]], color=OKABE_ITO[6], lw=2.5, zorder=2)
+    return span, starts, ends
+
+
 def draw_complete_grasp(ax, design: Design, radius, result, *, title=None, force_scale=None):
     """Draw a grasp of the complete model (an unbatched :class:`gripdesign.CompleteAnalysis`) to scale.
 
@@ -176,15 +198,11 @@ def draw_complete_grasp(ax, design: Design, radius, result, *, title=None, force
     """
     import matplotlib.patches as mpatches
 
-    from gripdesign.models.complete.analysis import contact_mode, link_segments, open_angles
+    from gripdesign.models.complete.analysis import contact_mode, open_angles
     from gripdesign.codes import COMPLETE_OUTCOMES
 
     d = normalize(design)
-    t = max(float(d.thickness), 0.05)
     outcome = COMPLETE_OUTCOMES[int(result.outcome)]
-    half = float(d.base) / 2
-    span = half + float(d.l1) + float(d.l2)
-    ax.add_patch(mpatches.Rectangle((-span, -1.2), 2 * span, 1.2, facecolor="#dddddd", edgecolor="#555555", hatch="//", lw=0.8))
     held = outcome != "failed"
     if held:
         p = np.asarray(result.position, dtype=float)
@@ -192,17 +210,9 @@ def draw_complete_grasp(ax, design: Design, radius, result, *, title=None, force
     else:  # the open pose, and the disc where the closing started
         p = np.asarray(result.start, dtype=float)
         q = np.concatenate([np.asarray(open_angles(d), float), p])
-    starts, ends = (np.asarray(a, float) for a in link_segments(q, d))
     active = np.asarray(result.active, bool)
-    for k in range(4):
-        color = OKABE_ITO[2] if k < 2 else OKABE_ITO[1]
-        _capsule(ax, starts[k], ends[k], t, facecolor=color, edgecolor="k", lw=0.8, alpha=0.9 if (held and active[k]) else 0.35)
-    ax.plot(starts[[0, 1, 2, 3], 0], starts[[0, 1, 2, 3], 1], "o", color="k", ms=4, zorder=5)
+    span, starts, ends = _hand(ax, d, q, held & active[:4])
     ax.add_patch(mpatches.Circle(p, radius, facecolor="#f4f4f4" if held else "none", edgecolor="k" if held else OKABE_ITO[5], ls="-" if held else "--", lw=1.2, zorder=3))
-    for stop, j, sgn in ((d.stop_left, starts[0], -1.0), (d.stop_right, starts[2], 1.0)):
-        if np.isfinite(float(stop)):
-            e = j + 3.0 * np.array([sgn * np.cos(float(stop)), np.sin(float(stop))])
-            ax.plot([j[0], e[0]], [j[1], e[1]], color=OKABE_ITO[6], lw=2.5, zorder=2)
     if held:
         ax.plot(*p, "+", color="k", ms=8, zorder=4)
         forces = np.asarray(result.link_forces, float)
@@ -263,26 +273,17 @@ def draw_shape_grasp(ax, design: Design, obj, result, *, title=None, force_scale
     (``gd.capsule_contact``), with the palm's reaction below. Not held: the open fingers and the
     object at its start pose, dashed. :func:`separate_labels` moves meeting force labels apart.
     """
-    import matplotlib.patches as mpatches
-
     from gripdesign.codes import COMPLETE_OUTCOMES
-    from gripdesign.models.complete.analysis import link_segments, open_angles
+    from gripdesign.models.complete.analysis import open_angles
     from gripdesign.objects.distance import capsule_contact, palm_contact
 
     d = normalize(design)
-    t = max(float(d.thickness), 0.05)
     outcome = COMPLETE_OUTCOMES[int(result.outcome)]
-    half = float(d.base) / 2
-    span = half + float(d.l1) + float(d.l2)
-    ax.add_patch(mpatches.Rectangle((-span, -1.2), 2 * span, 1.2, facecolor="#dddddd", edgecolor="#555555", hatch="//", lw=0.8))
     held = outcome != "failed"
     pose = np.asarray([*result.position, result.rotation] if held else result.start, dtype=float)
     theta = np.asarray(result.theta if held else open_angles(d), dtype=float)
-    starts, ends = (np.asarray(a, float) for a in link_segments(np.concatenate([theta, pose]), d))
     touching = held & (np.asarray(result.features)[:4] > 0)
-    for k in range(4):
-        _capsule(ax, starts[k], ends[k], t, facecolor=OKABE_ITO[2] if k < 2 else OKABE_ITO[1], edgecolor="k", lw=0.8, alpha=0.9 if touching[k] else 0.35)
-    ax.plot(starts[:, 0], starts[:, 1], "o", color="k", ms=4, zorder=5)
+    span, starts, ends = _hand(ax, d, np.concatenate([theta, pose]), touching)
     if held:
         draw_object(ax, obj, pose[:2], pose[2])
         forces, palm = np.asarray(result.link_forces, float), float(result.palm_force)

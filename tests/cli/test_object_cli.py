@@ -88,6 +88,7 @@ def test_draw_box_as_it_lies(tmp_path, monkeypatch):
     """``draw --object box:6:3``: the complete model's grasp drawn with the box's outline at the
     grasp's pose, its rotation in the title, and no text that overlaps or leaves the figure."""
     from matplotlib.figure import Figure
+    from matplotlib.patches import Polygon
 
     import gripdesign as gd
     from figcheck import assert_clean, saved_overlaps
@@ -105,7 +106,7 @@ def test_draw_box_as_it_lies(tmp_path, monkeypatch):
     assert rc == 0 and out.stat().st_size > 0, err
     result = gd.analyze_complete(gd.Design(base=8.0, rho=0.8), gd.Box(6.0, 3.0))
     ax = seen["fig"].axes[0]
-    outline = [p for p in ax.patches if p.get_xy().shape[0] == 64][0].get_xy()[:-1]  # 4 corners x 16 points
+    outline = [p.get_xy() for p in ax.patches if isinstance(p, Polygon) and len(p.get_xy()) == 65][0][:-1]  # 4 corners x 16 points
     want = np.asarray(gd.object_outline(gd.Box(6.0, 3.0), np.array([*result.position, result.rotation])))
     assert np.allclose(outline, want, atol=1e-12)
     assert f"rotation {np.degrees(float(result.rotation)):.1f} deg" in ax.get_title()
