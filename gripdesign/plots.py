@@ -302,7 +302,7 @@ def draw_shape_grasp(ax, design: Design, obj, result, *, title=None, force_scale
         draw_object(ax, obj, pose[:2], pose[2], facecolor="none", edgecolor=OKABE_ITO[5], ls="--")
         ax.text(0, float(np.max(ends[:, 1])) + 1, "no stable grasp\n(complete model)", ha="center", va="bottom", fontsize=10)
     stops = "" if not np.isfinite(float(d.stop_left)) else f", stops {float(d.stop_left):.2f}/{float(d.stop_right):.2f}"
-    pose_line = f"rotation {np.degrees(pose[2]):.1f} deg" if held else ""
+    pose_line = f"rotation {np.degrees(pose[2]) + 0.0:.1f} deg".replace("-0.0 ", "0.0 ") if held else ""  # no "-0.0"
     lines = [outcome, pose_line, f"{type(obj).__name__}, $b_r$={float(d.base):g}, $\\rho$={float(d.rho):g}{stops}"]
     ax.set_title(title or "\n".join(line for line in lines if line), fontsize=8)
     ax.set_aspect("equal")

@@ -109,5 +109,5 @@ def test_draw_box_as_it_lies(tmp_path, monkeypatch):
     outline = [p.get_xy() for p in ax.patches if isinstance(p, Polygon) and len(p.get_xy()) == 65][0][:-1]  # 4 corners x 16 points
     want = np.asarray(gd.object_outline(gd.Box(6.0, 3.0), np.array([*result.position, result.rotation])))
     assert np.allclose(outline, want, atol=1e-12)
-    assert f"rotation {np.degrees(float(result.rotation)):.1f} deg" in ax.get_title()
+    assert f"rotation {abs(np.degrees(float(result.rotation))):.1f} deg" in ax.get_title()  # this grasp lies flat: 0.0, unsigned
     assert_clean(found)
