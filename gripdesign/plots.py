@@ -287,7 +287,7 @@ def draw_shape_grasp(ax, design: Design, obj, result, *, title=None, force_scale
     if held:
         draw_object(ax, obj, pose[:2], pose[2])
         forces, palm = np.asarray(result.link_forces, float), float(result.palm_force)
-        size = 0.5 * float(np.min(np.ptp(np.asarray(outline_points(obj)), axis=0)))
+        size = 0.5 * float(np.min(np.ptp(outline_points(obj), axis=0)))
         scale = force_scale if force_scale is not None else 0.7 * size / max(float(np.max(np.abs(forces))), abs(palm), 1e-12)
         for k in np.flatnonzero(touching):
             c = capsule_contact(obj, pose, starts[k], ends[k], float(d.thickness))
@@ -302,12 +302,13 @@ def draw_shape_grasp(ax, design: Design, obj, result, *, title=None, force_scale
         draw_object(ax, obj, pose[:2], pose[2], facecolor="none", edgecolor=OKABE_ITO[5], ls="--")
         ax.text(0, float(np.max(ends[:, 1])) + 1, "no stable grasp\n(complete model)", ha="center", va="bottom", fontsize=10)
     stops = "" if not np.isfinite(float(d.stop_left)) else f", stops {float(d.stop_left):.2f}/{float(d.stop_right):.2f}"
-    pose_line = f"rotation {np.degrees(pose[2]) + 0.0:.1f} deg".replace("-0.0 ", "0.0 ") if held else ""  # no "-0.0"
+    deg = float(np.degrees(pose[2]))
+    pose_line = f"rotation {0.0 if abs(deg) < 0.05 else deg:.1f} deg" if held else ""  # never "-0.0"
     lines = [outcome, pose_line, f"{type(obj).__name__}, $b_r$={float(d.base):g}, $\\rho$={float(d.rho):g}{stops}"]
     ax.set_title(title or "\n".join(line for line in lines if line), fontsize=8)
     ax.set_aspect("equal")
     ax.set_xlim(-span - 1, span + 1)
-    top = max(float(np.max(ends[:, 1])), float(np.max(starts[:, 1])), float(np.max(np.asarray(outline_points(obj, pose))[:, 1]))) + 2
+    top = max(float(np.max(ends[:, 1])), float(np.max(starts[:, 1])), float(np.max(outline_points(obj, pose)[:, 1]))) + 2
     ax.set_ylim(-1.5, top + (0 if held else 3))
     ax.set_xlabel("x [$r_1$]")
     ax.set_ylabel("y [$r_1$]")

@@ -1,4 +1,4 @@
-"""``gripdesign analyze`` and ``gripdesign draw``: one design at one radius."""
+"""``gripdesign analyze`` and ``gripdesign draw``: one design and one object (a radius or a shape)."""
 
 from __future__ import annotations
 
@@ -124,12 +124,12 @@ def run_draw(args) -> int:
         from gripdesign.models.complete.shape_analysis import round_radius_of
 
         design, obj, _ = object_from_args(args)
-        args.radius = round_radius_of(obj)  # a round shape is drawn as its disc
+        args.radius = round_radius_of(obj)  # a round shape is drawn as its disc; None for any other
         if args.radius is not None:
             args.radius, obj = float(args.radius), None
     else:
         design = design_from_args(args)
-    validate(design, args.radius) if obj is None else validate(design)
+    validate(design, args.radius)
     _check_drawable(design, args.radius, obj)
     if obj is None:
         draw_figure(design, args.radius, args.out)
