@@ -45,6 +45,7 @@ def test_heavy_damping_ends_where_validate_ends(heavy):
     np.testing.assert_allclose(heavy.theta[0], sim["theta"], atol=2e-3)
 
 
+@pytest.mark.deep
 def test_light_damping_throws_the_discs_out_or_ends_elsewhere():
     light = QUASI_STATIC.scaled_damping(0.1)
     res = simulate_closing(gd.Design(base=ISSUE[:, 1], rho=ISSUE[:, 2]), ISSUE[:, 0], dynamics=light)

@@ -115,6 +115,7 @@ def _brute_max_radius(bases, rhos, radii):
     return np.where(run.any(-1), np.max(np.where(run, rr, -np.inf), axis=-1), -np.inf), ok
 
 
+@pytest.mark.deep
 def test_max_radius_optimizer_matches_brute_force_on_a_reduced_grid():
     box = {"base": (6.5, 9.0), "rho": (0.7, 0.9)}
     bases, rhos, radii = np.arange(6.5, 9.001, 0.25), np.arange(0.7, 0.901, 0.05), np.round(np.arange(4.0, 15.601, 0.05), 6)

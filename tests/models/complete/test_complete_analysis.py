@@ -2,6 +2,7 @@
 
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import gripdesign as gd
 from gripdesign.models.complete import analysis as C
@@ -28,6 +29,7 @@ def test_acquisition_region_consistent_with_single_starts_and_mirror_symmetric()
     np.testing.assert_allclose(reg["y"][ok, 0], reg["y"][ok, 2], atol=1e-7)
 
 
+@pytest.mark.deep
 def test_float32_option():
     """float32 on request: the same grasps as float64 (calibration and lift-off cases), positions to 1e-4."""
     design, radius = gd.Design(base=np.array([6.0, 8.0]), rho=np.array([1.0, 1.3])), np.array([10.0, 7.6])

@@ -160,6 +160,7 @@ def _stable_set(a, i):
 _SWAP_SET = np.array([0, 1, 3, 2, 4, 6, 5])  # free, palm, left<->right stop, both, palm+left <-> palm+right
 
 
+@pytest.mark.deep
 @settings(PROFILE)
 @given(cases(7))
 def test_mirror_symmetry(points):
