@@ -35,6 +35,7 @@ def _grid_sample(n, seed=0):
     return gd.Design(base=b, rho=rho), r
 
 
+@pytest.mark.deep
 def test_round_shapes_are_the_disc():
     """A round box and a circular ellipse, given to analyze_complete, are the disc: every field equal."""
     design, r = _grid_sample(6, seed=3)

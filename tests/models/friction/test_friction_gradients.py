@@ -84,6 +84,7 @@ def _central(z0, active, sign, design, radius, h=1e-5):
     return np.stack(cols, axis=1)
 
 
+@pytest.mark.deep
 @pytest.mark.parametrize("case", [ALL_SLIDING, ONE_STICKING], ids=["all-sliding", "one-sticking"])
 def test_sliding_rest_state_gradients_match_central_differences(case):
     """mu = 0.3. Every contact on its cone's edge (a mirror-symmetric grasp: the disc's moment balance
@@ -132,6 +133,7 @@ def _study(case, h=1e-5):
     return _design(STUDY_CASES[case][0]), z[0], ((z[1:1 + k] - z[1 + k:]) / (2 * h)).T, [FIELDS.index(f) for f in names]
 
 
+@pytest.mark.deep
 def test_frictionless_rows_give_the_study_models_derivatives():
     """A four-point grasp (b_r = 6, rho = 1, O_r = 10) at mu = 0, every contact on its (degenerate)
     cone's edge: the rest rows' implicit derivatives are central differences of the study model's grasp (1e-6)."""
@@ -142,6 +144,7 @@ def test_frictionless_rows_give_the_study_models_derivatives():
     np.testing.assert_allclose(np.asarray(dz)[:, cols], dz_study, atol=1e-6 * np.max(np.abs(dz_study)))
 
 
+@pytest.mark.deep
 def test_sticking_vertex_has_the_geometric_configuration_gradient():
     """The study's immobilized grasp (b_r = 4, rho = 1.6, stops 0.40/0.35, O_r = 7) is a rest state at
     mu = 0.5 with every contact sticking: four links and two stops fix q, the forces are statically
@@ -157,6 +160,7 @@ def test_sticking_vertex_has_the_geometric_configuration_gradient():
     assert np.all(dz[6:] == 0)
 
 
+@pytest.mark.deep
 def test_sticking_region_has_no_gradient():
     """The study's four-point grasp (b_r = 6, rho = 1, O_r = 10) at mu = 0.5 with its four contacts
     sticking is one point of a region of rest states: UNDEFINED, every tangent exactly 0."""
