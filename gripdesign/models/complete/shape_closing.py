@@ -22,7 +22,7 @@ import jax.numpy as jnp
 
 from gripdesign.codes import ClosingStatus
 from gripdesign.design import Design
-from gripdesign.models.complete.closing import H_MAX, STRICT_FORCE, STRICT_MARGIN, open_angles
+from gripdesign.models.complete.closing import AT_NUDGE, H_MAX, RUNNING, STRICT_FORCE, STRICT_MARGIN, open_angles
 from gripdesign.models.complete.constraints import in_contact, potential_q
 from gripdesign.models.complete.options import CompleteOptions
 from gripdesign.models.complete.shape_constraints import gyration_squared, layout, shape_constraints, shape_derivatives
@@ -41,9 +41,6 @@ class ShapeClosing(NamedTuple):
     lam: jnp.ndarray
     h: jnp.ndarray
     status: jnp.ndarray
-
-
-RUNNING, AT_NUDGE = -1, -2
 
 
 def _mask(turn: bool, dtype):
